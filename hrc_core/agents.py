@@ -1,0 +1,619 @@
+"""Deep Q-learning agents: replay memory, prediction and target MLPs (§4 of the SPEC).
+
+This module knows tensors, not disassembly. An agent takes state vectors,
+boolean masks of the actions allowed in a state, and rewards; what a state or
+an action means is the caller's business. It imports nothing else of the
+project.
+
+The algorithm is the DQN of the thesis (§7.5) and of CleanRL's ``dqn.py``:
+
+    target   y = r + gamma * (1 - done) * max_{a' allowed in s'} Q_target(s', a')
+    loss       L = mean(huber(Q(s, a) - y))          (or the squared error)
+    step       one Adam step on the prediction network, gradient clipped by norm
+    sync       target <- prediction every ``target_sync`` updates
+
+A next state with no allowed action counts as terminal.
+
+How it runs. The networks are small (140 inputs, two layers of eight, 35
+outputs in the thesis), so a step costs far more in framework overhead than
+in arithmetic. Measured on the project's 2-core CPU box
+(``benchmarks/agents_speed.py``): a torch autograd update (forward, backward,
+fused Adam) costs about 0.3 to 0.6 ms, the same update written with numpy
+about 0.09 ms; a torch forward pass for one state about 20 to 40 us, a numpy
+one about 8 us. So the hot path (acting, sampling, the gradient, Adam) is
+written with numpy on the agent's own float32 arrays, and the backward pass
+is checked against torch autograd and the Adam step against
+``torch.optim.Adam`` in ``tests/test_agents.py``. Torch is the exchange
+format: :class:`Batch` holds torch tensors, :meth:`DQNAgent.state_dict` gives
+tensors keyed like an ``nn.Sequential`` of ``nn.Linear``/``nn.ReLU`` (so
+:meth:`DQNAgent.to_torch` can rebuild the network), and ``torch.save`` /
+``torch.load`` store a trained agent.
+
+Reproducibility. An agent draws all of its randomness from its own
+generators: the initial weights from a ``torch.Generator`` and the minibatch
+indices from a ``numpy.random.Generator``, both seeded with the ``seed`` given
+to the constructor. Nothing global is seeded or read, so two agents built with
+one seed and fed the same transitions hold bit-identical weights (on one
+machine, with one BLAS thread setting).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Literal, NamedTuple
+
+import numpy as np
+import torch
+
+__all__ = [
+    "Batch",
+    "DQNAgent",
+    "DQNConfig",
+    "ReplayMemory",
+    "configure_torch_threads",
+]
+
+# torch.optim.Adam's defaults, used as they are.
+_ADAM_BETAS = (0.9, 0.999)
+_ADAM_EPS = 1e-8
+_STATE_FORMAT = "hrc_core.agents.DQNAgent/1"
+
+
+def configure_torch_threads(n: int = 1) -> None:
+    """Set torch's intra-op thread count to ``n`` (a process-wide setting).
+
+    The agents never call this; it is the caller's choice, made once at start
+    up. One thread is the better choice for this project's workloads: the
+    tensors are tiny, so waking a thread pool costs more than it saves
+    (``benchmarks/agents_speed.py`` shows the plain torch reference loop no
+    faster with two threads than with one), and on a 2-core machine several
+    trainings in parallel processes would otherwise oversubscribe the cores.
+    The agents' own hot path runs on numpy and does not depend on it.
+    """
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise ValueError(f"n: expected an integer >= 1, got {n!r}")
+    torch.set_num_threads(n)
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Settings of one DQN agent. The defaults are the project's.
+
+    :meth:`thesis` gives the values of the thesis (§7.6) where it states them.
+    """
+
+    hidden: tuple[int, ...] = (32, 32)
+    """Widths of the hidden layers of the MLP, input to output, ReLU between.
+
+    ``(8, 8)`` is the thesis's "two layers of eight". The default is wider:
+    with 140 inputs and 35 actions, 8 units are a bottleneck, and on the
+    synthetic masked task of ``benchmarks/agents_speed.py --quality`` (32, 32)
+    learns a better greedy policy than (8, 8) at about 1.5x the cost per
+    decision."""
+
+    gamma: float = 0.1
+    """Discount factor in [0, 1] (thesis 0.1)."""
+
+    lr: float = 1e-3
+    """Adam learning rate. The thesis's alpha = 0.2 is a tabular rate, not an
+    optimiser's; 1e-3 is Adam's usual rate and the best of those tried on the
+    quality benchmark. Adam's betas and eps are torch's defaults."""
+
+    batch_size: int = 50
+    """Transitions per gradient step, drawn without replacement (thesis 50)."""
+
+    memory_size: int = 100
+    """Capacity of the circular replay memory (thesis 100)."""
+
+    target_sync: int = 50
+    """Copy the prediction network into the target network every this many
+    updates (thesis 50)."""
+
+    train_every: int = 1
+    """One gradient update every this many transitions stored, once
+    ``learning_starts`` is reached. 1 (the thesis's one update per decision)
+    costs about 0.1 ms per decision here, so there is no need to trade
+    learning for speed."""
+
+    learning_starts: int = 50
+    """Transitions stored before the first update; at least ``batch_size``
+    because minibatches are drawn without replacement."""
+
+    loss: Literal["huber", "mse"] = "huber"
+    """``"huber"`` (smooth L1 with delta 1, as Stable-Baselines3) or ``"mse"``
+    (squared error, as CleanRL and the thesis's Keras model)."""
+
+    max_grad_norm: float | None = 10.0
+    """Clip the gradient to this global L2 norm before the Adam step
+    (as ``torch.nn.utils.clip_grad_norm_``); ``None`` for no clipping."""
+
+    def __post_init__(self) -> None:
+        def fail(field: str, expected: str) -> None:
+            raise ValueError(
+                f"DQNConfig.{field}: expected {expected}, got {getattr(self, field)!r}")
+
+        def is_int(v: Any) -> bool:
+            return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+        def is_real(v: Any) -> bool:
+            return (isinstance(v, (int, float, np.integer, np.floating))
+                    and not isinstance(v, (bool, np.bool_)) and math.isfinite(v))
+
+        hidden = self.hidden
+        if isinstance(hidden, list):
+            hidden = tuple(hidden)
+            object.__setattr__(self, "hidden", hidden)
+        if not isinstance(hidden, tuple) or not all(is_int(h) and h >= 1 for h in hidden):
+            fail("hidden", "a tuple of integers >= 1, e.g. (8, 8)")
+        object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
+        if not is_real(self.gamma) or not 0.0 <= self.gamma <= 1.0:
+            fail("gamma", "a number in [0, 1]")
+        if not is_real(self.lr) or self.lr <= 0:
+            fail("lr", "a number > 0")
+        for field in ("batch_size", "memory_size", "target_sync", "train_every",
+                      "learning_starts"):
+            value = getattr(self, field)
+            if not is_int(value) or value < 1:
+                fail(field, "an integer >= 1")
+        if self.batch_size > self.memory_size:
+            fail("batch_size", f"at most memory_size ({self.memory_size})")
+        if self.learning_starts < self.batch_size:
+            fail("learning_starts", f"at least batch_size ({self.batch_size})")
+        if self.loss not in ("huber", "mse"):
+            fail("loss", "'huber' or 'mse'")
+        if self.max_grad_norm is not None and (
+                not is_real(self.max_grad_norm) or self.max_grad_norm <= 0):
+            fail("max_grad_norm", "a number > 0 or None")
+
+    @classmethod
+    def thesis(cls, **changes: Any) -> "DQNConfig":
+        """The thesis's settings (§7.6): two layers of eight, gamma 0.1,
+        batch 50, memory 100, target sync 50, one update per decision, squared
+        error. The optimiser's rate is the project's (the thesis gives none)."""
+        values: dict[str, Any] = dict(hidden=(8, 8), gamma=0.1, batch_size=50,
+                                      memory_size=100, target_sync=50, train_every=1,
+                                      learning_starts=50, loss="mse")
+        values.update(changes)
+        return cls(**values)
+
+
+class Batch(NamedTuple):
+    """A minibatch of transitions, one row per transition (torch tensors)."""
+
+    states: torch.Tensor
+    """float32, (B, state_dim)."""
+    actions: torch.Tensor
+    """int64, (B,)."""
+    rewards: torch.Tensor
+    """float32, (B,)."""
+    next_states: torch.Tensor
+    """float32, (B, state_dim)."""
+    next_masks: torch.Tensor
+    """bool, (B, n_actions): the actions allowed in the next state."""
+    dones: torch.Tensor
+    """bool, (B,)."""
+
+
+class ReplayMemory:
+    """A circular replay memory on preallocated numpy arrays.
+
+    Holds the last ``capacity`` transitions ``(state, action, reward,
+    next_state, next_mask, done)``; once full, each new transition overwrites
+    the oldest.
+    """
+
+    def __init__(self, capacity: int, state_dim: int, n_actions: int):
+        for name, value in (("capacity", capacity), ("state_dim", state_dim),
+                            ("n_actions", n_actions)):
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name}: expected an integer >= 1, got {value!r}")
+        self.capacity = int(capacity)
+        self.state_dim = int(state_dim)
+        self.n_actions = int(n_actions)
+        self.states = np.zeros((capacity, state_dim), np.float32)
+        self.actions = np.zeros(capacity, np.int64)
+        self.rewards = np.zeros(capacity, np.float32)
+        self.next_states = np.zeros((capacity, state_dim), np.float32)
+        self.next_masks = np.zeros((capacity, n_actions), np.bool_)
+        self.dones = np.zeros(capacity, np.bool_)
+        self._size = 0
+        self._pos = 0  # where the next transition goes
+
+    def __len__(self) -> int:
+        return self._size
+
+    def add(self, state, action: int, reward: float, next_state, next_mask, done: bool) -> None:
+        """Store one transition, overwriting the oldest when full."""
+        if not 0 <= action < self.n_actions:
+            raise ValueError(f"action: expected 0 <= action < {self.n_actions}, got {action!r}")
+        i = self._pos
+        self.states[i] = state
+        self.actions[i] = action
+        self.rewards[i] = reward
+        self.next_states[i] = next_state
+        self.next_masks[i] = next_mask
+        self.dones[i] = done
+        self._pos = i + 1 if i + 1 < self.capacity else 0
+        if self._size < self.capacity:
+            self._size += 1
+
+    def sample_indices(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
+        """``batch_size`` distinct indices of filled entries, drawn with ``rng``."""
+        if not 1 <= batch_size <= self._size:
+            raise ValueError(
+                f"batch_size: expected 1 to {self._size} (transitions stored), got {batch_size!r}")
+        return rng.permutation(self._size)[:batch_size]
+
+    def sample_arrays(self, batch_size: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+        """As :meth:`sample`, as numpy arrays (copies), in :class:`Batch` order."""
+        idx = self.sample_indices(batch_size, rng)
+        return (self.states[idx], self.actions[idx], self.rewards[idx],
+                self.next_states[idx], self.next_masks[idx], self.dones[idx])
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+        """``batch_size`` distinct stored transitions, uniformly at random.
+
+        The draw uses only ``rng``, so a caller that seeds it gets the same
+        batches again.
+        """
+        return Batch(*(torch.from_numpy(a) for a in self.sample_arrays(batch_size, rng)))
+
+    def state_dict(self) -> dict[str, Any]:
+        """The filled part of the memory as tensors, plus its position."""
+        return {
+            "capacity": self.capacity, "size": self._size, "pos": self._pos,
+            "states": torch.from_numpy(self.states.copy()),
+            "actions": torch.from_numpy(self.actions.copy()),
+            "rewards": torch.from_numpy(self.rewards.copy()),
+            "next_states": torch.from_numpy(self.next_states.copy()),
+            "next_masks": torch.from_numpy(self.next_masks.copy()),
+            "dones": torch.from_numpy(self.dones.copy()),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` gave (same capacity and shapes)."""
+        if state["capacity"] != self.capacity:
+            raise ValueError(f"capacity: saved {state['capacity']}, this memory {self.capacity}")
+        for name in ("states", "actions", "rewards", "next_states", "next_masks", "dones"):
+            mine = getattr(self, name)
+            value = np.asarray(state[name].numpy() if torch.is_tensor(state[name]) else state[name])
+            if value.shape != mine.shape:
+                raise ValueError(f"{name}: saved shape {value.shape}, expected {mine.shape}")
+            mine[...] = value
+        self._size = int(state["size"])
+        self._pos = int(state["pos"])
+
+
+class DQNAgent:
+    """A DQN agent: prediction and target MLPs, replay memory, Adam.
+
+    ``state_dim`` inputs, ``n_actions`` outputs (one Q-value per action).
+    Typical use, once per decision::
+
+        a = agent.act(state, mask)
+        ...                              # the environment plays a
+        agent.remember(state, a, reward, next_state, next_mask, done)
+        agent.maybe_update()
+    """
+
+    def __init__(self, state_dim: int, n_actions: int, config: DQNConfig | None = None,
+                 seed: int = 0):
+        for name, value in (("state_dim", state_dim), ("n_actions", n_actions)):
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name}: expected an integer >= 1, got {value!r}")
+        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+            raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
+        config = DQNConfig() if config is None else config
+        if not isinstance(config, DQNConfig):
+            raise ValueError(f"config: expected a DQNConfig, got {type(config).__name__}")
+        self.state_dim = int(state_dim)
+        self.n_actions = int(n_actions)
+        self.seed = int(seed)
+        self.config = config
+        self._build(config)
+        self._init_weights(torch.Generator().manual_seed(self.seed))
+        self._rng = np.random.default_rng(self.seed)
+        self.memory = ReplayMemory(config.memory_size, self.state_dim, self.n_actions)
+        self.n_stored = 0
+        """Transitions given to :meth:`remember` so far."""
+        self.n_updates = 0
+        """Gradient updates done so far."""
+        self._next_update_at = config.learning_starts
+        self._last_td: np.ndarray | None = None
+
+    # -- parameters -------------------------------------------------------
+
+    def _build(self, config: DQNConfig) -> None:
+        """Allocate the flat parameter, gradient and Adam buffers and their views."""
+        sizes = (self.state_dim, *config.hidden, self.n_actions)
+        self._layer_shapes = [((i, o), (o,)) for i, o in zip(sizes[:-1], sizes[1:])]
+        n = sum(i * o + o for (i, o), _ in self._layer_shapes)
+        self._theta = np.zeros(n, np.float32)         # prediction network
+        self._theta_target = np.zeros(n, np.float32)  # target network
+        self._grad = np.zeros(n, np.float32)
+        self._adam_m = np.zeros(n, np.float32)
+        self._adam_v = np.zeros(n, np.float32)
+        self._adam_tmp = np.zeros(n, np.float32)
+        self._adam_step = 0
+        self._params = self._views(self._theta)
+        self._params_target = self._views(self._theta_target)
+        self._grads = self._views(self._grad)
+
+    def _views(self, flat: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(W, b) per layer as views of ``flat``; W is (in, out): y = x @ W + b."""
+        out, k = [], 0
+        for (i, o), _ in self._layer_shapes:
+            w = flat[k:k + i * o].reshape(i, o)
+            k += i * o
+            b = flat[k:k + o]
+            k += o
+            out.append((w, b))
+        return out
+
+    def _init_weights(self, gen: torch.Generator) -> None:
+        """nn.Linear's default: W and b uniform in +-1/sqrt(fan_in), from ``gen``."""
+        for w, b in self._params:
+            bound = 1.0 / math.sqrt(w.shape[0])
+            wt = torch.empty(w.shape[1], w.shape[0]).uniform_(-bound, bound, generator=gen)
+            w[...] = wt.numpy().T
+            b[...] = torch.empty(b.shape[0]).uniform_(-bound, bound, generator=gen).numpy()
+        np.copyto(self._theta_target, self._theta)
+
+    def n_parameters(self) -> int:
+        """Number of weights and biases of one network."""
+        return int(self._theta.size)
+
+    # -- forward ----------------------------------------------------------
+
+    @staticmethod
+    def _forward(params, x: np.ndarray, keep: list | None = None) -> np.ndarray:
+        """The MLP on ``x`` (1-D or 2-D float32). ``keep`` collects each layer's output."""
+        last = len(params) - 1
+        for k, (w, b) in enumerate(params):
+            x = x @ w
+            x += b
+            if k < last:
+                np.maximum(x, 0.0, out=x)
+            if keep is not None:
+                keep.append(x)
+        return x
+
+    def q_values(self, state, network: Literal["prediction", "target"] = "prediction") -> np.ndarray:
+        """Q-values of one state (shape (n_actions,)) or of a batch (B, n_actions)."""
+        x = np.asarray(state, dtype=np.float32)
+        if x.shape[-1:] != (self.state_dim,) or x.ndim > 2:
+            raise ValueError(f"state: expected shape ({self.state_dim},) or (B, {self.state_dim}),"
+                             f" got {x.shape}")
+        params = self._params if network == "prediction" else self._params_target
+        return self._forward(params, x)
+
+    def act(self, state, mask) -> int:
+        """The allowed action of highest Q-value; ties go to the lowest index.
+
+        ``mask`` is a boolean vector of length ``n_actions``, True where the
+        action is allowed. Disallowed actions get -inf, so one is never
+        returned; a mask with no allowed action raises ``ValueError``.
+        """
+        mask = np.asarray(mask, dtype=np.bool_)
+        if mask.shape != (self.n_actions,):
+            raise ValueError(f"mask: expected shape ({self.n_actions},), got {mask.shape}")
+        if not mask.any():
+            raise ValueError("mask: no action is allowed")
+        q = self.q_values(state)
+        return int(np.argmax(np.where(mask, q, -np.inf)))
+
+    # -- learning ---------------------------------------------------------
+
+    def remember(self, state, action: int, reward: float, next_state, next_mask,
+                 done: bool) -> None:
+        """Store one transition in the replay memory."""
+        self.memory.add(state, action, reward, next_state, next_mask, done)
+        self.n_stored += 1
+
+    def maybe_update(self) -> bool:
+        """Run :meth:`update` if one is due; True when it ran.
+
+        The first update comes when ``learning_starts`` transitions are
+        stored, then one every ``train_every`` transitions. Calling it twice
+        without a new transition in between does not update twice.
+        """
+        if self.n_stored < self._next_update_at:
+            return False
+        self._next_update_at = self.n_stored + self.config.train_every
+        self.update()
+        return True
+
+    def _targets(self, rewards, next_states, next_masks, dones) -> np.ndarray:
+        q_next = self._forward(self._params_target, next_states)
+        q_next = np.where(next_masks, q_next, -np.inf).max(axis=1)
+        # No allowed action in s' is terminal; this also keeps -inf out of y.
+        live = next_masks.any(axis=1) & ~dones
+        return rewards + np.float32(self.config.gamma) * np.where(live, q_next, np.float32(0.0))
+
+    def targets(self, batch: Batch) -> np.ndarray:
+        """The TD targets y of a batch (float32, (B,)), from the target network."""
+        _, _, r, s2, m2, d = (t.numpy() for t in batch)
+        return self._targets(r, s2, m2, d)
+
+    def _backward(self, states, actions, rewards, next_states, next_masks, dones) -> None:
+        """Fill ``self._grad`` with the gradient of the loss on one batch."""
+        y = self._targets(rewards, next_states, next_masks, dones)
+        acts: list[np.ndarray] = []
+        q = self._forward(self._params, states, keep=acts)
+        rows = np.arange(states.shape[0])
+        td = q[rows, actions] - y
+        self._last_td = td
+        n = np.float32(states.shape[0])
+        if self.config.loss == "huber":
+            g = np.clip(td, -1.0, 1.0) / n
+        else:
+            g = td * (np.float32(2.0) / n)
+        dz = np.zeros_like(q)
+        dz[rows, actions] = g
+        for k in range(len(self._params) - 1, -1, -1):
+            w, _ = self._params[k]
+            gw, gb = self._grads[k]
+            x = acts[k - 1] if k > 0 else states
+            np.matmul(x.T, dz, out=gw)
+            dz.sum(axis=0, out=gb)
+            if k > 0:
+                dz = dz @ w.T
+                dz *= acts[k - 1] > 0
+
+    def _adam_step_(self) -> None:
+        """Clip the gradient, then one Adam step (as torch.optim.Adam) on the prediction net."""
+        g = self._grad
+        if self.config.max_grad_norm is not None:
+            norm = math.sqrt(float(np.dot(g, g)))
+            coef = self.config.max_grad_norm / (norm + 1e-6)
+            if coef < 1.0:
+                g *= np.float32(coef)
+        b1, b2 = _ADAM_BETAS
+        self._adam_step += 1
+        t = self._adam_step
+        m, v, tmp = self._adam_m, self._adam_v, self._adam_tmp
+        m *= np.float32(b1)
+        np.multiply(g, np.float32(1.0 - b1), out=tmp)
+        m += tmp
+        v *= np.float32(b2)
+        np.multiply(g, g, out=tmp)
+        tmp *= np.float32(1.0 - b2)
+        v += tmp
+        step_size = self.config.lr / (1.0 - b1 ** t)
+        np.sqrt(v, out=tmp)
+        tmp *= np.float32(1.0 / math.sqrt(1.0 - b2 ** t))
+        tmp += np.float32(_ADAM_EPS)
+        np.divide(m, tmp, out=tmp)
+        tmp *= np.float32(step_size)
+        self._theta -= tmp
+
+    def update(self) -> None:
+        """One gradient step on a batch sampled from memory; sync the target when due.
+
+        Raises ``ValueError`` while the memory holds fewer than
+        ``batch_size`` transitions. The loss of the step is :attr:`last_loss`.
+        """
+        arrays = self.memory.sample_arrays(self.config.batch_size, self._rng)
+        self._backward(*arrays)
+        self._adam_step_()
+        self.n_updates += 1
+        if self.n_updates % self.config.target_sync == 0:
+            self.sync_target()
+
+    def sync_target(self) -> None:
+        """Copy the prediction network into the target network."""
+        np.copyto(self._theta_target, self._theta)
+
+    @property
+    def last_loss(self) -> float | None:
+        """The loss of the last update's batch (before its step), or None before any."""
+        if self._last_td is None:
+            return None
+        d = self._last_td.astype(np.float64)
+        if self.config.loss == "huber":
+            a = np.abs(d)
+            return float(np.mean(np.where(a < 1.0, 0.5 * d * d, a - 0.5)))
+        return float(np.mean(d * d))
+
+    def gradients(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """The loss gradient on ``batch`` w.r.t. the prediction net, keyed as :meth:`to_torch`.
+
+        For checks and diagnostics; changes nothing but :attr:`last_loss`.
+        """
+        self._backward(*(t.numpy() for t in batch))
+        return self._torch_params(self._grads)
+
+    # -- torch interop, saving and loading ---------------------------------
+
+    def _torch_params(self, views) -> dict[str, torch.Tensor]:
+        """Copies as ``nn.Sequential`` keys: layer k is module 2k, weight (out, in)."""
+        out = {}
+        for k, (w, b) in enumerate(views):
+            out[f"{2 * k}.weight"] = torch.from_numpy(np.ascontiguousarray(w.T))
+            out[f"{2 * k}.bias"] = torch.from_numpy(b.copy())
+        return out
+
+    def to_torch(self, network: Literal["prediction", "target"] = "prediction") -> torch.nn.Sequential:
+        """A ``torch.nn.Sequential`` (Linear, ReLU, ..., Linear) holding a copy of a network."""
+        sizes = (self.state_dim, *self.config.hidden, self.n_actions)
+        layers: list[torch.nn.Module] = []
+        for k, (i, o) in enumerate(zip(sizes[:-1], sizes[1:])):
+            layers.append(torch.nn.Linear(i, o, device="meta"))
+            if k < len(sizes) - 2:
+                layers.append(torch.nn.ReLU())
+        module = torch.nn.Sequential(*layers)
+        views = self._params if network == "prediction" else self._params_target
+        module.load_state_dict(self._torch_params(views), assign=True)
+        return module
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume: weights, Adam moments, memory, counters, RNG.
+
+        Plain dicts of tensors, numbers and strings, fit for ``torch.save``
+        and for ``torch.load(..., weights_only=True)``.
+        """
+        return {
+            "format": _STATE_FORMAT,
+            "config": dataclasses.asdict(self.config),
+            "state_dim": self.state_dim,
+            "n_actions": self.n_actions,
+            "seed": self.seed,
+            "prediction": self._torch_params(self._params),
+            "target": self._torch_params(self._params_target),
+            "optimizer": {"step": self._adam_step,
+                          "exp_avg": torch.from_numpy(self._adam_m.copy()),
+                          "exp_avg_sq": torch.from_numpy(self._adam_v.copy())},
+            "counters": {"n_stored": self.n_stored, "n_updates": self.n_updates,
+                         "next_update_at": self._next_update_at},
+            "memory": self.memory.state_dict(),
+            "rng": self._rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` gave; the agent takes the saved config.
+
+        Raises ``ValueError`` when the saved networks do not fit this agent's
+        ``state_dim``, ``n_actions`` or hidden layers.
+        """
+        if state.get("format") != _STATE_FORMAT:
+            raise ValueError(f"format: expected {_STATE_FORMAT!r}, got {state.get('format')!r}")
+        config = DQNConfig(**state["config"])
+        for name, mine in (("state_dim", self.state_dim), ("n_actions", self.n_actions)):
+            if state[name] != mine:
+                raise ValueError(f"{name}: saved {state[name]}, this agent {mine}")
+        if config.hidden != self.config.hidden:
+            raise ValueError(f"hidden: saved {config.hidden}, this agent {self.config.hidden}")
+        for key, views in (("prediction", self._params), ("target", self._params_target)):
+            saved = state[key]
+            for k, (w, b) in enumerate(views):
+                sw, sb = saved[f"{2 * k}.weight"], saved[f"{2 * k}.bias"]
+                if tuple(sw.shape) != w.T.shape or tuple(sb.shape) != b.shape:
+                    raise ValueError(f"{key}.{2 * k}: saved shape {tuple(sw.shape)}, "
+                                     f"expected {w.T.shape}")
+                w[...] = sw.numpy().T
+                b[...] = sb.numpy()
+        if config.memory_size != self.memory.capacity:
+            self.memory = ReplayMemory(config.memory_size, self.state_dim, self.n_actions)
+        self.config = config
+        opt = state["optimizer"]
+        self._adam_step = int(opt["step"])
+        self._adam_m[...] = opt["exp_avg"].numpy()
+        self._adam_v[...] = opt["exp_avg_sq"].numpy()
+        counters = state["counters"]
+        self.n_stored = int(counters["n_stored"])
+        self.n_updates = int(counters["n_updates"])
+        self._next_update_at = int(counters["next_update_at"])
+        self.memory.load_state_dict(state["memory"])
+        self._rng = np.random.default_rng()
+        self._rng.bit_generator.state = state["rng"]
+        self.seed = int(state["seed"])
+        self._last_td = None
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> "DQNAgent":
+        """A new agent restored from :meth:`state_dict`'s output."""
+        agent = cls(state["state_dim"], state["n_actions"], DQNConfig(**state["config"]),
+                    seed=state["seed"])
+        agent.load_state_dict(state)
+        return agent

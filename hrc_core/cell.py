@@ -1,0 +1,279 @@
+"""The one event-driven simulator of the two-operator cell (SPEC §2–§3).
+
+:class:`Cell` holds a product under a run's settings with every per-component
+fact worked out once (classes, outcomes, rewards, time scales). An
+:class:`Episode` is one run through it: at t = 0 the person picks a task,
+then the cobot; whenever an operator finishes (ties: the person first) the
+outcome is applied and every free operator picks again from what is
+eligible and open to it. Any *policy* drives it: a callable
+``policy(episode, operator, candidates) -> (task, decided_by)`` that picks one
+of ``candidates`` (component indices) for ``operator`` (``HUMAN`` or ``COBOT``).
+
+The learned agents, the copilot, greedy, random, the exact planner's replay
+and the live dispatcher all use this module; none re-implements its rules.
+"""
+from __future__ import annotations
+
+import random
+from typing import Callable, NamedTuple
+
+from .errors import Problem
+from .outcomes import COBOT, HUMAN, OPERATORS, outcome_tables
+from .product import LOW, Eligibility, Product, ProductError, bits, classify, completion_problems
+from .rewards import NOT_COMPLETED_REWARD
+from .settings import CellSettings
+
+__all__ = ["Cell", "Episode", "Attempt", "CellStuck", "HUMAN", "COBOT", "OPERATORS", "Policy"]
+
+INF = float("inf")
+
+
+class Attempt(NamedTuple):
+    """One attempt of one operator at one task, as it happened."""
+
+    task: int
+    """Component index (``cell.product.components[task].id`` is its id)."""
+    operator: int
+    """``HUMAN`` (0) or ``COBOT`` (1)."""
+    start: float
+    end: float
+    completed: bool
+    outcome: str
+    """``done``, ``infeasible`` or ``failed`` (SPEC §5)."""
+    quality: float
+    reward: float
+    tool_change: bool
+    decided_by: str
+
+
+Policy = Callable[["Episode", int, list], tuple]
+
+
+class CellStuck(RuntimeError):
+    """No operator can go on although tasks remain (a bug: validation should prevent it)."""
+
+
+class Cell:
+    """A product under one run's settings, ready to simulate."""
+
+    def __init__(self, product: Product, settings: CellSettings = CellSettings()):
+        problems = completion_problems(product, settings.difficulty_weights, settings.thresholds)
+        if problems:
+            raise ProductError(problems, "the product cannot be run with these settings")
+        self.product = product
+        self.settings = settings
+        self.n = n = product.n
+        th = settings.thresholds
+        comps = product.components
+        self.difficulty = product.difficulties(settings.difficulty_weights)
+        self.difficulty_class = tuple(classify(d, th.TD1, th.TD2) for d in self.difficulty)
+        self.outcomes = outcome_tables(product, settings)
+        self.alphas = al = settings.alphas
+
+        if product.has_nominal_times:
+            self.scale = ([c.human_time for c in comps], [c.cobot_time for c in comps])
+            self.time_unit = sum(self.scale[0] + self.scale[1]) / (2 * n)
+        else:
+            self.scale = ([1.0] * n, [1.0] * n)
+            self.time_unit = 1.0
+
+        tool_codes: dict[str, int] = {}
+        self.tool = [tool_codes.setdefault(c.tool, len(tool_codes)) for c in comps]
+        self.hazardous = [c.hazardous for c in comps]
+        self.ergonomic = [c.ergonomic_risk for c in comps]
+        self.cobot_feasibility = [c.cobot_feasibility for c in comps]
+        ho, co = self.outcomes
+        self.completes = (ho.completed, co.completed)
+        self.units = (ho.units, co.units)
+        self.quality = (ho.quality, co.quality)
+        self.fixed_reward = (ho.fixed_reward, co.fixed_reward)
+        # reward of a completed attempt, less its time and tool-change terms
+        self.base_reward = (
+            [al.q * ho.quality[i] - al.H * self.hazardous[i] - al.E * self.ergonomic[i] + al.p * ho.role[i]
+             for i in range(n)],
+            [al.q * co.quality[i] - al.e + al.p * co.role[i] for i in range(n)],
+        )
+        # Algorithm 2: the cobot works while an open eligible task is Low difficulty and cobot-feasible
+        self.cobot_starter = sum(1 << i for i in range(n)
+                                 if self.difficulty_class[i] == LOW
+                                 and classify(comps[i].cobot_feasibility, th.TF1, th.TF2) != LOW)
+        self.human_can = sum(1 << i for i in range(n) if ho.completed[i])
+        self.max_attempts = 50 * n + 10
+
+    def episode(self, seed: int = 0) -> "Episode":
+        return Episode(self, seed)
+
+    def run(self, policy: Policy, seed: int = 0) -> "Episode":
+        """Play one whole episode with ``policy`` for both operators."""
+        ep = Episode(self, seed)
+        ep.offer(policy)
+        while not ep.done:
+            if ep.advance() is None:
+                raise CellStuck(ep.stuck_reason())
+            ep.offer(policy)
+        return ep
+
+    def expected_reward(self, ep: "Episode", op: int, i: int) -> float:
+        """The reward an attempt of ``op`` at ``i`` earns now at nominal time, without failures."""
+        if not self.completes[op][i]:
+            return self.fixed_reward[op][i]
+        t = self.scale[op][i] * self.units[op][i] / self.time_unit
+        r = self.base_reward[op][i] - self.alphas.t * t
+        if op == HUMAN and ep.last_tool is not None and self.tool[i] != ep.last_tool:
+            r -= self.alphas.tool
+        return r
+
+    def task_id(self, i: int) -> str:
+        return self.product.components[i].id
+
+
+class Episode:
+    """One run of a :class:`Cell`: the state of the cell and what has happened."""
+
+    __slots__ = ("cell", "time", "elig", "busy", "closed", "current", "end", "last_tool",
+                 "attempts", "last", "rng", "_tv", "_fail")
+
+    def __init__(self, cell: Cell, seed: int = 0):
+        self.cell = cell
+        self.time = 0.0
+        self.elig = Eligibility(cell.product)
+        self.busy = 0
+        self.closed = [0, 0]
+        self.current: list[Attempt | None] = [None, None]
+        self.end = [INF, INF]
+        self.last_tool: int | None = None
+        self.attempts: list[Attempt] = []
+        self.last: list[Attempt | None] = [None, None]
+        self.rng = random.Random(seed)
+        s = cell.settings
+        self._tv = s.time_variations if s.variable_times else None
+        self._fail = (s.failure_a, s.failure_b, s.failure_theta) if s.failures else None
+
+    # ---------------------------------------------------------------- reading
+    @property
+    def done(self) -> bool:
+        return self.elig.done
+
+    @property
+    def removed(self) -> int:
+        """Bit mask of the components removed so far."""
+        return self.elig.removed
+
+    def open_mask(self, op: int) -> int:
+        """Eligible tasks not in progress and not closed to ``op`` (the cobot's mode aside)."""
+        return self.elig.mask & ~self.busy & ~self.closed[op]
+
+    def candidates(self, op: int) -> list[int]:
+        """What ``op`` may pick now; empty when it must wait (the cobot in inactive mode too)."""
+        m = self.elig.mask & ~self.busy & ~self.closed[op]
+        if op == COBOT and not (m & self.cell.cobot_starter):
+            return []
+        return bits(m)
+
+    def cobot_collaborative(self) -> bool:
+        return bool(self.open_mask(COBOT) & self.cell.cobot_starter)
+
+    # ---------------------------------------------------------------- acting
+    def offer(self, policy: Policy) -> None:
+        """Let every free operator pick, the person first."""
+        for op in (HUMAN, COBOT):
+            if self.current[op] is None:
+                cands = self.candidates(op)
+                if cands:
+                    task, who = policy(self, op, cands)
+                    self.start(op, task, who)
+
+    def start(self, op: int, i: int, decided_by: str) -> Attempt:
+        """``op`` starts task ``i`` now; its outcome is drawn at once (seeded)."""
+        if self.current[op] is not None:
+            raise ValueError(f"the {OPERATORS[op]} is busy")
+        bit = 1 << i
+        if not (self.elig.mask & ~self.busy & ~self.closed[op] & bit):
+            raise ValueError(f"task {self.cell.task_id(i)} is not open to the {OPERATORS[op]} now")
+        c = self.cell
+        units = c.units[op][i]
+        if self._tv is not None:
+            units += self.rng.choice(self._tv)
+        completed = c.completes[op][i]
+        outcome = "done" if completed else "infeasible"
+        if completed and op == COBOT and self._fail is not None:
+            a, b, theta = self._fail
+            if self.rng.betavariate(a, b) * c.difficulty[i] / c.cobot_feasibility[i] > theta:
+                completed, outcome = False, "failed"
+        att = self.resolve(op, i, completed, outcome, self.time, self.time + c.scale[op][i] * units, decided_by)
+        self.begin(att)
+        if len(self.attempts) >= c.max_attempts:
+            raise CellStuck(f"more than {c.max_attempts} attempts: the episode does not end")
+        return att
+
+    def begin(self, att: Attempt) -> None:
+        """Put an attempt whose outcome is already known in progress (replays, live dispatch)."""
+        self.current[att.operator] = att
+        self.end[att.operator] = att.end
+        self.busy |= 1 << att.task
+
+    def resolve(self, op: int, i: int, completed: bool, outcome: str, start: float, end: float,
+                decided_by: str) -> Attempt:
+        """The attempt record, its reward and tool change worked out (SPEC §2.4)."""
+        c = self.cell
+        if completed:
+            reward = c.base_reward[op][i] - c.alphas.t * (end - start) / c.time_unit
+            tc = op == HUMAN and self.last_tool is not None and c.tool[i] != self.last_tool
+            if tc:
+                reward -= c.alphas.tool
+            return Attempt(i, op, start, end, True, "done", c.quality[op][i], reward, tc, decided_by)
+        reward = NOT_COMPLETED_REWARD if outcome == "failed" else c.fixed_reward[op][i]
+        return Attempt(i, op, start, end, False, outcome, 0.0, reward, False, decided_by)
+
+    def advance(self) -> int | None:
+        """Move time to the next finish (the person first on ties) and apply it.
+
+        Returns the operator who finished, or None when nobody is working.
+        """
+        e0, e1 = self.end
+        if e0 == INF and e1 == INF:
+            return None
+        op = HUMAN if e0 <= e1 else COBOT
+        self.time = self.end[op]
+        self.finish(op)
+        return op
+
+    def finish(self, op: int, attempt: Attempt | None = None) -> Attempt:
+        """Apply the end of ``op``'s current attempt (or of ``attempt``, which replaces it)."""
+        att = attempt or self.current[op]
+        if att is None:
+            raise ValueError(f"the {OPERATORS[op]} has no task in progress")
+        i = att.task
+        bit = 1 << i
+        self.busy &= ~bit
+        self.current[op] = None
+        self.end[op] = INF
+        if att.completed:
+            self.elig.remove(i)
+            if op == HUMAN:
+                self.last_tool = self.cell.tool[i]
+        elif att.outcome == "failed" and not (self.cell.human_can & bit):
+            pass  # only the cobot can do it: it stays open to the cobot, which tries again
+        else:
+            self.closed[op] |= bit
+        self.attempts.append(att)
+        self.last[op] = att
+        return att
+
+    def stuck_reason(self) -> str:
+        left = [self.cell.task_id(i) for i in bits(((1 << self.cell.n) - 1) & ~self.elig.removed)]
+        return (f"no operator can go on at t = {self.time:g}; left: {', '.join(left[:20])}"
+                f"; eligible: {[self.cell.task_id(i) for i in bits(self.elig.mask)]}")
+
+    @property
+    def total_reward(self) -> float:
+        return sum(a.reward for a in self.attempts)
+
+    def rewards_by_operator(self) -> tuple[float, float]:
+        h = sum(a.reward for a in self.attempts if a.operator == HUMAN)
+        return h, sum(a.reward for a in self.attempts) - h
+
+
+def check_settings(product: Product, settings: CellSettings) -> list[Problem]:
+    """Problems that stop ``product`` from being run under ``settings`` (empty if none)."""
+    return completion_problems(product, settings.difficulty_weights, settings.thresholds)

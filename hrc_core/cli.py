@@ -1,0 +1,140 @@
+"""The command line (SPEC §6): ``python -m hrc_core COMMAND ...``.
+
+Exit 0 on success; 2 on bad input, with a message on stderr naming the row
+and column; 1 on an internal error. Progress goes to stderr, results to
+the files named and a short summary to stdout.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+from pathlib import Path
+
+from .cell import Cell
+from .errors import InputError
+from .plan import episode_plan
+from .policies import POLICIES, make_policy
+from .product import CLASS_NAMES, Thresholds, load_product
+from .rewards import PillarWeights
+from .settings import OUTCOME_MODELS, SKILLS, CellSettings
+
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class BadInput(Exception):
+    """A problem with what the user gave that is not a product/plan file problem."""
+
+
+def _cell_options(p: argparse.ArgumentParser, uncertainty: bool = True) -> None:
+    g = p.add_argument_group("what matters and who works")
+    g.add_argument("--economic", type=float, default=50, metavar="W", help="economic importance 0-100 (default 50)")
+    g.add_argument("--social", type=float, default=50, metavar="W", help="social importance 0-100 (default 50)")
+    g.add_argument("--environmental", type=float, default=50, metavar="W",
+                   help="environmental importance 0-100 (default 50)")
+    g.add_argument("--skill", choices=SKILLS, default="medium", help="the person's skill level (default medium)")
+    g.add_argument("--td1", type=float, default=14.9, help="difficulty threshold Low/Medium (default 14.9)")
+    g.add_argument("--td2", type=float, default=19.0, help="difficulty threshold Medium/High (default 19)")
+    g.add_argument("--tf1", type=float, default=1.0, help="feasibility threshold Low/Medium (default 1)")
+    g.add_argument("--tf2", type=float, default=5.0, help="feasibility threshold Medium/High (default 5)")
+    if uncertainty:
+        u = p.add_argument_group("uncertainty")
+        u.add_argument("--outcome-model", choices=OUTCOME_MODELS, default="crisp",
+                       help="crisp tables or the fuzzy environment (default crisp)")
+        u.add_argument("--variable-times", action="store_true", help="add random extra time to attempts")
+        u.add_argument("--failures", action="store_true", help="cobot attempts may fail")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m hrc_core",
+                                     description="Plan human-robot collaborative disassembly.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    v = sub.add_parser("validate", help="check a product CSV and summarise it")
+    v.add_argument("product", metavar="PRODUCT.csv")
+
+    s = sub.add_parser("simulate", help="play one episode with a built-in policy, no learning")
+    s.add_argument("product", metavar="PRODUCT.csv")
+    s.add_argument("--out", required=True, metavar="PLAN.json", help="where to write the plan (JSON)")
+    s.add_argument("--csv", metavar="PLAN.csv", help="also write the attempts as CSV")
+    s.add_argument("--policy", choices=POLICIES, default="greedy", help="random, greedy or fuzzy (default greedy)")
+    _cell_options(s)
+    return parser
+
+
+def settings_from_args(args) -> CellSettings:
+    try:
+        return CellSettings(
+            weights=PillarWeights(args.economic, args.social, args.environmental),
+            skill=args.skill,
+            thresholds=Thresholds(args.td1, args.td2, args.tf1, args.tf2),
+            outcome_model=getattr(args, "outcome_model", "crisp"),
+            variable_times=getattr(args, "variable_times", False),
+            failures=getattr(args, "failures", False),
+        )
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
+def write_text(path: str, text: str) -> None:
+    try:
+        Path(path).write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise BadInput(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def cmd_validate(args) -> int:
+    product = load_product(args.product)
+    cell = Cell(product)
+    counts = [sum(1 for c in cell.difficulty_class if c == k) for k in range(3)]
+    cobot = sum(cell.completes[1])
+    print(f"{product.name}: valid, {product.n} components, "
+          f"{'explicit precedence' if product.uses_precedence else f'{max(product.levels)} levels'}; "
+          f"difficulty " + ", ".join(f"{CLASS_NAMES[k]} {counts[k]}" for k in range(3))
+          + f"; the cobot can complete {cobot}")
+    return EXIT_OK
+
+
+def cmd_simulate(args) -> int:
+    product = load_product(args.product)
+    settings = settings_from_args(args)
+    cell = Cell(product, settings)
+    policy = make_policy(args.policy, cell, args.seed)
+    print(f"simulating {product.name} with the {args.policy} policy...", file=sys.stderr)
+    ep = cell.run(policy, seed=args.seed)
+    plan = episode_plan(ep, {"policy": args.policy, "exploration": "none", "episodes": 0, "seed": args.seed})
+    write_text(args.out, plan.to_json())
+    if args.csv:
+        write_text(args.csv, plan.to_csv(product))
+    k = plan.kpis
+    print(f"episode reward {k['episode_reward']:.2f}, makespan {k['makespan']:g}, "
+          f"{len(plan.attempts)} attempts, {k['cobot_tasks']} by the cobot -> {args.out}")
+    return EXIT_OK
+
+
+COMMANDS = {"validate": cmd_validate, "simulate": cmd_simulate}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except InputError as exc:
+        print(exc.report(), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BadInput as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERNAL
+    except Exception as exc:  # an internal error: say so briefly, details on request
+        print(f"internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if os.environ.get("HRC_DEBUG"):
+            traceback.print_exc()
+        else:
+            print("(set HRC_DEBUG=1 to see the traceback)", file=sys.stderr)
+        return EXIT_INTERNAL

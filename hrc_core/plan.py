@@ -1,0 +1,330 @@
+"""The plan (SPEC §5): its dataclass, the ``hrc-plan/1`` JSON both ways, a CSV export,
+the KPIs, and a validator that replays a plan through the cell's own rules.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import asdict, dataclass, field
+
+from .cell import COBOT, HUMAN, OPERATORS, Attempt, Cell, Episode
+from .errors import InputError, Problem
+from .product import Product
+from .settings import CellSettings
+
+SCHEMA = "hrc-plan/1"
+DECIDERS = ("rl", "fuzzy", "random", "greedy", "optimal", "person")
+OUTCOMES = ("done", "infeasible", "failed")
+KPI_KEYS = ("makespan", "total_time", "quality", "tool_changes", "cobot_tasks",
+            "human_hazardous", "human_ergonomic", "failures", "episode_reward")
+ATTEMPT_KEYS = ("task", "operator", "start", "end", "completed", "outcome", "quality",
+                "reward", "tool_change", "decided_by")
+TOLERANCE = 1e-6
+
+
+class PlanError(InputError):
+    """A plan file that cannot be read; ``.problems`` lists what is wrong."""
+
+    def __init__(self, problems, title: str = "the plan file was refused"):
+        super().__init__(problems, title)
+
+
+@dataclass
+class PlanAttempt:
+    """One attempt as written in a plan (ids are strings)."""
+
+    task: str
+    operator: str
+    start: float
+    end: float
+    completed: bool
+    outcome: str
+    quality: float
+    reward: float
+    tool_change: bool
+    decided_by: str
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+
+@dataclass
+class Plan:
+    """A plan: the product it is for, the settings, the attempts, the KPIs."""
+
+    product: dict
+    settings: dict
+    attempts: list[PlanAttempt]
+    kpis: dict
+    training: dict | None = None
+    schema: str = SCHEMA
+    extra: dict = field(default_factory=dict)
+
+    # ---------------------------------------------------------------- JSON
+    def to_dict(self) -> dict:
+        d = {"schema": self.schema, "product": self.product, "settings": self.settings,
+             "attempts": [asdict(a) for a in self.attempts], "kpis": self.kpis,
+             "training": self.training}
+        d.update(self.extra)
+        return d
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, text: str | bytes) -> "Plan":
+        try:
+            d = json.loads(text)
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise PlanError(Problem("", "", f"not a JSON file: {exc}")) from None
+        return cls.from_dict(d)
+
+    @classmethod
+    def from_dict(cls, d) -> "Plan":
+        problems = []
+        if not isinstance(d, dict):
+            raise PlanError(Problem("", "", "the JSON is not an object"))
+        if d.get("schema") != SCHEMA:
+            problems.append(Problem("", "schema", f"expected {SCHEMA!r}, got {d.get('schema')!r}"))
+        for key in ("product", "settings", "kpis"):
+            if not isinstance(d.get(key), dict):
+                problems.append(Problem("", key, "missing or not an object"))
+        raw = d.get("attempts")
+        if not isinstance(raw, list):
+            problems.append(Problem("", "attempts", "missing or not a list"))
+            raw = []
+        attempts = []
+        for k, a in enumerate(raw, start=1):
+            where = f"attempt {k}"
+            if not isinstance(a, dict):
+                problems.append(Problem(where, "", "not an object"))
+                continue
+            missing = [key for key in ATTEMPT_KEYS if key not in a]
+            if missing:
+                problems.extend(Problem(where, key, "missing") for key in missing)
+                continue
+            bad = False
+            for key in ("start", "end", "quality", "reward"):
+                v = a[key]
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    problems.append(Problem(where, key, f"must be a finite number, got {v!r}"))
+                    bad = True
+            for key in ("completed", "tool_change"):
+                if not isinstance(a[key], bool):
+                    problems.append(Problem(where, key, f"must be true or false, got {a[key]!r}"))
+                    bad = True
+            if a["operator"] not in OPERATORS:
+                problems.append(Problem(where, "operator", f"must be human or cobot, got {a['operator']!r}"))
+                bad = True
+            if a["outcome"] not in OUTCOMES:
+                problems.append(Problem(where, "outcome", f"must be one of {', '.join(OUTCOMES)}, got {a['outcome']!r}"))
+                bad = True
+            if a["decided_by"] not in DECIDERS:
+                problems.append(Problem(where, "decided_by", f"must be one of {', '.join(DECIDERS)}, got {a['decided_by']!r}"))
+                bad = True
+            if not bad:
+                attempts.append(PlanAttempt(task=str(a["task"]), operator=a["operator"],
+                                            start=float(a["start"]), end=float(a["end"]),
+                                            completed=a["completed"], outcome=a["outcome"],
+                                            quality=float(a["quality"]), reward=float(a["reward"]),
+                                            tool_change=a["tool_change"], decided_by=a["decided_by"]))
+        if problems:
+            raise PlanError(problems)
+        known = {"schema", "product", "settings", "attempts", "kpis", "training"}
+        return cls(product=d["product"], settings=d["settings"], attempts=attempts, kpis=d["kpis"],
+                   training=d.get("training"), extra={k: v for k, v in d.items() if k not in known})
+
+    # ---------------------------------------------------------------- CSV
+    def to_csv(self, product: Product | None = None) -> str:
+        """One row per attempt; text a spreadsheet would run as a formula is neutralised."""
+        names = {c.id: c.name for c in product.components} if product else {}
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["task", "name", "operator", "start", "end", "duration", "completed", "outcome",
+                    "quality", "reward", "tool_change", "decided_by"])
+        for a in self.attempts:
+            w.writerow([safe_cell(a.task), safe_cell(names.get(a.task, "")), a.operator, _num(a.start),
+                        _num(a.end), _num(a.duration), a.completed, a.outcome, _num(a.quality),
+                        _num(a.reward), a.tool_change, a.decided_by])
+        return buf.getvalue()
+
+
+def safe_cell(text: str) -> str:
+    """Neutralise a text cell that a spreadsheet would run as a formula."""
+    s = str(text)
+    return "'" + s if s[:1] in ("=", "+", "-", "@", "\t", "\r") else s
+
+
+def _num(v: float) -> str:
+    return f"{v:.10g}"
+
+
+# ---------------------------------------------------------------- building
+def compute_kpis(product: Product, attempts: list[PlanAttempt]) -> dict:
+    """The SPEC §5 KPIs over a plan's attempts."""
+    comps = {c.id: c for c in product.components}
+    person = sorted((a for a in attempts if a.operator == "human" and a.completed), key=lambda a: a.start)
+    changes, last = 0, None
+    for a in person:
+        tool = comps[a.task].tool if a.task in comps else None
+        if last is not None and tool != last:
+            changes += 1
+        last = tool
+    return {
+        "makespan": max((a.end for a in attempts), default=0.0),
+        "total_time": sum(a.end - a.start for a in attempts),
+        "quality": sum(a.quality for a in attempts if a.completed),
+        "tool_changes": changes,
+        "cobot_tasks": sum(1 for a in attempts if a.operator == "cobot" and a.completed),
+        "human_hazardous": sum(comps[a.task].hazardous for a in person if a.task in comps),
+        "human_ergonomic": sum(comps[a.task].ergonomic_risk for a in person if a.task in comps),
+        "failures": sum(1 for a in attempts if a.outcome == "failed"),
+        "episode_reward": sum(a.reward for a in attempts),
+    }
+
+
+def plan_attempts(cell: Cell, attempts: list[Attempt]) -> list[PlanAttempt]:
+    """The cell's attempt records as plan attempts, in order of start (the person first on ties)."""
+    ids = cell.product.ids
+    ordered = sorted(attempts, key=lambda a: (a.start, a.operator, a.end))
+    return [PlanAttempt(task=ids[a.task], operator=OPERATORS[a.operator], start=float(a.start),
+                        end=float(a.end), completed=bool(a.completed), outcome=a.outcome,
+                        quality=float(a.quality), reward=float(a.reward),
+                        tool_change=bool(a.tool_change), decided_by=a.decided_by) for a in ordered]
+
+
+def make_plan(cell: Cell, attempts: list[Attempt], run: dict | None = None,
+              training: dict | None = None) -> Plan:
+    """A plan from a cell and its attempts. ``run`` adds settings such as
+    ``exploration``, ``episodes``, ``seed``, ``policy`` (SPEC §5)."""
+    pa = plan_attempts(cell, attempts)
+    settings = cell.settings.to_dict()
+    settings.update(run or {})
+    p = cell.product
+    return Plan(product={"name": p.name, "sha256": p.sha256, "components": p.n},
+                settings=settings, attempts=pa, kpis=compute_kpis(p, pa), training=training)
+
+
+def episode_plan(ep: Episode, run: dict | None = None, training: dict | None = None) -> Plan:
+    return make_plan(ep.cell, ep.attempts, run, training)
+
+
+# ---------------------------------------------------------------- checking
+def validate_plan(plan: Plan, product: Product, check_durations: bool = True) -> list[Problem]:
+    """Every way ``plan`` is not a valid plan of ``product`` (SPEC §5); empty when valid.
+
+    The plan is replayed through the cell's own rules (:class:`Episode`):
+    eligibility at each start, no overlap, closures after infeasible or
+    failed attempts, rewards and tool changes, then the KPIs.
+    ``check_durations`` compares each duration with the outcome model (off
+    for logs of a real cell, whose times were measured).
+    """
+    problems: list[Problem] = []
+    if plan.product.get("components") != product.n:
+        problems.append(Problem("", "product.components",
+                                f"the plan has {plan.product.get('components')!r} components, the product {product.n}"))
+    if plan.product.get("sha256") != product.sha256:
+        problems.append(Problem("", "product.sha256", "the plan was made for another product file (sha256 differs)"))
+    try:
+        settings = CellSettings.from_dict(plan.settings)
+        cell = Cell(product, settings)
+    except (ValueError, TypeError, InputError) as exc:
+        return problems + [Problem("", "settings", f"cannot be used: {exc}")]
+    index = {c.id: i for i, c in enumerate(product.components)}
+
+    records = []
+    for k, a in enumerate(plan.attempts, start=1):
+        where = f"attempt {k}"
+        if a.task not in index:
+            problems.append(Problem(where, "task", f"unknown component {a.task!r}"))
+            continue
+        if a.end < a.start or a.start < 0:
+            problems.append(Problem(where, "end", f"ends at {a.end:g} before it starts at {a.start:g}"))
+            continue
+        if a.completed != (a.outcome == "done"):
+            problems.append(Problem(where, "completed", f"completed={a.completed} but outcome={a.outcome!r}"))
+            continue
+        records.append((k, a, index[a.task], OPERATORS.index(a.operator)))
+    if problems:
+        return problems
+
+    ep = cell.episode()
+    events = []
+    for k, a, i, op in records:
+        events.append((a.start, 1, op, k, a, i))
+        events.append((a.end, 0, op, k, a, i))
+    # at equal times, finishes come before starts, the person first
+    events.sort(key=lambda e: (e[0], e[1], e[2], e[3]))
+    expected: dict[int, Attempt] = {}
+    for time, kind, op, k, a, i in events:
+        where = f"attempt {k}"
+        ep.time = time
+        if kind == 1:
+            if k in expected:
+                continue
+            if ep.current[op] is not None:
+                problems.append(Problem(where, "start", f"the {a.operator} is still busy with task "
+                                        f"{cell.task_id(ep.current[op].task)} at {time:g}"))
+                continue
+            if not (ep.open_mask(op) & (1 << i)):
+                why = ("already completed" if ep.removed & (1 << i) else
+                       "in progress by the other operator" if ep.busy & (1 << i) else
+                       "closed to this operator after an earlier attempt" if ep.closed[op] & (1 << i) else
+                       "not eligible yet (precedence)")
+                problems.append(Problem(where, "start", f"task {a.task} cannot start at {time:g}: {why}"))
+                continue
+            problems += _check_outcome(cell, a, i, op, where, settings, check_durations)
+            exp = ep.resolve(op, i, a.completed, a.outcome, a.start, a.end, a.decided_by)
+            if a.tool_change != exp.tool_change:
+                problems.append(Problem(where, "tool_change", f"is {a.tool_change}, the sequence gives {exp.tool_change}"))
+            if not _close(a.reward, exp.reward):
+                problems.append(Problem(where, "reward", f"is {a.reward:g}, the model gives {exp.reward:g}"))
+            ep.begin(exp)
+            expected[k] = exp
+        elif k in expected:
+            ep.finish(op, expected[k])
+    if problems:
+        return problems
+    left = [cell.task_id(i) for i in range(cell.n) if not ep.removed & (1 << i)]
+    if left:
+        problems.append(Problem("", "attempts", f"{len(left)} component(s) never completed: {', '.join(left[:20])}"))
+    kpis = compute_kpis(product, plan.attempts)
+    for key in KPI_KEYS:
+        got = plan.kpis.get(key)
+        if not isinstance(got, (int, float)) or isinstance(got, bool) or not _close(got, kpis[key]):
+            problems.append(Problem("", f"kpis.{key}", f"is {got!r}, the attempts give {kpis[key]:g}"))
+    return problems
+
+
+def _check_outcome(cell: Cell, a: PlanAttempt, i: int, op: int, where: str, settings: CellSettings,
+                   check_durations: bool) -> list[Problem]:
+    out = []
+    can = cell.completes[op][i]
+    if a.outcome == "done" and not can:
+        out.append(Problem(where, "outcome", f"the {a.operator} cannot complete task {a.task} under these settings"))
+    elif a.outcome == "infeasible" and can:
+        out.append(Problem(where, "outcome", f"the {a.operator} completes task {a.task}: 'infeasible' is wrong"))
+    elif a.outcome == "failed" and (op != COBOT or not can or not settings.failures):
+        out.append(Problem(where, "outcome", "only a cobot attempt it can complete may fail, with failures on"))
+    if a.completed and not _close(a.quality, cell.quality[op][i]):
+        out.append(Problem(where, "quality", f"is {a.quality:g}, the model gives {cell.quality[op][i]:g}"))
+    if check_durations:
+        units = (a.end - a.start) / cell.scale[op][i]
+        extra = units - cell.units[op][i]
+        allowed = set(settings.time_variations) if settings.variable_times else {0}
+        if not any(_close(extra, x) for x in allowed):
+            out.append(Problem(where, "end", f"lasts {a.end - a.start:g}; the model gives "
+                               f"{cell.units[op][i] * cell.scale[op][i]:g}"
+                               + (" plus a time variation" if settings.variable_times else "")))
+    return out
+
+
+def _close(a: float, b: float) -> bool:
+    return abs(a - b) <= TOLERANCE * max(1.0, abs(a), abs(b))
+
+
+__all__ = ["Plan", "PlanAttempt", "PlanError", "SCHEMA", "compute_kpis", "make_plan", "episode_plan",
+           "validate_plan", "safe_cell", "KPI_KEYS", "HUMAN", "COBOT"]

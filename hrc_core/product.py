@@ -1,0 +1,587 @@
+"""A product: its component table, checked, and its graph (SPEC §1).
+
+``load_product`` reads the CSV form, refuses bad input with every problem
+listed (row id and column named), and returns a frozen :class:`Product`.
+Difficulty (eq. 4.5), the difficulty and feasibility classes (§2.1) and the
+eligibility rule (levels, Algorithm 1, or explicit precedence) live here too:
+they are facts about the product under a run's settings, and the simulator,
+the plan validator and the exact planner all ask this module for them.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import networkx as nx
+
+from .errors import InputError, Problem
+
+# ---------------------------------------------------------------- limits
+MAX_BYTES = 2_000_000
+"""Largest product file accepted, in bytes (a 2,000-row table is ~300 kB)."""
+MAX_ROWS = 2_000
+"""Most components a product may have."""
+MAX_ID_LENGTH = 64
+"""Longest id or tool label accepted."""
+
+# ---------------------------------------------------------------- columns
+NUMBER_COLUMNS = ("strength", "weight", "size", "positioning", "accessibility",
+                  "liaison_score", "liaison_property",
+                  "human_feasibility", "cobot_feasibility")
+BINARY_COLUMNS = ("destructive", "hazardous", "origin")
+REQUIRED_COLUMNS = ("id", "strength", "weight", "size", "positioning", "accessibility",
+                    "destructive", "liaison_score", "liaison_property", "hazardous",
+                    "ergonomic_risk", "human_feasibility", "cobot_feasibility", "tool",
+                    "connections", "origin")
+OPTIONAL_COLUMNS = ("name", "predecessors", "human_time", "cobot_time")
+ALL_COLUMNS = REQUIRED_COLUMNS[:1] + ("name",) + REQUIRED_COLUMNS[1:] + OPTIONAL_COLUMNS[1:]
+ERGONOMIC_LEVELS = {"low": 0.0, "medium": 0.5, "high": 1.0}
+ERGONOMIC_LABELS = {0.0: "Low", 0.5: "Medium", 1.0: "High"}
+
+
+class ProductError(InputError):
+    """A product file that breaks a rule of SPEC §1; ``.problems`` lists them all."""
+
+    def __init__(self, problems, title: str = "the product was refused"):
+        super().__init__(problems, title)
+
+
+# ---------------------------------------------------------------- settings that shape a product
+@dataclass(frozen=True)
+class DifficultyWeights:
+    """The w1..w7 of eq. 4.5; all 1 by default."""
+
+    strength: float = 1.0
+    weight: float = 1.0
+    size: float = 1.0
+    destructive: float = 1.0
+    positioning: float = 1.0
+    accessibility: float = 1.0
+    liaison: float = 1.0
+
+    def __post_init__(self):
+        for name, value in self.__dict__.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"difficulty weight {name!r} must be a finite number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Class boundaries of §2.1 (defaults from §7.6)."""
+
+    TD1: float = 14.9
+    TD2: float = 19.0
+    TF1: float = 1.0
+    TF2: float = 5.0
+
+    def __post_init__(self):
+        for name, value in self.__dict__.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"threshold {name} must be a finite number, got {value!r}")
+        if self.TD1 > self.TD2:
+            raise ValueError(f"threshold TD1 ({self.TD1}) must not exceed TD2 ({self.TD2})")
+        if self.TF1 > self.TF2:
+            raise ValueError(f"threshold TF1 ({self.TF1}) must not exceed TF2 ({self.TF2})")
+
+
+LOW, MEDIUM, HIGH = 0, 1, 2
+CLASS_NAMES = ("Low", "Medium", "High")
+
+
+def classify(value: float, lower: float, upper: float) -> int:
+    """Low if value < lower, Medium if lower <= value < upper, High otherwise."""
+    return LOW if value < lower else (MEDIUM if value < upper else HIGH)
+
+
+# ---------------------------------------------------------------- the product
+@dataclass(frozen=True)
+class Component:
+    """One row of the component table, checked."""
+
+    id: str
+    name: str
+    strength: float
+    weight: float
+    size: float
+    positioning: float
+    accessibility: float
+    destructive: int
+    liaison_score: float
+    liaison_property: float
+    hazardous: int
+    ergonomic_risk: float
+    human_feasibility: float
+    cobot_feasibility: float
+    tool: str
+    connections: tuple[str, ...]
+    origin: bool
+    predecessors: tuple[str, ...] = ()
+    human_time: float | None = None
+    cobot_time: float | None = None
+    extra: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def ergonomic_label(self) -> str:
+        return ERGONOMIC_LABELS[self.ergonomic_risk]
+
+
+@dataclass(frozen=True)
+class Product:
+    """A validated product. Build it with :func:`load_product` or :func:`parse_product`."""
+
+    name: str
+    components: tuple[Component, ...]
+    sha256: str
+    columns: tuple[str, ...]
+    graph: nx.Graph = field(compare=False, repr=False)
+    levels: tuple[int, ...] = field(compare=False, repr=False)
+    uses_precedence: bool = False
+
+    @property
+    def n(self) -> int:
+        return len(self.components)
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(c.id for c in self.components)
+
+    def index(self, component_id: str) -> int:
+        """The position of a component, by id (ids are strings)."""
+        try:
+            return self._index[str(component_id)]
+        except KeyError:
+            raise KeyError(f"unknown component id {component_id!r}") from None
+
+    @property
+    def _index(self) -> dict[str, int]:
+        cached = self.__dict__.get("_index_cache")
+        if cached is None:
+            cached = {c.id: i for i, c in enumerate(self.components)}
+            object.__setattr__(self, "_index_cache", cached)
+        return cached
+
+    @property
+    def degrees(self) -> tuple[int, ...]:
+        return tuple(self.graph.degree(c.id) for c in self.components)
+
+    @property
+    def has_nominal_times(self) -> bool:
+        return self.components[0].human_time is not None
+
+    def difficulties(self, weights: DifficultyWeights = DifficultyWeights()) -> tuple[float, ...]:
+        """d_i of eq. 4.5 for every component."""
+        w = weights
+        return tuple(
+            w.strength * c.strength + w.weight * c.weight + w.size * c.size
+            + w.destructive * c.destructive + w.positioning * c.positioning
+            + w.accessibility * c.accessibility
+            + w.liaison * (c.liaison_score * c.liaison_property * deg)
+            for c, deg in zip(self.components, self.degrees))
+
+    def to_csv(self) -> str:
+        """The product in its CSV form (the columns it was read with, extras kept)."""
+        return product_csv(self)
+
+
+def difficulty_classes(product: Product, weights: DifficultyWeights, th: Thresholds) -> tuple[int, ...]:
+    return tuple(classify(d, th.TD1, th.TD2) for d in product.difficulties(weights))
+
+
+def completable(product: Product, weights: DifficultyWeights, th: Thresholds) -> tuple[tuple[bool, bool], ...]:
+    """For each component: (the person can complete it, the cobot can complete it).
+
+    The person completes any task whose human feasibility is not Low (Table
+    4.5); the cobot one whose cobot feasibility is not Low and whose difficulty
+    is not High (Tables 4.5, 7.4).
+    """
+    dcls = difficulty_classes(product, weights, th)
+    return tuple((classify(c.human_feasibility, th.TF1, th.TF2) != LOW,
+                  classify(c.cobot_feasibility, th.TF1, th.TF2) != LOW and dc != HIGH)
+                 for c, dc in zip(product.components, dcls))
+
+
+def completion_problems(product: Product, weights: DifficultyWeights = DifficultyWeights(),
+                        th: Thresholds = Thresholds()) -> list[Problem]:
+    """Tasks that no operator can be relied on to complete (SPEC §3).
+
+    A task the person cannot complete must be one the cobot completes *and*
+    of Low difficulty: the cobot works only while an eligible task of Low
+    difficulty is open to it (Algorithm 2), so a Medium task left to the
+    cobot alone could wait for ever once it is the last one eligible.
+    """
+    problems = []
+    dcls = difficulty_classes(product, weights, th)
+    for c, (human, cobot), dc in zip(product.components, completable(product, weights, th), dcls):
+        if human:
+            continue
+        if not cobot:
+            why = ("its difficulty is High" if dc == HIGH
+                   else f"its cobot_feasibility {c.cobot_feasibility:g} is Low (< TF1 = {th.TF1:g})")
+            problems.append(Problem(c.id, "human_feasibility",
+                                    f"no operator can complete this task: human_feasibility "
+                                    f"{c.human_feasibility:g} is Low (< TF1 = {th.TF1:g}) and, for the cobot, {why}"))
+        elif dc != LOW:
+            problems.append(Problem(c.id, "human_feasibility",
+                                    f"only the cobot can complete this task (human_feasibility "
+                                    f"{c.human_feasibility:g} < TF1 = {th.TF1:g}), but its difficulty is "
+                                    f"{CLASS_NAMES[dc]} and the cobot only works while a Low-difficulty task "
+                                    "is open to it, so the task could be left undone"))
+    return problems
+
+
+# ---------------------------------------------------------------- eligibility
+class Eligibility:
+    """Which components may be taken next, given those removed (SPEC §1.2, §1.3).
+
+    Components are bits of Python ints (bit i = component i). ``reset`` then
+    ``remove(i)`` as components come off; ``mask`` is the set of eligible
+    components that are not removed (tasks in progress are the caller's).
+    """
+
+    __slots__ = ("n", "precedence", "level_masks", "neighbours", "pred_count",
+                 "successors", "removed", "touched", "level", "ready", "_full", "_counts")
+
+    def __init__(self, product: Product):
+        n = product.n
+        self.n = n
+        self.precedence = product.uses_precedence
+        idx = product._index
+        self.neighbours = [0] * n
+        for i, c in enumerate(product.components):
+            for nb in product.graph.neighbors(c.id):
+                self.neighbours[i] |= 1 << idx[nb]
+        top = max(product.levels)
+        self.level_masks = [0] * (top + 2)
+        for i, lv in enumerate(product.levels):
+            self.level_masks[lv] |= 1 << i
+        self.pred_count = [len(set(c.predecessors)) for c in product.components]
+        self.successors = [[] for _ in range(n)]
+        for i, c in enumerate(product.components):
+            for p in set(c.predecessors):
+                self.successors[idx[p]].append(i)
+        self._full = (1 << n) - 1
+        self.reset()
+
+    def reset(self) -> None:
+        self.removed = 0
+        self.touched = 0
+        self.level = len(self.level_masks) - 2
+        self.ready = sum(1 << i for i, k in enumerate(self.pred_count) if k == 0)
+        self._counts = None
+
+    def remove(self, i: int) -> None:
+        bit = 1 << i
+        if self.removed & bit:
+            raise ValueError(f"component {i} removed twice")
+        self.removed |= bit
+        if self.precedence:
+            if self._counts is None:
+                self._counts = list(self.pred_count)
+            for j in self.successors[i]:
+                self._counts[j] -= 1
+                if self._counts[j] == 0:
+                    self.ready |= 1 << j
+        else:
+            self.touched |= self.neighbours[i]
+            while self.level > 0 and not (self.level_masks[self.level] & ~self.removed):
+                self.level -= 1
+
+    @property
+    def done(self) -> bool:
+        return self.removed == self._full
+
+    @property
+    def mask(self) -> int:
+        if self.precedence:
+            return self.ready & ~self.removed
+        L = self.level
+        if L <= 0:
+            return 0
+        return (self.level_masks[L] | (self.level_masks[L - 1] & self.touched)) & ~self.removed
+
+
+def bits(mask: int) -> list[int]:
+    """The indices of the set bits of ``mask``, ascending."""
+    out = []
+    while mask:
+        low = mask & -mask
+        out.append(low.bit_length() - 1)
+        mask ^= low
+    return out
+
+
+# ---------------------------------------------------------------- reading
+def load_product(source, name: str | None = None) -> Product:
+    """Read and check a product CSV from a path or its bytes.
+
+    Raises :class:`ProductError` listing every problem found.
+    """
+    if isinstance(source, (bytes, bytearray)):
+        data = bytes(source)
+        name = name or "product"
+    else:
+        path = Path(source)
+        name = name or path.stem
+        try:
+            size = path.stat().st_size
+        except OSError as exc:
+            raise ProductError(Problem("", "", f"cannot read {path.name}: {exc.strerror or exc}")) from None
+        if size > MAX_BYTES:
+            raise ProductError(Problem("", "", f"the file is {size:,} bytes; the limit is {MAX_BYTES:,} bytes"))
+        data = path.read_bytes()
+    return parse_product(data, name)
+
+
+def parse_product(data: bytes, name: str = "product") -> Product:
+    """Check a product CSV's bytes and build the :class:`Product` (SPEC §1)."""
+    rows, header = _read_table(data)
+    problems: list[Problem] = []
+    header_set = set(header)
+    missing = [c for c in REQUIRED_COLUMNS if c not in header_set]
+    for col in missing:
+        near = [h for h in header if h.strip().lower() == col]
+        hint = f" (found {near[0]!r}: names are exact and lower case)" if near else ""
+        problems.append(Problem("", col, f"required column is missing{hint}"))
+    if ("human_time" in header_set) != ("cobot_time" in header_set):
+        have = "human_time" if "human_time" in header_set else "cobot_time"
+        other = "cobot_time" if have == "human_time" else "human_time"
+        problems.append(Problem("", other, f"column {have!r} is present, so {other!r} must be too "
+                                "(nominal times come in pairs)"))
+    if missing:
+        raise ProductError(problems)
+
+    ids: list[str] = []
+    seen: dict[str, int] = {}
+    for k, row in enumerate(rows, start=1):
+        rid = row.get("id", "").strip()
+        label = rid or f"row {k}"
+        if not rid:
+            problems.append(Problem(label, "id", "the id is empty"))
+        elif len(rid) > MAX_ID_LENGTH:
+            problems.append(Problem(f"row {k}", "id", f"the id is longer than {MAX_ID_LENGTH} characters"))
+        elif ";" in rid:
+            problems.append(Problem(label, "id", "an id may not contain ';'"))
+        elif rid in seen:
+            problems.append(Problem(rid, "id", f"duplicate id (rows {seen[rid]} and {k})"))
+        else:
+            seen[rid] = k
+        ids.append(label)
+    known = set(seen)
+
+    comps = []
+    has_pred_col = "predecessors" in header_set
+    has_times = "human_time" in header_set and "cobot_time" in header_set
+    extras = [h for h in header if h not in ALL_COLUMNS]
+    for row, rid in zip(rows, ids):
+        p0 = len(problems)
+        vals: dict = {}
+        for col in NUMBER_COLUMNS:
+            vals[col] = _number(row[col], rid, col, problems, minimum=0.0)
+        lp = vals["liaison_property"]
+        if lp is not None and not (1.0 <= lp <= 2.0):
+            problems.append(Problem(rid, "liaison_property", f"must be between 1 and 2, got {row['liaison_property'].strip()!r}"))
+        for col in BINARY_COLUMNS:
+            vals[col] = _binary(row[col], rid, col, problems)
+        vals["ergonomic_risk"] = _ergonomic(row["ergonomic_risk"], rid, problems)
+        tool = row["tool"].strip()
+        if not tool:
+            problems.append(Problem(rid, "tool", "the tool is empty (every task needs one tool)"))
+        elif len(tool) > MAX_ID_LENGTH:
+            problems.append(Problem(rid, "tool", f"longer than {MAX_ID_LENGTH} characters"))
+        vals["connections"] = _id_list(row["connections"], rid, "connections", known, problems)
+        vals["predecessors"] = (_id_list(row["predecessors"], rid, "predecessors", known, problems)
+                                if has_pred_col else ())
+        times = (None, None)
+        if has_times:
+            times = tuple(_number(row[col], rid, col, problems, minimum=0.0, positive=True)
+                          for col in ("human_time", "cobot_time"))
+        if len(problems) == p0:
+            comps.append(Component(
+                id=rid, name=row.get("name", "").strip() or rid,
+                strength=vals["strength"], weight=vals["weight"], size=vals["size"],
+                positioning=vals["positioning"], accessibility=vals["accessibility"],
+                destructive=vals["destructive"], liaison_score=vals["liaison_score"],
+                liaison_property=vals["liaison_property"], hazardous=vals["hazardous"],
+                ergonomic_risk=vals["ergonomic_risk"], human_feasibility=vals["human_feasibility"],
+                cobot_feasibility=vals["cobot_feasibility"], tool=tool,
+                connections=vals["connections"], origin=bool(vals["origin"]),
+                predecessors=vals["predecessors"], human_time=times[0], cobot_time=times[1],
+                extra={h: row[h] for h in extras}))
+    origins = [r for r, row in zip(ids, rows) if row["origin"].strip() in ("1", "1.0")]
+    if not origins:
+        problems.append(Problem("", "origin", "no row has origin = 1: exactly one component must be the base"))
+    elif len(origins) > 1:
+        problems.append(Problem(origins[1], "origin",
+                                f"several rows have origin = 1 ({', '.join(origins[:10])}); exactly one must"))
+    if problems:
+        raise ProductError(problems)
+
+    graph = nx.Graph()
+    graph.add_nodes_from(c.id for c in comps)
+    for c in comps:
+        graph.add_edges_from((c.id, other) for other in c.connections)
+    origin = next(c.id for c in comps if c.origin)
+    dist = nx.single_source_shortest_path_length(graph, origin)
+    for c in comps:
+        if c.id not in dist:
+            problems.append(Problem(c.id, "connections",
+                                    f"not reachable from the origin {origin!r} through the connections"))
+    uses_precedence = has_pred_col and any(c.predecessors for c in comps)
+    if uses_precedence:
+        dag = nx.DiGraph()
+        dag.add_nodes_from(c.id for c in comps)
+        dag.add_edges_from((p, c.id) for c in comps for p in c.predecessors)
+        for cycle in list(nx.simple_cycles(dag))[:10]:
+            problems.append(Problem(cycle[0], "predecessors",
+                                    "precedence cycle: " + " -> ".join(cycle + [cycle[0]])))
+    if problems:
+        raise ProductError(problems)
+
+    product = Product(name=name, components=tuple(comps), sha256=hashlib.sha256(data).hexdigest(),
+                      columns=tuple(header), graph=graph,
+                      levels=tuple(1 + dist[c.id] for c in comps), uses_precedence=uses_precedence)
+    problems = completion_problems(product)
+    if problems:
+        raise ProductError(problems)
+    return product
+
+
+def _read_table(data: bytes) -> tuple[list[dict], list[str]]:
+    if len(data) > MAX_BYTES:
+        raise ProductError(Problem("", "", f"the file is {len(data):,} bytes; the limit is {MAX_BYTES:,} bytes"))
+    if not data.strip():
+        raise ProductError(Problem("", "", "the file is empty: expected a CSV with a header row and one row per component"))
+    if b"\x00" in data:
+        raise ProductError(Problem("", "", "this is not a CSV file (it contains binary data)"))
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ProductError(Problem("", "", f"the file is not UTF-8 text (bad byte at line {line}); "
+                                   "save it as 'CSV UTF-8'")) from None
+    try:
+        table = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise ProductError(Problem("", "", f"this is not a readable CSV file: {exc}")) from None
+    table = [r for r in table if any(cell.strip() for cell in r)]
+    header = [h.strip() for h in table[0]]
+    if len(header) < 2:
+        raise ProductError(Problem("", "", "this does not look like a CSV file: the first line has no "
+                                   "comma-separated column names"))
+    dupes = sorted({h for h in header if header.count(h) > 1})
+    if dupes:
+        raise ProductError([Problem("", h, "the column appears more than once") for h in dupes])
+    body = table[1:]
+    if not body:
+        raise ProductError(Problem("", "", "the file has a header but no component rows"))
+    if len(body) > MAX_ROWS:
+        raise ProductError(Problem("", "", f"the file has {len(body):,} component rows; the limit is {MAX_ROWS:,}"))
+    rows, problems = [], []
+    for k, r in enumerate(body, start=1):
+        if len(r) != len(header):
+            rid = r[header.index("id")].strip() if "id" in header and len(r) > header.index("id") else ""
+            problems.append(Problem(rid or f"row {k}", "",
+                                    f"the row has {len(r)} fields but the header has {len(header)}"))
+            continue
+        rows.append(dict(zip(header, r)))
+    if problems:
+        raise ProductError(problems)
+    return rows, header
+
+
+def _number(text: str, rid: str, col: str, problems: list, minimum: float | None = None,
+            positive: bool = False) -> float | None:
+    s = text.strip()
+    if not s:
+        problems.append(Problem(rid, col, "the value is empty; a number is needed"))
+        return None
+    try:
+        v = float(s)
+    except ValueError:
+        problems.append(Problem(rid, col, f"{s!r} is not a number"))
+        return None
+    if not math.isfinite(v):
+        problems.append(Problem(rid, col, f"{s!r} is not a finite number"))
+        return None
+    if positive and v <= 0:
+        problems.append(Problem(rid, col, f"must be greater than 0, got {s}"))
+        return None
+    if minimum is not None and v < minimum:
+        problems.append(Problem(rid, col, f"must not be negative, got {s}"))
+        return None
+    return v
+
+
+def _binary(text: str, rid: str, col: str, problems: list) -> int | None:
+    s = text.strip()
+    if s in ("0", "0.0"):
+        return 0
+    if s in ("1", "1.0"):
+        return 1
+    problems.append(Problem(rid, col, f"must be 0 or 1, got {s!r}" if s else "the value is empty; 0 or 1 is needed"))
+    return None
+
+
+def _ergonomic(text: str, rid: str, problems: list) -> float | None:
+    s = text.strip()
+    if s.lower() in ERGONOMIC_LEVELS:
+        return ERGONOMIC_LEVELS[s.lower()]
+    try:
+        v = float(s)
+    except ValueError:
+        v = None
+    if v in (0.0, 0.5, 1.0):
+        return float(v)
+    problems.append(Problem(rid, "ergonomic_risk", f"must be Low, Medium or High (or 0, 0.5, 1), got {s!r}"))
+    return None
+
+
+def _id_list(text: str, rid: str, col: str, known: set, problems: list) -> tuple[str, ...]:
+    out = []
+    for part in text.split(";"):
+        ref = part.strip()
+        if not ref:
+            continue
+        if ref not in known:
+            problems.append(Problem(rid, col, f"unknown id {ref!r}"))
+        elif ref == rid:
+            problems.append(Problem(rid, col, "a component cannot refer to itself"))
+        elif ref not in out:
+            out.append(ref)
+    return tuple(out)
+
+
+# ---------------------------------------------------------------- writing
+def _fmt(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:g}" if v == int(v) or abs(v) >= 1e-4 else repr(v)
+    return str(v)
+
+
+def product_csv(product: Product) -> str:
+    """The CSV form of a product: its own columns, extras kept, labels for ergonomic risk."""
+    buf = io.StringIO()
+    cols = list(product.columns)
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for c in product.components:
+        row = []
+        for col in cols:
+            if col in ("connections", "predecessors"):
+                row.append(";".join(getattr(c, col)))
+            elif col == "ergonomic_risk":
+                row.append(c.ergonomic_label)
+            elif col == "origin":
+                row.append("1" if c.origin else "0")
+            elif col in c.extra:
+                row.append(c.extra[col])
+            else:
+                row.append(_fmt(getattr(c, col)))
+        w.writerow(row)
+    return buf.getvalue()

@@ -1,0 +1,118 @@
+"""The settings of one cell run: who works, what matters, what can go wrong.
+
+:class:`CellSettings` is what the simulator needs; training and the command
+line add their own fields next to it in the plan file (SPEC §5 ``settings``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+from .product import DifficultyWeights, Thresholds
+from .rewards import Alphas, PillarWeights, alphas_from_weights
+
+SKILLS = ("acceptable", "medium", "high")
+OUTCOME_MODELS = ("crisp", "fuzzy")
+DEFAULT_TIME_VARIATIONS = (0,) * 46 + (1, 2, 3, 4)
+"""Chapter 5's vector (eq. 5.20): 46 zeros and 1, 2, 3, 4, in table time units."""
+
+FAILURE_THETA = 0.25
+"""Default θ of the cobot failure rule ``u · d_i / f_i > θ``, ``u ~ Beta(0.2, 4)``.
+
+Chosen so that on the electric meter, under the default settings, about one
+cobot attempt in ten fails: ``benchmarks/failure_rate.py`` prints the rate
+for the attempts the greedy policy gives the cobot.
+"""
+
+
+@dataclass(frozen=True)
+class CellSettings:
+    """Everything that decides how an attempt turns out and what it earns."""
+
+    weights: PillarWeights = PillarWeights()
+    """Economic, social and environmental importance, 0–100 each."""
+    skill: str = "medium"
+    """The person's skill level: acceptable, medium or high (§4.4.2)."""
+    thresholds: Thresholds = Thresholds()
+    """TD1, TD2, TF1, TF2 (§2.1)."""
+    difficulty_weights: DifficultyWeights = DifficultyWeights()
+    """w1..w7 of eq. 4.5."""
+    outcome_model: str = "crisp"
+    """``crisp`` (tables of §2.2) or ``fuzzy`` (a FIS gives time and quality, §5.5.2)."""
+    variable_times: bool = False
+    """Add a ``T_var`` drawn from ``time_variations`` to every attempt (§3.1)."""
+    time_variations: tuple[float, ...] = DEFAULT_TIME_VARIATIONS
+    """The vector ``T_var`` is drawn from, uniformly, in table time units."""
+    failures: bool = False
+    """Cobot attempts may fail (§7.5.5)."""
+    failure_a: float = 0.2
+    """Beta distribution ``a`` of the failure draw."""
+    failure_b: float = 4.0
+    """Beta distribution ``b`` of the failure draw."""
+    failure_theta: float = FAILURE_THETA
+    """The attempt fails when ``u · d / f > θ``."""
+    alphas_override: Alphas | None = field(default=None)
+    """Use these α instead of the ones the importances give (research use)."""
+
+    def __post_init__(self):
+        if self.skill not in SKILLS:
+            raise ValueError(f"skill must be one of {', '.join(SKILLS)}, got {self.skill!r}")
+        if self.outcome_model not in OUTCOME_MODELS:
+            raise ValueError(f"outcome model must be crisp or fuzzy, got {self.outcome_model!r}")
+        tv = tuple(self.time_variations)
+        if not tv or any(not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0) for x in tv):
+            raise ValueError("time variations must be a non-empty list of numbers >= 0")
+        object.__setattr__(self, "time_variations", tv)
+        for name in ("failure_a", "failure_b", "failure_theta"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a number > 0, got {v!r}")
+
+    @property
+    def alphas(self) -> Alphas:
+        return self.alphas_override or alphas_from_weights(self.weights)
+
+    def replace(self, **changes) -> "CellSettings":
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The SPEC §5 keys, then this project's extensions."""
+        th = self.thresholds
+        return {
+            "weights": self.weights.to_dict(),
+            "alphas": {k: round(v, 12) for k, v in self.alphas.to_dict().items()},
+            "skill": self.skill,
+            "thresholds": {"TD1": th.TD1, "TD2": th.TD2, "TF1": th.TF1, "TF2": th.TF2},
+            "outcome_model": self.outcome_model,
+            "variable_times": self.variable_times,
+            "failures": self.failures,
+            "difficulty_weights": {f.name: getattr(self.difficulty_weights, f.name)
+                                   for f in fields(DifficultyWeights)},
+            "time_variations": list(self.time_variations),
+            "failure": {"a": self.failure_a, "b": self.failure_b, "theta": self.failure_theta},
+            "alphas_override": self.alphas_override is not None,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "CellSettings":
+        """Read the ``settings`` of a plan file (unknown keys ignored)."""
+        w = d.get("weights", {})
+        th = d.get("thresholds", {})
+        fail = d.get("failure", {})
+        kwargs = dict(
+            weights=PillarWeights(**{k: float(w[k]) for k in ("economic", "social", "environmental") if k in w}),
+            skill=d.get("skill", "medium"),
+            thresholds=Thresholds(**{k: float(th[k]) for k in ("TD1", "TD2", "TF1", "TF2") if k in th}),
+            difficulty_weights=DifficultyWeights(**{k: float(v) for k, v in d.get("difficulty_weights", {}).items()}),
+            outcome_model=d.get("outcome_model", "crisp"),
+            variable_times=bool(d.get("variable_times", False)),
+            failures=bool(d.get("failures", False)),
+        )
+        if "time_variations" in d:
+            kwargs["time_variations"] = tuple(d["time_variations"])
+        for key, name in (("a", "failure_a"), ("b", "failure_b"), ("theta", "failure_theta")):
+            if key in fail:
+                kwargs[name] = float(fail[key])
+        if d.get("alphas_override") and "alphas" in d:
+            kwargs["alphas_override"] = Alphas(**{k: float(v) for k, v in d["alphas"].items()})
+        return cls(**kwargs)

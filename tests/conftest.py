@@ -1,0 +1,47 @@
+"""Shared test helpers: a small valid product and ways to break it."""
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
+
+HEADER = ["id", "name", "strength", "weight", "size", "positioning", "accessibility", "destructive",
+          "liaison_score", "liaison_property", "hazardous", "ergonomic_risk", "human_feasibility",
+          "cobot_feasibility", "tool", "connections", "origin"]
+# difficulty = 7.2 + 2.4 * degree: base 12.0, cover 12.0, screw 9.6, pcb 9.6 (all Low)
+MINI_ROWS = [
+    ["1", "base", "1", "2", "2", "1.2", "1", "0", "2", "1.2", "0", "Low", "10", "0", "A", "2;3", "1"],
+    ["2", "cover", "1", "2", "2", "1.2", "1", "0", "2", "1.2", "0", "Low", "10", "10", "A", "1;4", "0"],
+    ["3", "screw", "1", "2", "2", "1.2", "1", "0", "2", "1.2", "1", "Medium", "10", "10", "B", "1", "0"],
+    ["4", "pcb", "1", "2", "2", "1.2", "1", "0", "2", "1.2", "0", "High", "10", "10", "B", "2", "0"],
+]
+
+
+def csv_bytes(rows, header=None) -> bytes:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header or HEADER)
+    w.writerows(rows)
+    return buf.getvalue().encode("utf-8")
+
+
+def mini_rows():
+    return [list(r) for r in MINI_ROWS]
+
+
+def set_cell(rows, row_id, column, value, header=None):
+    header = header or HEADER
+    for r in rows:
+        if r[0] == row_id:
+            r[header.index(column)] = value
+    return rows
+
+
+@pytest.fixture
+def mini_bytes() -> bytes:
+    return csv_bytes(MINI_ROWS)

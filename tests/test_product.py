@@ -1,0 +1,284 @@
+"""Product loading and validation (SPEC §1): one test per kind of bad input."""
+from __future__ import annotations
+
+import pytest
+
+from conftest import FIXTURES, HEADER, csv_bytes, mini_rows, set_cell
+from hrc_core.product import (MAX_BYTES, MAX_ROWS, DifficultyWeights, Eligibility, ProductError,
+                              Thresholds, bits, difficulty_classes, load_product, parse_product)
+
+
+def problems_of(data: bytes):
+    with pytest.raises(ProductError) as info:
+        parse_product(data)
+    return info.value.problems
+
+
+def has(problems, row_id, column, text=""):
+    return any(p.id == row_id and p.column == column and text in p.message for p in problems)
+
+
+def test_mini_product_loads(mini_bytes):
+    p = parse_product(mini_bytes, "mini")
+    assert p.ids == ("1", "2", "3", "4")
+    assert p.levels == (1, 2, 2, 3)
+    assert p.degrees == (2, 2, 1, 1)
+    assert p.difficulties() == pytest.approx((12.0, 12.0, 9.6, 9.6))
+    assert [c.ergonomic_risk for c in p.components] == [0.0, 0.0, 0.5, 1.0]
+    assert len(p.sha256) == 64
+
+
+def test_difficulty_weights_apply(mini_bytes):
+    p = parse_product(mini_bytes)
+    w = DifficultyWeights(liaison=0.0, strength=2.0)
+    assert p.difficulties(w)[0] == pytest.approx(2 * 1 + 2 + 2 + 0 + 1.2 + 1)
+
+
+def test_round_trip_csv_keeps_extras(mini_bytes):
+    header = HEADER + ["notes"]
+    rows = [r + ["=cmd"] for r in mini_rows()]
+    p = parse_product(csv_bytes(rows, header))
+    again = parse_product(p.to_csv().encode())
+    assert again.components == p.components
+    assert again.components[0].extra == {"notes": "=cmd"}
+
+
+def test_missing_columns():
+    header = [h for h in HEADER if h not in ("strength", "tool")]
+    rows = [[v for h, v in zip(HEADER, r) if h in header] for r in mini_rows()]
+    probs = problems_of(csv_bytes(rows, header))
+    assert has(probs, "", "strength", "missing") and has(probs, "", "tool", "missing")
+
+
+def test_column_names_are_exact_and_hint_given():
+    header = ["Strength" if h == "strength" else h for h in HEADER]
+    probs = problems_of(csv_bytes(mini_rows(), header))
+    assert has(probs, "", "strength", "'Strength'")
+
+
+def test_text_in_number():
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "3", "weight", "heavy")))
+    assert has(probs, "3", "weight", "not a number")
+
+
+@pytest.mark.parametrize("value", ["nan", "NaN", "inf", "-inf"])
+def test_nan_and_inf(value):
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "2", "size", value)))
+    assert has(probs, "2", "size", "finite")
+
+
+def test_empty_number():
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "2", "positioning", " ")))
+    assert has(probs, "2", "positioning", "empty")
+
+
+def test_negative():
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "4", "strength", "-1")))
+    assert has(probs, "4", "strength", "negative")
+
+
+@pytest.mark.parametrize("column,value,text", [("liaison_property", "3", "between 1 and 2"),
+                                               ("liaison_property", "0.5", "between 1 and 2"),
+                                               ("destructive", "2", "0 or 1"),
+                                               ("hazardous", "yes", "0 or 1"),
+                                               ("origin", "0.5", "0 or 1")])
+def test_out_of_range(column, value, text):
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "3", column, value)))
+    assert has(probs, "3", column, text)
+
+
+def test_unknown_label():
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "2", "ergonomic_risk", "Extreme")))
+    assert has(probs, "2", "ergonomic_risk", "Low, Medium or High")
+
+
+def test_ergonomic_numbers_accepted():
+    rows = set_cell(mini_rows(), "2", "ergonomic_risk", "0.5")
+    rows = set_cell(rows, "3", "ergonomic_risk", "high")
+    p = parse_product(csv_bytes(rows))
+    assert [c.ergonomic_risk for c in p.components] == [0.0, 0.5, 1.0, 1.0]
+
+
+def test_duplicate_ids():
+    rows = mini_rows()
+    rows[3][0] = "3"
+    probs = problems_of(csv_bytes(rows))
+    assert has(probs, "3", "id", "duplicate")
+
+
+def test_empty_id():
+    rows = mini_rows()
+    rows[2][0] = ""
+    probs = problems_of(csv_bytes(rows))
+    assert has(probs, "row 3", "id", "empty")
+
+
+def test_unknown_id_in_connections():
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "4", "connections", "2;99")))
+    assert has(probs, "4", "connections", "'99'")
+
+
+def test_unknown_id_in_predecessors():
+    header = HEADER + ["predecessors"]
+    rows = [r + [""] for r in mini_rows()]
+    set_cell(rows, "1", "predecessors", "2;x7", header)
+    probs = problems_of(csv_bytes(rows, header))
+    assert has(probs, "1", "predecessors", "'x7'")
+
+
+def test_no_origin():
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "1", "origin", "0")))
+    assert has(probs, "", "origin", "no row")
+
+
+def test_several_origins():
+    probs = problems_of(csv_bytes(set_cell(mini_rows(), "4", "origin", "1")))
+    assert has(probs, "4", "origin", "several")
+
+
+def test_unreachable():
+    rows = set_cell(mini_rows(), "4", "connections", "")
+    set_cell(rows, "2", "connections", "1")
+    probs = problems_of(csv_bytes(rows))
+    assert has(probs, "4", "connections", "not reachable")
+
+
+def test_precedence_cycle():
+    header = HEADER + ["predecessors"]
+    rows = [r + [""] for r in mini_rows()]
+    set_cell(rows, "2", "predecessors", "3", header)
+    set_cell(rows, "3", "predecessors", "4", header)
+    set_cell(rows, "4", "predecessors", "2", header)
+    probs = problems_of(csv_bytes(rows, header))
+    assert any(p.column == "predecessors" and "cycle" in p.message for p in probs)
+
+
+def test_task_no_operator_can_complete():
+    rows = set_cell(mini_rows(), "3", "human_feasibility", "0")
+    set_cell(rows, "3", "cobot_feasibility", "0.5")
+    probs = problems_of(csv_bytes(rows))
+    assert has(probs, "3", "human_feasibility", "no operator can complete")
+
+
+def test_task_only_cobot_can_do_but_not_low_difficulty():
+    rows = set_cell(mini_rows(), "3", "human_feasibility", "0")
+    set_cell(rows, "3", "strength", "10")   # difficulty 18.6: Medium
+    probs = problems_of(csv_bytes(rows))
+    assert has(probs, "3", "human_feasibility", "only the cobot")
+
+
+def test_hard_disk_drive_as_printed_is_refused():
+    with pytest.raises(ProductError) as info:
+        load_product(FIXTURES / "hard_disk_drive_as_printed.csv")
+    assert {p.id for p in info.value.problems} == {"3", "4"}
+    assert all(p.column == "human_feasibility" for p in info.value.problems)
+
+
+def test_empty_file():
+    assert "empty" in problems_of(b"")[0].message
+    assert "empty" in problems_of(b"  \n\n")[0].message
+
+
+def test_header_only():
+    assert "no component rows" in problems_of(csv_bytes([]))[0].message
+
+
+def test_not_utf8():
+    data = csv_bytes(set_cell(mini_rows(), "2", "name", "caf\u00e9")).decode().encode("latin-1")
+    assert "UTF-8" in problems_of(data)[0].message
+
+
+def test_not_a_csv():
+    assert "not a CSV" in problems_of(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR")[0].message
+    assert "does not look like a CSV" in problems_of(b"just some words\nand more words\n")[0].message
+
+
+def test_ragged_row():
+    rows = mini_rows()
+    rows[1] = rows[1][:-2]
+    probs = problems_of(csv_bytes(rows))
+    assert has(probs, "2", "", "fields")
+
+
+def test_too_many_bytes(tmp_path):
+    path = tmp_path / "big.csv"
+    path.write_bytes(b"x" * (MAX_BYTES + 1))
+    with pytest.raises(ProductError) as info:
+        load_product(path)
+    assert "limit" in info.value.problems[0].message
+    assert "limit" in problems_of(b"x" * (MAX_BYTES + 1))[0].message
+
+
+def test_too_many_rows():
+    row = mini_rows()[2]
+    rows = [[str(k)] + row[1:] for k in range(MAX_ROWS + 1)]
+    assert "limit" in problems_of(csv_bytes(rows))[0].message
+
+
+def test_all_problems_reported_at_once():
+    rows = set_cell(mini_rows(), "2", "weight", "heavy")
+    set_cell(rows, "3", "ergonomic_risk", "?")
+    set_cell(rows, "4", "connections", "2;nope")
+    probs = problems_of(csv_bytes(rows))
+    assert has(probs, "2", "weight") and has(probs, "3", "ergonomic_risk") and has(probs, "4", "connections")
+
+
+def test_nominal_times_come_in_pairs():
+    header = HEADER + ["human_time"]
+    rows = [r + ["10"] for r in mini_rows()]
+    probs = problems_of(csv_bytes(rows, header))
+    assert has(probs, "", "cobot_time", "pairs")
+
+
+def test_nominal_time_positive():
+    header = HEADER + ["human_time", "cobot_time"]
+    rows = [r + ["10", "12"] for r in mini_rows()]
+    set_cell(rows, "2", "cobot_time", "0", header)
+    probs = problems_of(csv_bytes(rows, header))
+    assert has(probs, "2", "cobot_time", "greater than 0")
+
+
+def test_missing_file_is_a_product_error(tmp_path):
+    with pytest.raises(ProductError):
+        load_product(tmp_path / "nope.csv")
+
+
+# ---------------------------------------------------------------- eligibility
+def test_level_rule(mini_bytes):
+    p = parse_product(mini_bytes)
+    e = Eligibility(p)
+    assert bits(e.mask) == [3]                 # only the outermost level (pcb, level 3)
+    e.remove(3)
+    assert bits(e.mask) == [1, 2]              # level 2: cover, screw
+    e.remove(1)                                 # cover off: base (level 1) touches a removed part
+    assert bits(e.mask) == [0, 2]
+    e.remove(2)
+    e.remove(0)
+    assert e.done and e.mask == 0
+
+
+def test_explicit_precedence_replaces_levels():
+    header = HEADER + ["predecessors"]
+    rows = [r + [""] for r in mini_rows()]
+    set_cell(rows, "1", "predecessors", "2;3", header)
+    set_cell(rows, "2", "predecessors", "4", header)
+    p = parse_product(csv_bytes(rows, header))
+    assert p.uses_precedence
+    e = Eligibility(p)
+    assert bits(e.mask) == [2, 3]
+    e.remove(3)
+    assert bits(e.mask) == [1, 2]
+    e.remove(1)
+    e.remove(2)
+    assert bits(e.mask) == [0]
+
+
+def test_difficulty_classes(mini_bytes):
+    p = parse_product(mini_bytes)
+    assert difficulty_classes(p, DifficultyWeights(), Thresholds()) == (0, 0, 0, 0)
+    assert difficulty_classes(p, DifficultyWeights(), Thresholds(TD1=10, TD2=11)) == (2, 2, 0, 0)
+
+
+def test_thresholds_validated():
+    with pytest.raises(ValueError, match="TD1"):
+        Thresholds(TD1=20, TD2=19)
