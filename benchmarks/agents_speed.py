@@ -205,6 +205,8 @@ T_VAR = np.array([0] * 46 + [1, 2, 3, 4], dtype=np.float32)
 class MaskedTask:
     """The synthetic masked selection task described in the module docstring."""
 
+    TOOL_CHANGE = 5.0
+
     def __init__(self, seed: int, features: int = 4, k: int = N_ACTIONS):
         rng = np.random.default_rng(10_000 + seed)
         self.k, self.features = k, features
@@ -212,22 +214,25 @@ class MaskedTask:
         f = rng.uniform(0, 8, k)
         h = (rng.random(k) < 0.2).astype(np.float32)
         e = rng.choice([0.0, 0.5, 1.0], k)
+        self.tool = rng.integers(0, 4, k)
         self.level = rng.integers(1, 6, k)
         # Table 4.5, medium skill: Low (t1, q10, p-10), Medium (t2, q7, p+10), High (t3, q2, p+10).
         base = np.where(d < 14.9, 10 - 1 - 10, np.where(d < 19, 7 - 2 + 10, 2 - 3 + 10))
-        self.reward = np.where(f < 1, -10.0, base - h - e).astype(np.float32)
-        self.reward_noise = np.where(f < 1, 0.0, 1.0).astype(np.float32)  # times vary if done
-        cols = [d / 25, f / 8, h, e][:features]
-        self.table = np.stack(cols, axis=1).astype(np.float32).reshape(-1)
+        self.feasible = f >= 1
+        self.value = np.where(self.feasible, base - h - e, -10.0).astype(np.float32)
+        static = [d / 25, f / 8, h] if features == 4 else [f / 8]
+        self.static = np.stack(static, axis=1).astype(np.float32)
 
     def reset(self):
         self.removed = np.zeros(self.k, np.bool_)
+        self.last_tool = -1
         return self.state(), self.mask()
 
     def state(self) -> np.ndarray:
-        s = self.table.copy()
-        s.reshape(self.k, self.features)[self.removed] = 0
-        return s
+        same_tool = (self.tool == self.last_tool).astype(np.float32)[:, None]
+        s = np.concatenate([self.static, same_tool], axis=1)
+        s[self.removed] = 0
+        return s.reshape(-1)
 
     def mask(self) -> np.ndarray:
         if self.removed.all():
@@ -235,15 +240,31 @@ class MaskedTask:
         top = self.level[~self.removed].max()
         return (~self.removed) & (self.level == top)
 
+    def expected_reward(self) -> np.ndarray:
+        """Expected reward of each action now (noise-free)."""
+        change = (self.tool != self.last_tool) & (self.last_tool >= 0) & self.feasible
+        return self.value - self.TOOL_CHANGE * change
+
     def step(self, a: int, rng: np.random.Generator):
-        r = float(self.reward[a] - self.reward_noise[a] * T_VAR[rng.integers(len(T_VAR))])
+        """The agent does ``a``, then the partner does a random allowed item."""
+        r = float(self.expected_reward()[a])
+        if self.feasible[a]:
+            r -= float(T_VAR[rng.integers(len(T_VAR))])  # variable times
+            self.last_tool = self.tool[a]
         self.removed[a] = True
+        m = self.mask()
+        if m.any():
+            self.removed[rng.choice(np.flatnonzero(m))] = True
         return self.state(), self.mask(), r, bool(self.removed.all())
 
 
 def train_on_task(cfg: DQNConfig, seed: int, episodes: int = 300, features: int = 4,
                   eps0: float = 0.5, decay: float = 0.98) -> tuple[float, float, float]:
-    """(greedy regret per decision, random regret per decision, wall seconds)."""
+    """(greedy shortfall per decision, random shortfall per decision, wall seconds).
+
+    The shortfall is the myopic oracle's episode return minus the policy's,
+    per decision, on expected rewards.
+    """
     task = MaskedTask(seed, features)
     agent = DQNAgent(task.k * features, task.k, cfg, seed=seed)
     rng = np.random.default_rng(seed)
@@ -264,19 +285,26 @@ def train_on_task(cfg: DQNConfig, seed: int, episodes: int = 300, features: int 
         eps *= decay
     wall = time.perf_counter() - start
 
-    def regret(policy) -> float:
-        s, m = task.reset()
-        total, n, done = 0.0, 0, False
-        while not done:
-            a = policy(s, m)
-            total += float(task.reward[m].max() - task.reward[a])
-            s, m, _, done = task.step(a, rng)
-            n += 1
+    def per_decision(policy, episodes: int = 20) -> float:
+        """Mean expected reward per decision; partner draws seeded alike for every policy."""
+        total, n = 0.0, 0
+        for k in range(episodes):
+            prng = np.random.default_rng([seed, k])
+            s, m = task.reset()
+            done = False
+            while not done:
+                a = policy(s, m, prng)
+                total += float(task.expected_reward()[a])
+                s, m, _, done = task.step(a, prng)
+                n += 1
         return total / n
 
-    greedy = regret(agent.act)
-    rand = statistics.mean(regret(lambda s, m: int(rng.choice(np.flatnonzero(m))))
-                           for _ in range(20))
+    def oracle(s, m, prng) -> int:
+        return int(np.argmax(np.where(m, task.expected_reward(), -np.inf)))
+
+    best = per_decision(oracle)
+    greedy = best - per_decision(lambda s, m, prng: agent.act(s, m))
+    rand = best - per_decision(lambda s, m, prng: int(prng.choice(np.flatnonzero(m))))
     return greedy, rand, wall
 
 

@@ -16,7 +16,7 @@ OUTCOME_MODELS = ("crisp", "fuzzy")
 DEFAULT_TIME_VARIATIONS = (0,) * 46 + (1, 2, 3, 4)
 """Chapter 5's vector (eq. 5.20): 46 zeros and 1, 2, 3, 4, in table time units."""
 
-FAILURE_THETA = 0.25
+FAILURE_THETA = 0.2
 """Default θ of the cobot failure rule ``u · d_i / f_i > θ``, ``u ~ Beta(0.2, 4)``.
 
 Chosen so that on the electric meter, under the default settings, about one

@@ -1,0 +1,77 @@
+"""The command line (SPEC §6): exit codes, messages on stderr, no tracebacks."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import DATA, csv_bytes, mini_rows, set_cell
+from hrc_core import Plan, load_product, validate_plan
+from hrc_core.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run(args, capsys):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_validate_ok(capsys):
+    code, out, err = run(["validate", DATA / "electric_meter.csv"], capsys)
+    assert code == 0 and "35 components" in out
+
+
+def test_validate_bad_file_names_row_and_column(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_bytes(csv_bytes(set_cell(set_cell(mini_rows(), "3", "weight", "heavy"), "2", "origin", "7")))
+    code, out, err = run(["validate", bad], capsys)
+    assert code == 2
+    assert "row 3, column 'weight'" in err and "row 2, column 'origin'" in err
+    assert "Traceback" not in err
+
+
+def test_missing_file(tmp_path, capsys):
+    code, _, err = run(["validate", tmp_path / "none.csv"], capsys)
+    assert code == 2 and "cannot read" in err
+
+
+@pytest.mark.parametrize("policy", ["random", "greedy", "fuzzy"])
+def test_simulate_writes_a_valid_plan(tmp_path, capsys, policy):
+    out = tmp_path / "plan.json"
+    code, stdout, err = run(["simulate", DATA / "hard_disk_drive.csv", "--out", out, "--policy", policy,
+                             "--variable-times", "--failures", "--seed", "3", "--csv", tmp_path / "p.csv"], capsys)
+    assert code == 0, err
+    plan = Plan.from_json(out.read_text())
+    assert validate_plan(plan, load_product(DATA / "hard_disk_drive.csv")) == []
+    assert {a.decided_by for a in plan.attempts} == {policy}
+    assert (tmp_path / "p.csv").read_text().count("\n") == len(plan.attempts) + 1
+
+
+def test_simulate_bad_weights_exit_2(tmp_path, capsys):
+    code, _, err = run(["simulate", DATA / "hard_disk_drive.csv", "--out", tmp_path / "p.json",
+                        "--economic", "0", "--social", "0", "--environmental", "0"], capsys)
+    assert code == 2 and "all be 0" in err
+
+
+def test_unwritable_output_exit_2(tmp_path, capsys):
+    code, _, err = run(["simulate", DATA / "hard_disk_drive.csv", "--out", tmp_path / "no" / "dir" / "p.json"],
+                       capsys)
+    assert code == 2 and "cannot write" in err
+
+
+def test_usage_error_exit_2():
+    with pytest.raises(SystemExit) as info:
+        main(["simulate"])
+    assert info.value.code == 2
+
+
+def test_module_entry_point(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_bytes(b"\xff\xfe not utf8")
+    r = subprocess.run([sys.executable, "-m", "hrc_core", "validate", str(bad)], cwd=ROOT,
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "UTF-8" in r.stderr and "Traceback" not in r.stderr

@@ -1,0 +1,58 @@
+"""Built-in policies: random, greedy, the copilot alone."""
+from __future__ import annotations
+
+from conftest import DATA
+from hrc_core import Cell, load_product
+from hrc_core.cell import COBOT, HUMAN
+from hrc_core.generate import generate_product
+from hrc_core.policies import Copilot, GreedyPolicy, RandomPolicy, make_policy
+
+import pytest
+
+
+def test_greedy_takes_the_highest_immediate_reward():
+    p = generate_product(30, seed=2)
+    cell = Cell(p)
+    ep = cell.episode()
+    greedy = GreedyPolicy()
+    for op in (HUMAN, COBOT):
+        cands = ep.candidates(op)
+        if cands:
+            task, who = greedy(ep, op, cands)
+            assert who == "greedy"
+            assert cell.expected_reward(ep, op, task) == max(cell.expected_reward(ep, op, i) for i in cands)
+
+
+def test_random_is_seeded_and_picks_candidates():
+    a, b = RandomPolicy(3), RandomPolicy(3)
+    p = generate_product(10, seed=1)
+    ep = Cell(p).episode()
+    cands = [0, 4, 7]
+    picks_a = [a(ep, HUMAN, cands)[0] for _ in range(20)]
+    picks_b = [b(ep, HUMAN, cands)[0] for _ in range(20)]
+    assert picks_a == picks_b and set(picks_a) <= set(cands) and len(set(picks_a)) > 1
+
+
+def test_copilot_picks_the_most_effective_and_is_evaluated_once():
+    p = load_product(DATA / "electric_meter.csv")
+    cell = Cell(p)
+    cop = Copilot(cell)
+    assert cop.effectiveness[HUMAN].shape == (p.n,)
+    ep = cell.episode()
+    cands = ep.candidates(HUMAN)
+    task, who = cop(ep, HUMAN, cands)
+    assert who == "fuzzy"
+    assert cop.effectiveness[HUMAN][task] == max(cop.effectiveness[HUMAN][i] for i in cands)
+
+
+def test_copilot_and_greedy_beat_random_on_average():
+    p = load_product(DATA / "electric_meter.csv")
+    cell = Cell(p)
+    rnd = sum(cell.run(make_policy("random", cell, s), seed=s).total_reward for s in range(20)) / 20
+    assert cell.run(make_policy("greedy", cell)).total_reward > rnd
+    assert cell.run(make_policy("fuzzy", cell)).total_reward > rnd
+
+
+def test_unknown_policy():
+    with pytest.raises(ValueError, match="unknown policy"):
+        make_policy("clever", Cell(generate_product(3)))
