@@ -16,16 +16,16 @@ def test_case_studies_load(name, n):
 
 # (file, id, degree in the shipped graph, difficulty worked out by hand from the table row)
 HAND = [
-    # 4 + 2.4 + 3.5 + 1 + 5 + 1 = 16.9; + 10 * 2 * 3 = 60
-    ("hard_disk_drive", "1", 3, 76.9),
+    # 4 + 2.4 + 3.5 + 1 + 5 + 1 = 16.9; + 10 * 2 * 2 = 40
+    ("hard_disk_drive", "1", 2, 56.9),
     # 4 + 2.4 + 3.5 + 1 + 2 + 1 = 13.9; + 6 * 1.4 * 5 = 42
     ("hard_disk_drive", "7", 5, 55.9),
     # 2 + 2 + 2 + 0 + 1.2 + 2 = 9.2; + 3 * 1.2 * 1 = 3.6
     ("hard_disk_drive", "8", 1, 12.8),
     # 4 + 2.4 + 3.5 + 1 + 2 + 1 = 13.9; + 6 * 1.4 * 3 = 25.2
     ("electric_meter", "1", 3, 39.1),
-    # 4 + 4 + 4 + 1 + 1.9 + 2 = 16.9; + 10 * 2 * 15 = 300
-    ("electric_meter", "7", 15, 316.9),
+    # 4 + 4 + 4 + 1 + 1.9 + 2 = 16.9; + 10 * 2 * 1 = 20
+    ("electric_meter", "7", 1, 36.9),
     # 2 + 2 + 2 + 0 + 1.2 + 2 = 9.2; + 3 * 1.2 * 1 = 3.6
     ("electric_meter", "8", 1, 12.8),
 ]
