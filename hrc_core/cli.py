@@ -19,6 +19,7 @@ from .policies import POLICIES, make_policy
 from .product import CLASS_NAMES, Thresholds, load_product
 from .rewards import PillarWeights
 from .settings import OUTCOME_MODELS, SKILLS, CellSettings
+from .training import EXPLORATIONS, PRESETS, train, trained_plan
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -61,6 +62,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--csv", metavar="PLAN.csv", help="also write the attempts as CSV")
     s.add_argument("--policy", choices=POLICIES, default="greedy", help="random, greedy or fuzzy (default greedy)")
     _cell_options(s)
+
+    t = sub.add_parser("plan", help="train the fuzzy-guided dual DQN and write its plan")
+    t.add_argument("product", metavar="PRODUCT.csv")
+    t.add_argument("--out", required=True, metavar="PLAN.json", help="where to write the plan (JSON)")
+    t.add_argument("--csv", metavar="PLAN.csv", help="also write the attempts as CSV")
+    t.add_argument("--preset", choices=sorted(PRESETS), default="default",
+                   help="training settings: the project's defaults or the thesis's (default: default)")
+    t.add_argument("--episodes", type=int, help="training episodes (default 300)")
+    t.add_argument("--exploration", choices=EXPLORATIONS, help="fuzzy, random or none (default fuzzy)")
+    t.add_argument("--save-agents", metavar="AGENTS.pt", help="also save the trained agents")
+    _cell_options(t)
     return parser
 
 
@@ -114,7 +126,46 @@ def cmd_simulate(args) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"validate": cmd_validate, "simulate": cmd_simulate}
+def cmd_plan(args) -> int:
+    product = load_product(args.product)
+    settings = settings_from_args(args)
+    cell = Cell(product, settings)
+    changes = {"seed": args.seed}
+    if args.episodes is not None:
+        changes["episodes"] = args.episodes
+    if args.exploration is not None:
+        changes["exploration"] = args.exploration
+    try:
+        training = PRESETS[args.preset].replace(**changes)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    every = max(1, training.episodes // 10)
+
+    def progress(info) -> None:
+        if info.episode % every == 0 or info.episode == info.episodes:
+            print(f"episode {info.episode}/{info.episodes}: reward {info.reward_total:.2f}, "
+                  f"epsilon {info.epsilon:.3f}, {info.wall_seconds:.1f} s", file=sys.stderr)
+
+    print(f"training on {product.name} ({product.n} components, {training.episodes} episodes)...",
+          file=sys.stderr)
+    trained, result = train(cell, training, progress)
+    plan = trained_plan(trained, result)
+    write_text(args.out, plan.to_json())
+    if args.csv:
+        write_text(args.csv, plan.to_csv(product))
+    if args.save_agents:
+        try:
+            trained.save(args.save_agents)
+        except OSError as exc:
+            raise BadInput(f"cannot write {args.save_agents}: {exc.strerror or exc}") from None
+    k = plan.kpis
+    conv = result.converged_episode
+    print(f"episode reward {k['episode_reward']:.2f}, makespan {k['makespan']:g}, "
+          f"converged at episode {conv if conv is not None else '-'}, {result.wall_seconds:.1f} s -> {args.out}")
+    return EXIT_OK
+
+
+COMMANDS = {"validate": cmd_validate, "simulate": cmd_simulate, "plan": cmd_plan}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,357 @@
+"""Training the fuzzy-guided dual DQN on the cell (thesis ch. 7, SPEC §4), and its plan (§5).
+
+Two agents, one for the person and one for the cobot, learn on the one
+simulator (:mod:`hrc_core.cell`). At each decision the *collaborative
+intelligence module* (Algorithm 6) draws ``N ~ U(0, 1)``: when ``ε > N`` the
+explorer picks (the fuzzy copilot, or a random eligible task), otherwise the
+agent's DQN does; ``ε`` is multiplied by its decay at the end of each
+episode. A transition is stored when its operator next decides (or at the
+end of the episode): ``(s, a, r, s', mask(s'), done)``, where ``r`` is the
+reward of the attempt ``a`` and ``s'`` the state the operator then sees,
+changed by the other operator's work meanwhile.
+
+States (Fig. 7.4): the person sees ``[D_i, TF^h_i, H_i, E_i]`` and the cobot
+``[D_i, TF^c_i]`` for every component, 0 once removed; D and TF are divided
+by their largest value in the product. With ``tool_state`` on (the project's
+default, off in the ``thesis`` preset) the person's state also holds a
+one-hot of the tool in hand, without which its tool-change term cannot be
+predicted.
+"""
+from __future__ import annotations
+
+import io
+import random
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Callable
+
+import numpy as np
+import torch
+
+from .agents import DQNAgent, DQNConfig, configure_torch_threads
+from .cell import COBOT, HUMAN, Cell, Episode
+from .errors import InputError, Problem
+from .plan import Plan, episode_plan
+from .policies import Copilot
+
+EXPLORATIONS = ("fuzzy", "random", "none")
+AGENTS_FORMAT = "hrc-agents/1"
+
+
+@dataclass(frozen=True)
+class TrainingSettings:
+    """How the two agents learn. Defaults are the project's; ``PRESETS["thesis"]`` the thesis's."""
+
+    episodes: int = 300
+    """Training episodes (the thesis plots 300)."""
+    exploration: str = "fuzzy"
+    """Who picks when ``ε > N``: ``fuzzy`` (the copilot), ``random`` or ``none`` (never explore)."""
+    epsilon: float = 0.1
+    """Initial ε of the collaborative intelligence module (configuration 18 of Table 7.6)."""
+    epsilon_decay: float = 0.975
+    """ε is multiplied by this at the end of each episode (configuration 18)."""
+    seed: int = 0
+    """Seeds the agents' weights and minibatches, the module's draws and the cell's episodes."""
+    tool_state: bool = True
+    """Add a one-hot of the person's current tool to the person's state."""
+    human: DQNConfig = field(default_factory=DQNConfig)
+    """The person's agent."""
+    cobot: DQNConfig = field(default_factory=DQNConfig)
+    """The cobot's agent."""
+
+    def __post_init__(self):
+        if not (isinstance(self.episodes, int) and 1 <= self.episodes <= 100_000):
+            raise ValueError(f"episodes must be an integer from 1 to 100000, got {self.episodes!r}")
+        if self.exploration not in EXPLORATIONS:
+            raise ValueError(f"exploration must be fuzzy, random or none, got {self.exploration!r}")
+        if not (0.0 <= self.epsilon <= 1.0):
+            raise ValueError(f"epsilon must be between 0 and 1, got {self.epsilon!r}")
+        if not (0.0 < self.epsilon_decay <= 1.0):
+            raise ValueError(f"epsilon_decay must be in (0, 1], got {self.epsilon_decay!r}")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+
+    def replace(self, **changes) -> "TrainingSettings":
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("human", "cobot")}
+        d["human"] = _config_dict(self.human)
+        d["cobot"] = _config_dict(self.cobot)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainingSettings":
+        kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state")
+              if k in d}
+        for who in ("human", "cobot"):
+            if who in d:
+                c = dict(d[who])
+                c["hidden"] = tuple(c.get("hidden", ()))
+                kw[who] = DQNConfig(**c)
+        return cls(**kw)
+
+
+def _config_dict(c: DQNConfig) -> dict:
+    d = asdict(c)
+    d["hidden"] = list(c.hidden)
+    return d
+
+
+PRESETS: dict[str, TrainingSettings] = {
+    "default": TrainingSettings(),
+    "thesis": TrainingSettings(tool_state=False, human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
+}
+
+
+@dataclass
+class EpisodeInfo:
+    """What ``on_progress`` is told after each episode."""
+
+    episode: int
+    episodes: int
+    reward_human: float
+    reward_cobot: float
+    reward_total: float
+    epsilon: float
+    copilot_share: float
+    wall_seconds: float
+
+
+@dataclass
+class TrainingResult:
+    """Per-episode figures of one training run."""
+
+    rewards_human: list[float] = field(default_factory=list)
+    rewards_cobot: list[float] = field(default_factory=list)
+    rewards_total: list[float] = field(default_factory=list)
+    epsilons: list[float] = field(default_factory=list)
+    """ε in force during each episode."""
+    copilot_share: list[float] = field(default_factory=list)
+    """Share of each episode's decisions made by the explorer (copilot or random)."""
+    converged_episode: int | None = None
+    wall_seconds: float = 0.0
+    decisions: int = 0
+    stopped: bool = False
+    """True when ``on_progress`` stopped the run early."""
+
+    def to_dict(self) -> dict:
+        """The plan file's ``training`` object (SPEC §5 keys first)."""
+        return {"episode_rewards": self.rewards_total, "converged_episode": self.converged_episode,
+                "wall_seconds": self.wall_seconds, "rewards_human": self.rewards_human,
+                "rewards_cobot": self.rewards_cobot, "epsilons": self.epsilons,
+                "copilot_share": self.copilot_share, "decisions": self.decisions, "stopped": self.stopped}
+
+
+CONVERGENCE_WINDOW = 10
+CONVERGENCE_TOLERANCE = 0.02
+
+
+def convergence_episode(rewards: list[float], window: int = CONVERGENCE_WINDOW,
+                        tolerance: float = CONVERGENCE_TOLERANCE) -> int | None:
+    """The first episode (1-based) from which the reward has settled, or None.
+
+    Definition: let ``final`` be the mean total reward of the last
+    ``window`` episodes and the band ``max(tolerance · |final|, 1)``. The
+    convergence episode is the first episode ``e`` such that the mean over
+    every window of ``window`` consecutive episodes starting at ``e`` or later
+    lies within the band around ``final``. A run shorter than two windows
+    has none.
+    """
+    r = np.asarray(rewards, float)
+    if len(r) < 2 * window:
+        return None
+    means = np.convolve(r, np.ones(window) / window, mode="valid")  # means[k] = mean of r[k:k+window]
+    final = means[-1]
+    band = max(tolerance * abs(final), 1.0)
+    outside = np.nonzero(np.abs(means - final) > band)[0]
+    start = 0 if len(outside) == 0 else int(outside[-1]) + 1
+    return start + 1
+
+
+# ---------------------------------------------------------------- states
+class StateEncoder:
+    """Turns an episode into each agent's state vector and action mask."""
+
+    def __init__(self, cell: Cell, tool_state: bool):
+        comps = cell.product.components
+        n = cell.n
+        self.n = n
+        d = np.asarray(cell.difficulty, float)
+        hf = np.asarray([c.human_feasibility for c in comps], float)
+        cf = np.asarray([c.cobot_feasibility for c in comps], float)
+
+        def scaled(x):
+            top = np.max(np.abs(x))
+            return x / top if top > 0 else x
+
+        haz = np.asarray(cell.hazardous, float)
+        ergo = np.asarray(cell.ergonomic, float)
+        self.human_base = np.stack([scaled(d), scaled(hf), haz, ergo]).astype(np.float32)   # 4 x n
+        self.cobot_base = np.stack([scaled(d), scaled(cf)]).astype(np.float32)              # 2 x n
+        self.n_tools = (max(cell.tool) + 1) if tool_state else 0
+        self.dims = (4 * n + self.n_tools, 2 * n)
+        self._nbytes = (n + 7) // 8
+
+    def alive(self, ep: Episode) -> np.ndarray:
+        removed = np.unpackbits(np.frombuffer(ep.removed.to_bytes(self._nbytes, "little"), np.uint8),
+                                bitorder="little")[: self.n]
+        return (1 - removed).astype(np.float32)
+
+    def state(self, ep: Episode, op: int, alive: np.ndarray | None = None) -> np.ndarray:
+        alive = self.alive(ep) if alive is None else alive
+        if op == COBOT:
+            return (self.cobot_base * alive).ravel()
+        s = (self.human_base * alive).ravel()
+        if self.n_tools:
+            tools = np.zeros(self.n_tools, np.float32)
+            if ep.last_tool is not None:
+                tools[ep.last_tool] = 1.0
+            s = np.concatenate([s, tools])
+        return s
+
+    def mask(self, cands: list[int]) -> np.ndarray:
+        m = np.zeros(self.n, bool)
+        m[cands] = True
+        return m
+
+
+# ---------------------------------------------------------------- the agents together
+class TrainedAgents:
+    """The person's and the cobot's agents, with what they were trained for."""
+
+    def __init__(self, cell: Cell, settings: TrainingSettings, human: DQNAgent, cobot: DQNAgent):
+        self.cell = cell
+        self.settings = settings
+        self.agents = (human, cobot)
+        self.encoder = StateEncoder(cell, settings.tool_state)
+
+    def q_values(self, ep: Episode, op: int) -> np.ndarray:
+        return self.agents[op].q_values(self.encoder.state(ep, op))
+
+    def policy(self, ep: Episode, op: int, cands: list[int]) -> tuple[int, str]:
+        """Greedy over the allowed tasks: the policy of a trained plan and of live dispatch."""
+        s = self.encoder.state(ep, op)
+        return self.agents[op].act(s, self.encoder.mask(cands)), "rl"
+
+    # -------------------------------------------------------- saving
+    def save(self, path_or_buffer) -> None:
+        torch.save({"format": AGENTS_FORMAT, "product_sha256": self.cell.product.sha256,
+                    "components": self.cell.n, "cell_settings": self.cell.settings.to_dict(),
+                    "training": self.settings.to_dict(),
+                    "human": self.agents[HUMAN].state_dict(), "cobot": self.agents[COBOT].state_dict()},
+                   path_or_buffer)
+
+    def to_bytes(self) -> bytes:
+        buf = io.BytesIO()
+        self.save(buf)
+        return buf.getvalue()
+
+    @classmethod
+    def load(cls, source, product) -> "TrainedAgents":
+        """Load agents saved by :meth:`save`; refused clearly for another product."""
+        from .settings import CellSettings
+        try:
+            if isinstance(source, (bytes, bytearray)):
+                source = io.BytesIO(source)
+            d = torch.load(source, weights_only=False, map_location="cpu")
+        except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
+            raise AgentsError(Problem("", "", f"not a saved-agents file: {exc}")) from None
+        if not isinstance(d, dict) or d.get("format") != AGENTS_FORMAT:
+            raise AgentsError(Problem("", "format", f"not a saved-agents file (expected {AGENTS_FORMAT})"))
+        if d["product_sha256"] != product.sha256 or d["components"] != product.n:
+            raise AgentsError(Problem("", "product", f"these agents were trained for another product "
+                                      f"({d['components']} components, sha256 {d['product_sha256'][:12]}...), "
+                                      f"not {product.name} ({product.n} components, {product.sha256[:12]}...)"))
+        cell = Cell(product, CellSettings.from_dict(d["cell_settings"]))
+        settings = TrainingSettings.from_dict(d["training"])
+        return cls(cell, settings, DQNAgent.from_state_dict(d["human"]), DQNAgent.from_state_dict(d["cobot"]))
+
+
+class AgentsError(InputError):
+    def __init__(self, problems, title: str = "the saved agents were refused"):
+        super().__init__(problems, title)
+
+
+# ---------------------------------------------------------------- training
+def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
+          on_progress: Callable[[EpisodeInfo], bool | None] | None = None) -> tuple[TrainedAgents, TrainingResult]:
+    """Train both agents on ``cell``; return them and the per-episode result.
+
+    ``on_progress`` is called after every episode with an :class:`EpisodeInfo`;
+    returning ``False`` stops the run (the agents trained so far are kept).
+    """
+    configure_torch_threads(1)
+    # ---- seeding: everything random in a run comes from here
+    s = settings.seed
+    encoder = StateEncoder(cell, settings.tool_state)
+    human = DQNAgent(encoder.dims[HUMAN], cell.n, settings.human, seed=2 * s)
+    cobot = DQNAgent(encoder.dims[COBOT], cell.n, settings.cobot, seed=2 * s + 1)
+    module_rng = random.Random(f"module-{s}")
+    explorer_rng = random.Random(f"explorer-{s}")
+    episode_seed = (s * 1_000_003) % (2**31)
+    # ----
+    agents = (human, cobot)
+    copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
+    result = TrainingResult()
+    eps = settings.epsilon if settings.exploration != "none" else 0.0
+    t0 = time.perf_counter()
+
+    for k in range(settings.episodes):
+        pending: list = [None, None]          # (state, action) awaiting its reward, per operator
+        counts = [0, 0]                       # decisions, explorer decisions
+
+        def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str]:
+            state = encoder.state(ep, op)
+            mask = encoder.mask(cands)
+            if pending[op] is not None:
+                ps, pa = pending[op]
+                agents[op].remember(ps, pa, ep.last[op].reward, state, mask, False)
+                agents[op].maybe_update()
+            counts[0] += 1
+            if eps > module_rng.random():
+                counts[1] += 1
+                if copilot is not None:
+                    task, who = copilot.choose(op, cands), "fuzzy"
+                else:
+                    task, who = cands[explorer_rng.randrange(len(cands))], "random"
+            else:
+                task, who = agents[op].act(state, mask), "rl"
+            pending[op] = (state, task)
+            return task, who
+
+        ep = cell.run(policy, seed=episode_seed + k)
+        for op in (HUMAN, COBOT):
+            if pending[op] is not None:
+                ps, pa = pending[op]
+                final = encoder.state(ep, op)
+                agents[op].remember(ps, pa, ep.last[op].reward, final, np.zeros(cell.n, bool), True)
+                agents[op].maybe_update()
+        rh, rc = ep.rewards_by_operator()
+        result.rewards_human.append(rh)
+        result.rewards_cobot.append(rc)
+        result.rewards_total.append(rh + rc)
+        result.epsilons.append(eps)
+        result.copilot_share.append(counts[1] / counts[0] if counts[0] else 0.0)
+        result.decisions += counts[0]
+        eps *= settings.epsilon_decay
+        if on_progress is not None:
+            info = EpisodeInfo(k + 1, settings.episodes, rh, rc, rh + rc, result.epsilons[-1],
+                               result.copilot_share[-1], time.perf_counter() - t0)
+            if on_progress(info) is False:
+                result.stopped = True
+                break
+    result.wall_seconds = time.perf_counter() - t0
+    result.converged_episode = convergence_episode(result.rewards_total)
+    return TrainedAgents(cell, settings, human, cobot), result
+
+
+def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, seed: int | None = None) -> Plan:
+    """The plan: one greedy episode of the trained agents (SPEC §5)."""
+    st = trained.settings
+    seed = st.seed if seed is None else seed
+    ep = trained.cell.run(trained.policy, seed=seed)
+    run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
+           "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
+           "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
+    return episode_plan(ep, run, result.to_dict() if result is not None else None)

@@ -1,0 +1,158 @@
+"""Training the dual DQN, the collaborative intelligence module, the trained plan, saving agents."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import DATA
+from hrc_core import Cell, CellSettings, Plan, generate_product, load_product, validate_plan
+from hrc_core.agents import DQNConfig
+from hrc_core.cli import main
+from hrc_core.training import (PRESETS, AgentsError, TrainedAgents, TrainingSettings, convergence_episode,
+                               train, trained_plan)
+
+FAST = TrainingSettings(episodes=12)
+
+
+@pytest.fixture(scope="module")
+def hdd():
+    return load_product(DATA / "hard_disk_drive.csv")
+
+
+def test_same_seed_same_rewards_and_plan_bit_for_bit(hdd):
+    cell = Cell(hdd, CellSettings(variable_times=True, failures=True))
+    runs = [train(cell, FAST.replace(seed=5)) for _ in range(2)]
+    (a1, r1), (a2, r2) = runs
+    assert r1.rewards_total == r2.rewards_total and r1.rewards_human == r2.rewards_human
+    assert _same_but_wall(trained_plan(a1, r1), trained_plan(a2, r2))
+
+
+def _same_but_wall(p1: Plan, p2: Plan) -> bool:
+    """Equal plan files, the wall time of training aside."""
+    d1, d2 = json.loads(p1.to_json()), json.loads(p2.to_json())
+    d1["training"].pop("wall_seconds")
+    d2["training"].pop("wall_seconds")
+    return d1 == d2
+
+
+def test_seed_matters(hdd):
+    cell = Cell(hdd)
+    r1 = train(cell, FAST.replace(seed=1))[1].rewards_total
+    r2 = train(cell, FAST.replace(seed=2))[1].rewards_total
+    assert r1 != r2
+
+
+def test_epsilon_decays_per_episode_and_copilot_share(hdd):
+    cell = Cell(hdd)
+    _, res = train(cell, FAST.replace(epsilon=0.8, epsilon_decay=0.5))
+    assert res.epsilons == pytest.approx([0.8 * 0.5 ** k for k in range(12)])
+    assert res.copilot_share[0] > 0.3 and res.copilot_share[-1] < 0.1
+    _, none = train(cell, FAST.replace(exploration="none", epsilon=0.8))
+    assert set(none.copilot_share) == {0.0}
+
+
+def test_explorer_decides_in_training(hdd):
+    cell = Cell(hdd)
+    seen = set()
+    orig = cell.run
+
+    def spy(policy, seed=0):
+        ep = orig(policy, seed)
+        seen.update(a.decided_by for a in ep.attempts)
+        return ep
+
+    cell.run = spy
+    train(cell, FAST.replace(epsilon=0.9, exploration="random"))
+    assert seen == {"rl", "random"}
+    seen.clear()
+    train(cell, FAST.replace(epsilon=0.9, exploration="fuzzy"))
+    assert seen == {"rl", "fuzzy"}
+
+
+def test_on_progress_every_episode_and_can_stop(hdd):
+    cell = Cell(hdd)
+    calls = []
+    _, res = train(cell, FAST, lambda info: calls.append(info.episode))
+    assert calls == list(range(1, 13)) and not res.stopped
+    _, res = train(cell, FAST, lambda info: info.episode < 4)
+    assert len(res.rewards_total) == 4 and res.stopped
+
+
+def test_trained_plan_is_valid_and_decided_by_rl(hdd):
+    for settings in (CellSettings(), CellSettings(skill="high", variable_times=True, failures=True),
+                     CellSettings(outcome_model="fuzzy", skill="acceptable")):
+        cell = Cell(hdd, settings)
+        trained, res = train(cell, FAST)
+        plan = trained_plan(trained, res)
+        assert validate_plan(plan, hdd) == []
+        assert {a.decided_by for a in plan.attempts} == {"rl"}
+        assert plan.training["episode_rewards"] == res.rewards_total
+        assert plan.settings["exploration"] == "fuzzy" and plan.settings["episodes"] == 12
+
+
+def test_save_and_load(tmp_path, hdd):
+    cell = Cell(hdd, CellSettings(skill="high"))
+    trained, res = train(cell, FAST)
+    path = tmp_path / "agents.pt"
+    trained.save(path)
+    again = TrainedAgents.load(path, hdd)
+    assert again.cell.settings == cell.settings and again.settings == trained.settings
+    assert trained_plan(again).attempts == trained_plan(trained).attempts
+    assert TrainedAgents.load(trained.to_bytes(), hdd).settings == trained.settings
+
+
+def test_loading_for_another_product_is_refused(hdd):
+    trained, _ = train(Cell(hdd), FAST.replace(episodes=2))
+    with pytest.raises(AgentsError, match="another product"):
+        TrainedAgents.load(trained.to_bytes(), load_product(DATA / "electric_meter.csv"))
+    with pytest.raises(AgentsError, match="not a saved-agents file"):
+        TrainedAgents.load(b"garbage", hdd)
+
+
+def test_convergence_episode_definition():
+    flat = [10.0] * 40
+    assert convergence_episode(flat) == 1
+    rising = list(np.linspace(0, 100, 30)) + [100.0] * 30
+    e = convergence_episode(rising)
+    assert 20 <= e <= 30
+    assert convergence_episode([1.0] * 15) is None
+
+
+def test_settings_round_trip_and_validation():
+    s = TrainingSettings(episodes=7, exploration="random", human=DQNConfig(hidden=(16,), gamma=0.5))
+    assert TrainingSettings.from_dict(s.to_dict()) == s
+    with pytest.raises(ValueError, match="exploration"):
+        TrainingSettings(exploration="clever")
+    with pytest.raises(ValueError, match="episodes"):
+        TrainingSettings(episodes=0)
+    thesis = PRESETS["thesis"]
+    assert (thesis.epsilon, thesis.epsilon_decay, thesis.human.gamma, thesis.human.memory_size,
+            thesis.human.batch_size, thesis.human.target_sync, thesis.human.hidden) == (0.1, 0.975, 0.1, 100, 50, 50, (8, 8))
+
+
+def test_works_on_precedence_products():
+    p = generate_product(12, seed=3, precedence=True)
+    trained, res = train(Cell(p), FAST)
+    assert validate_plan(trained_plan(trained, res), p) == []
+
+
+def test_cli_plan(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    agents = tmp_path / "a.pt"
+    code = main(["plan", str(DATA / "hard_disk_drive.csv"), "--out", str(out), "--episodes", "5",
+                 "--exploration", "random", "--social", "80", "--save-agents", str(agents)])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    plan = Plan.from_json(out.read_text())
+    hdd = load_product(DATA / "hard_disk_drive.csv")
+    assert validate_plan(plan, hdd) == []
+    assert plan.settings["weights"]["social"] == 80 and plan.settings["exploration"] == "random"
+    assert TrainedAgents.load(agents, hdd).settings.episodes == 5
+    assert "episode 5/5" in err
+
+
+def test_cli_plan_bad_episodes(tmp_path, capsys):
+    code = main(["plan", str(DATA / "hard_disk_drive.csv"), "--out", str(tmp_path / "p.json"), "--episodes", "0"])
+    assert code == 2 and "episodes" in capsys.readouterr().err
