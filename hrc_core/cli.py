@@ -12,6 +12,7 @@ import sys
 import traceback
 from pathlib import Path
 
+from . import ergonomics
 from .cell import Cell
 from .errors import InputError
 from .plan import episode_plan
@@ -73,6 +74,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--exploration", choices=EXPLORATIONS, help="fuzzy, random or none (default fuzzy)")
     t.add_argument("--save-agents", metavar="AGENTS.pt", help="also save the trained agents")
     _cell_options(t)
+
+    e = sub.add_parser("ergonomics", help="ergonomic risk per task from joint angles (thesis ch. 6)")
+    e.add_argument("angles", metavar="ANGLES.csv")
+    e.add_argument("--cycle-time", type=float, required=True, metavar="S", help="the cycle time in seconds")
+    e.add_argument("--out", required=True, metavar="RISKS.csv", help="where to write the risks per task")
     return parser
 
 
@@ -165,7 +171,27 @@ def cmd_plan(args) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"validate": cmd_validate, "simulate": cmd_simulate, "plan": cmd_plan}
+def cmd_ergonomics(args) -> int:
+    path = Path(args.angles)
+    try:
+        size = path.stat().st_size
+        if size > ergonomics.ANGLES_MAX_BYTES:
+            raise BadInput(f"{path.name} is {size:,} bytes; the limit is {ergonomics.ANGLES_MAX_BYTES:,}")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise BadInput(f"cannot read {args.angles}: {exc.strerror or exc}") from None
+    rows = ergonomics.read_angles_csv(data)
+    result = ergonomics.assess(rows, args.cycle_time)
+    write_text(args.out, ergonomics.risks_csv(result))
+    levels = ergonomics.task_levels(result)
+    counts = {lv: sum(1 for v in levels.values() if v == lv) for lv in ("Low", "Medium", "High")}
+    print(f"{len(levels)} tasks: " + ", ".join(f"{k} {v}" for k, v in counts.items()) + f" -> {args.out}")
+    for line in ergonomics.cumulative_csv(result).splitlines()[1:]:
+        print("  " + line, file=sys.stderr)
+    return EXIT_OK
+
+
+COMMANDS = {"validate": cmd_validate, "simulate": cmd_simulate, "plan": cmd_plan, "ergonomics": cmd_ergonomics}
 
 
 def main(argv: list[str] | None = None) -> int:

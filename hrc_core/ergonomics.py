@@ -29,6 +29,7 @@ import io
 import math
 import numbers
 import threading
+import warnings
 from dataclasses import dataclass
 from typing import Iterable, Literal, Mapping, Sequence
 
@@ -59,9 +60,9 @@ ANGLE_COLUMNS: tuple[str, ...] = ("task", "duration") + tuple(
     f"{part}_{field}" for part in PARTS for field in ("x", "y", "load"))
 
 ANGLES_MAX_BYTES = 1_048_576      # 1 MiB: thousands of tasks fit
-ANGLES_MAX_ROWS = 1_000           # tasks; a product has tens
-KEYPOINTS_MAX_BYTES = 33_554_432  # 32 MiB: about 50,000 frames of 3-D points
-KEYPOINTS_MAX_ROWS = 100_000      # frames: about 55 min of video at 30 fps
+ANGLES_MAX_ROWS = 5_000           # tasks (a product has tens); 5,000 assess in ~3 s
+KEYPOINTS_MAX_BYTES = 33_554_432  # 32 MiB: about 80,000 frames of 3-D points
+KEYPOINTS_MAX_ROWS = 100_000      # frames: 55 min of video at 30 fps; read in ~8 s
 MAX_TASK_NAME = 200               # characters
 _EPS = 1e-9
 
@@ -272,36 +273,63 @@ CUMULATIVE_MEMBERSHIPS: dict[str, tuple[float, float, float]] = {
 RULE_LEVELS: dict[int, CumulativeLevel] = {1: "Medium", 2: "Low", 3: "High", 4: "Minor", 5: "Medium"}
 
 
-class _FuzzySystem:
-    """A scikit-fuzzy control system with one simulation, safe across threads."""
+class _Simulation(ctrl.ControlSystemSimulation):
+    """A simulation on arrays of ``size`` inputs that keeps the rule
+    strengths and the output terms' accumulated degrees, which ``compute()``
+    clears in array mode once it has defuzzified."""
 
-    _RESET_EVERY = 1000  # clear the simulation's result cache now and then
+    def __init__(self, system: ctrl.ControlSystem, size: int):
+        super().__init__(system)
+        self.size = size
+        self.firing: list[np.ndarray] = []
+        self.degrees: dict[str, np.ndarray] = {}
+
+    def _array(self, value: object) -> np.ndarray:
+        return np.broadcast_to(np.asarray(0.0 if value is None else value, dtype=float),
+                               (self.size,)).copy()
+
+    def defuzz_consequents(self):  # compute() calls this before clearing its state
+        self.firing = [self._array(rule.aggregate_firing[self]) for rule in self.ctrl.rules]
+        self.degrees = {label: self._array(term.membership_value[self])
+                        for c in self.ctrl.consequents for label, term in c.terms.items()}
+        return super().defuzz_consequents()
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """Results of one array evaluation: per input, the centroid, the
+    strength of each rule (rule order) and the degree of each output term."""
+
+    scores: np.ndarray
+    firing: list[np.ndarray]
+    degrees: dict[str, np.ndarray]
+
+
+#: One lock for every system: the library keeps a run's state on the shared
+#: rules and terms, and silencing its warning changes process-wide filters.
+_FUZZY_LOCK = threading.Lock()
+
+
+class _FuzzySystem:
+    """A scikit-fuzzy control system, evaluated on whole arrays of inputs
+    (one ``compute()`` for all tasks and parts), safe across threads."""
 
     def __init__(self, rules: list[ctrl.Rule], output: ctrl.Consequent):
-        self._rules = rules
-        self._output = output
-        # flush_after_run is handled here: the library's own flush would
-        # clear the rule strengths before they are read.
-        self._sim = ctrl.ControlSystemSimulation(
-            ctrl.ControlSystem(rules), flush_after_run=10**12)
-        self._lock = threading.Lock()
-        self._runs = 0
+        self._system = ctrl.ControlSystem(rules)
+        self._output = output.label
 
-    def run(self, inputs: Mapping[str, float | str]) -> tuple[float, list[float], dict[str, float]]:
-        """Centroid, rule strengths (in rule order), accumulated term degrees."""
-        with self._lock:
-            if self._runs >= self._RESET_EVERY:
-                self._sim.reset()
-                self._runs = 0
-            for name, value in inputs.items():
-                self._sim.input[name] = value
-            self._sim.compute()
-            self._runs += 1
-            score = float(self._sim.output.get(self._output.label, 0.0))
-            firing = [float(r.aggregate_firing[self._sim] or 0.0) for r in self._rules]
-            terms = {label: float(term.membership_value[self._sim] or 0.0)
-                     for label, term in self._output.terms.items()}
-        return score, firing, terms
+    def run(self, inputs: Mapping[str, Sequence[float]]) -> _Outcome:
+        arrays = {name: np.asarray(values, dtype=float).reshape(-1) for name, values in inputs.items()}
+        n = len(next(iter(arrays.values())))
+        with _FUZZY_LOCK:
+            sim = _Simulation(self._system, n)
+            for name, values in arrays.items():
+                sim.input[name] = values
+            with warnings.catch_warnings():  # scikit-fuzzy 0.5 calls np.maximum in a deprecated way
+                warnings.simplefilter("ignore", DeprecationWarning)
+                sim.compute()
+            scores = sim._array(sim.output.get(self._output))
+            return _Outcome(scores, sim.firing, sim.degrees)
 
 
 def _bounded_sum(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -310,9 +338,9 @@ def _bounded_sum(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=1)
 def _load_posture_system() -> _FuzzySystem:
-    """Table 6.3 as nine Mamdani rules: posture (crisp label) x load -> risk."""
+    """Table 6.3 as nine Mamdani rules: posture (crisp 0/1/2) x load -> risk."""
     posture = ctrl.Antecedent(np.array([0.0, 1.0, 2.0]), "posture")
-    for i, level in enumerate(LEVELS):
+    for i, level in enumerate(LEVELS):   # 0, 1, 2 are exactly Low, Medium, High
         posture[level] = fuzz.trimf(posture.universe, [max(i - 1, 0), i, min(i + 1, 2)])
     load = ctrl.Antecedent(np.arange(0.0, 100.5, 0.5), "load")
     for level, abcd in LOAD_MEMBERSHIPS.items():
@@ -353,49 +381,86 @@ def _cumulative_system() -> _FuzzySystem:
     return _FuzzySystem(rules, out)
 
 
-@functools.lru_cache(maxsize=4096)
-def after_load(posture: Level, load: float) -> AfterLoad:
-    """Table 6.3 by fuzzy inference: posture risk (crisp) and load in %MVC.
+def after_load_many(postures: Sequence[Level], loads: Sequence[float]) -> list[AfterLoad]:
+    """Table 6.3 by fuzzy inference for many (posture, load %MVC) pairs at once.
 
     The class is the consequent of largest degree, ties going to the lower
     class, so it equals :func:`crisp_after_load` for every load (15 % is
-    still Low, as in the table). Cached: one evaluation per distinct input.
+    still Low, as in the table). One scikit-fuzzy evaluation for all pairs.
     """
-    if posture not in LEVELS:
-        raise ValueError(f"posture must be one of {LEVELS}, not {posture!r}")
-    score, _, terms = _load_posture_system().run({"posture": posture, "load": float(load)})
-    total = sum(terms.values()) or 1.0
-    degrees = {level: terms.get(level, 0.0) / total for level in LEVELS}
-    return AfterLoad(_strongest(LEVELS, [degrees[lv] for lv in LEVELS]), degrees, score)
+    if len(postures) != len(loads):
+        raise ValueError("one load per posture")
+    unknown = [p for p in postures if p not in LEVELS]
+    if unknown:
+        raise ValueError(f"posture must be one of {LEVELS}, not {unknown[0]!r}")
+    if not postures:
+        return []
+    out = _load_posture_system().run(
+        {"posture": [LEVELS.index(p) for p in postures], "load": loads})
+    results = []
+    for i in range(len(postures)):
+        raw = [float(out.degrees[level][i]) for level in LEVELS]
+        total = sum(raw) or 1.0
+        degrees = {level: value / total for level, value in zip(LEVELS, raw)}
+        level = LEVELS[_strongest_index([degrees[lv] for lv in LEVELS])]
+        results.append(AfterLoad(level, degrees, float(out.scores[i])))
+    return results
 
 
-def cumulative_risk(high: float, medium: float, low: float) -> CumulativeRisk:
-    """The five rules of §6.4.1 on shares of the cycle time (each in [0, 1]).
+def after_load(posture: Level, load: float) -> AfterLoad:
+    """Table 6.3 by fuzzy inference for one posture and load; for many, use
+    :func:`after_load_many`, which costs one evaluation for all."""
+    return after_load_many([posture], [float(load)])[0]
 
-    ``low`` should include the idle time (see :func:`assess`). The level is
+
+#: Rank of each rule's consequent: ties between rules go to the less severe.
+_RULE_SEVERITY = {rule: CUMULATIVE_LEVELS.index(level) for rule, level in RULE_LEVELS.items()}
+
+
+def cumulative_risks(shares: Sequence[tuple[float, float, float]]) -> list[CumulativeRisk]:
+    """The five rules of §6.4.1 for many (high, medium, low) share triples.
+
+    Shares are of the cycle time, each in [0, 1], adding up to at most 1;
+    the rest of the cycle is idle and counts as low-risk time. The level is
     the consequent of the strongest rule; on a tie the less severe wins, so
     a share exactly on a threshold counts as not exceeding it.
     """
-    shares = [min(max(float(s), 0.0), 1.0) for s in (high, medium, low)]
-    score, firing, _ = _cumulative_system().run(dict(zip(("high", "medium", "low"), shares)))
-    if max(firing) <= 0.0:   # cannot happen when the shares add up to 1
-        return CumulativeRisk(shares[0], shares[1], shares[2], 0.0, None, "Low",
-                              tuple(firing), 0.0)
-    severity = {1: 2, 2: 0, 3: 3, 4: 1, 5: 2}  # rank of each rule's consequent
-    order = sorted(RULE_LEVELS, key=lambda r: (severity[r], r))
-    rule = order[_strongest_index([firing[r - 1] for r in order])]
-    return CumulativeRisk(shares[0], shares[1], shares[2], 0.0, rule, RULE_LEVELS[rule],
-                          tuple(firing), score)
+    checked = []
+    for high, medium, low in shares:
+        values = [float(v) for v in (high, medium, low)]
+        if any(not math.isfinite(v) or v < -_EPS or v > 1 + _EPS for v in values):
+            raise ValueError(f"shares must lie in [0, 1], not {values}")
+        values = [min(max(v, 0.0), 1.0) for v in values]
+        if sum(values) > 1 + 1e-6:
+            raise ValueError(f"shares add up to more than 1: {values}")
+        checked.append((*values, max(0.0, 1.0 - sum(values))))
+    if not checked:
+        return []
+    out = _cumulative_system().run({
+        "high": [c[0] for c in checked], "medium": [c[1] for c in checked],
+        "low": [c[2] + c[3] for c in checked]})
+    order = sorted(RULE_LEVELS, key=lambda r: (_RULE_SEVERITY[r], r))
+    results = []
+    for i, (high, medium, low, idle) in enumerate(checked):
+        firing = tuple(float(f[i]) for f in out.firing)
+        if max(firing) <= 0.0:  # cannot happen: the memberships cover [0, 1]
+            results.append(CumulativeRisk(high, medium, low, idle, None, "Low", firing, 0.0))
+            continue
+        rule = order[_strongest_index([firing[r - 1] for r in order])]
+        results.append(CumulativeRisk(high, medium, low, idle, rule, RULE_LEVELS[rule],
+                                      firing, float(out.scores[i])))
+    return results
+
+
+def cumulative_risk(high: float, medium: float, low: float) -> CumulativeRisk:
+    """The five rules of §6.4.1 for one body part; see :func:`cumulative_risks`."""
+    return cumulative_risks([(high, medium, low)])[0]
 
 
 def _strongest_index(values: Sequence[float]) -> int:
     """Index of the largest value; the first of near-equal ones."""
     top = max(values)
     return next(i for i, v in enumerate(values) if v >= top - _EPS)
-
-
-def _strongest(labels: Sequence[Level], values: Sequence[float]) -> Level:
-    return labels[_strongest_index(values)]
 
 
 # --------------------------------------------------------------------------
@@ -421,25 +486,23 @@ def assess(rows: Sequence[TaskRow], cycle_time: float) -> Assessment:
     ``cycle_time`` in seconds must be positive and at least the sum of the
     tasks' durations. The time of the cycle in no task (idle) counts as
     low-risk time in the cumulative rules. A task's level is its worst body
-    part's risk after load.
+    part's risk after load. Each fuzzy system is evaluated once, on arrays.
     """
     cycle = _check_cycle(rows, cycle_time)
+    inputs = [(part, row.parts[part]) for row in rows for part in PARTS]
+    cells = [part_cell(part, p.x, p.y) for part, p in inputs]
+    postures = [posture_level(part, cell) for (part, _), cell in zip(inputs, cells)]
+    after = after_load_many(postures, [p.load for _, p in inputs])
+    risks = iter(PartRisk(part, p.x, p.y, p.load, cell, posture, load_class(p.load), a)
+                 for (part, p), cell, posture, a in zip(inputs, cells, postures, after))
     tasks = []
     for row in rows:
-        parts = {p: assess_part(p, row.parts[p].x, row.parts[p].y, row.parts[p].load)
-                 for p in PARTS}
+        parts = {part: next(risks) for part in PARTS}
         tasks.append(TaskRisk(row.task, row.duration, row.duration / cycle, parts,
                               worst(pr.risk for pr in parts.values())))
-    busy = sum(t.share for t in tasks)
-    idle = max(0.0, 1.0 - busy)
-    cumulative = {}
-    for part in PARTS:
-        shares = {lv: sum(t.share * t.parts[part].after_load.degrees[lv] for t in tasks)
-                  for lv in LEVELS}
-        result = cumulative_risk(shares["High"], shares["Medium"], shares["Low"] + idle)
-        cumulative[part] = CumulativeRisk(
-            shares["High"], shares["Medium"], shares["Low"], idle, result.rule,
-            result.level, result.firing, result.score)
+    shares = [tuple(sum(t.share * t.parts[part].after_load.degrees[level] for t in tasks)
+                    for level in ("High", "Medium", "Low")) for part in PARTS]
+    cumulative = dict(zip(PARTS, cumulative_risks(shares)))
     return Assessment(cycle, tuple(tasks), cumulative)
 
 
@@ -684,19 +747,10 @@ def _angle_rows(records: Sequence[tuple[int, Mapping[str, object]]], present: se
                 bad = True
             else:
                 first_row[name] = n
-        values: dict[str, float] = {}
-        for column in ANGLE_COLUMNS[1:]:
-            if column not in present:
-                bad = True
-                continue
-            number, why = _number(rec.get(column), percent=column.endswith("_load"))
-            if why is None:
-                why = _range_problem(column, number)
-            if why is not None:
-                problems.append(Problem(ident, column, why))
-                bad = True
-            else:
-                values[column] = number
+        values, number_problems = _read_numbers(rec, ANGLE_COLUMNS[1:], present, ident,
+                                                ranged=ANGLE_COLUMNS)
+        problems += number_problems
+        bad = bad or len(values) < len(ANGLE_COLUMNS) - 1
         if not bad:
             parts = {p: PartInput(values[f"{p}_x"], values[f"{p}_y"], values[f"{p}_load"])
                      for p in PARTS}
@@ -704,10 +758,30 @@ def _angle_rows(records: Sequence[tuple[int, Mapping[str, object]]], present: se
     return rows, problems
 
 
+def _read_numbers(rec: Mapping[str, object], columns: Iterable[str], present: set[str],
+                  ident: str, ranged: Iterable[str]) -> tuple[dict[str, float], list[Problem]]:
+    """The numbers of ``columns`` present in a record, and their problems;
+    columns in ``ranged`` are also checked against their range."""
+    ranged = set(ranged)
+    values: dict[str, float] = {}
+    problems: list[Problem] = []
+    for column in columns:
+        if column not in present:
+            continue  # reported once as a missing column
+        number, why = _number(rec.get(column), percent=column.endswith("_load"))
+        if why is None and column in ranged:
+            why = _range_problem(column, number)
+        if why is not None:
+            problems.append(Problem(ident, column, why))
+        else:
+            values[column] = number
+    return values, problems
+
+
 def _range_problem(column: str, value: float) -> str | None:
     if column == "duration" and value < 0:
         return f"a duration cannot be negative ({value:g} s)"
-    if column.endswith("_load") and not 0 <= value <= 1000:
+    if column.endswith("_load") and not 0 <= value <= 100:
         return f"a load is a percentage of MVC between 0 and 100, not {value:g}"
     if column.endswith(("_x", "_y")) and not -180 <= value <= 180:
         return f"an angle must be between -180 and 180 degrees, not {value:g}"
@@ -796,9 +870,16 @@ def _signed(theta: np.ndarray, ref: np.ndarray, seg: np.ndarray, direction: np.n
 
 def frame_angles(points: Mapping[tuple[str, str, str], Sequence[float]],
                  facing: Mapping[str, int] = DEFAULT_FACING) -> dict[str, float]:
-    """The eight angle columns (``<part>_x``, ``<part>_y``) of one frame."""
+    """The eight angle columns (``<part>_x``, ``<part>_y``) of one frame.
+
+    ``points`` maps each (view, side, joint) of :data:`KEYPOINTS` to its 2-D
+    or 3-D coordinates. Raises ValueError where two keypoints coincide.
+    """
     arrays = {key: np.asarray([points[key]], dtype=float) for key in KEYPOINTS}
-    angles, _ = _frame_angle_arrays(arrays, facing)
+    angles, undefined = _frame_angle_arrays(arrays, facing)
+    bad = [column for column, mask in undefined.items() if mask[0]]
+    if bad:
+        raise ValueError(f"undefined angles (two keypoints coincide): {', '.join(bad)}")
     return {column: float(values[0]) for column, values in angles.items()}
 
 
@@ -849,63 +930,52 @@ def read_keypoints_csv(data: bytes) -> list[KeypointFrame]:
     """
     title = "bad keypoints file"
     header, records, problems = _table(data, KEYPOINTS_MAX_BYTES, KEYPOINTS_MAX_ROWS, title)
-    axes = ("x", "y", "z") if any(h.endswith("_z") and h[:-2] + "_x" in header for h in header) else ("x", "y")
-    coords = [keypoint_column(*key, a) for key in KEYPOINTS for a in axes]
-    problems += _missing_columns(header, KEYPOINT_FIELDS + tuple(coords))
+    has_z = any(h.endswith("_z") and h[:-2] + "_x" in header for h in header)
+    axes = ("x", "y", "z") if has_z else ("x", "y")
+    coords = tuple(keypoint_column(*key, a) for key in KEYPOINTS for a in axes)
+    problems += _missing_columns(header, KEYPOINT_FIELDS + coords)
     present = set(header)
     frames: list[KeypointFrame] = []
     firsts: dict[str, KeypointFrame] = {}
-    seen_frames: dict[tuple[str, str], int] = {}
+    seen: dict[tuple[str, str], int] = {}
     for n, rec in records:
         if not rec:
-            continue
+            continue  # a row of the wrong shape, already reported
         ident = f"row {n}"
         task = _task_name(rec.get("task"))
         frame = _task_name(rec.get("frame")) if "frame" in present else ""
-        bad = False
+        row_problems = []
         if "task" in present and not task:
-            problems.append(Problem(ident, "task", "empty: every row needs its task's name"))
-            bad = True
+            row_problems.append(Problem(ident, "task", "empty: every row needs its task's name"))
         elif len(task) > MAX_TASK_NAME:
-            problems.append(Problem(ident, "task", f"longer than {MAX_TASK_NAME} characters"))
-            bad = True
-        if frame and task:
-            if (task, frame) in seen_frames:
-                problems.append(Problem(ident, "frame", f"task {task!r} has frame {frame!r} twice "
-                                        f"(first at row {seen_frames[(task, frame)]})"))
-                bad = True
-            seen_frames.setdefault((task, frame), n)
-        values: dict[str, float] = {}
-        for column in KEYPOINT_FIELDS[1:] + tuple(coords):
-            if column not in present:
-                bad = True
-                continue
-            number, why = _number(rec.get(column), percent=column.endswith("_load"))
-            if why is None and column in KEYPOINT_FIELDS:
-                why = _range_problem(column, number)
-            if why is not None:
-                problems.append(Problem(ident, column, why))
-                bad = True
-            else:
-                values[column] = number
-        if bad:
-            continue
-        kf = KeypointFrame(
-            n, task, frame, values["duration"], {p: values[f"{p}_load"] for p in PARTS},
-            {key: tuple(values[keypoint_column(*key, a)] for a in axes) for key in KEYPOINTS})
-        first = firsts.setdefault(task, kf)
-        for column in KEYPOINT_FIELDS[1:]:
-            mine = kf.duration if column == "duration" else kf.loads[column[:-5]]
-            theirs = first.duration if column == "duration" else first.loads[column[:-5]]
-            if mine != theirs:
-                problems.append(Problem(ident, column, f"{mine:g} differs from {theirs:g} on the "
-                                        f"first row of task {task!r} (row {first.row})"))
-                bad = True
-        if not bad:
-            frames.append(kf)
+            row_problems.append(Problem(ident, "task", f"longer than {MAX_TASK_NAME} characters"))
+        if frame and task and (task, frame) in seen:
+            row_problems.append(Problem(ident, "frame", f"task {task!r} has frame {frame!r} twice "
+                                        f"(first at row {seen[(task, frame)]})"))
+        seen.setdefault((task, frame), n)
+        columns = KEYPOINT_FIELDS[1:] + coords
+        values, number_problems = _read_numbers(rec, columns, present, ident, ranged=KEYPOINT_FIELDS)
+        row_problems += number_problems
+        if len(values) == len(columns) and not row_problems:
+            kf = KeypointFrame(
+                n, task, frame, values["duration"], {p: values[f"{p}_load"] for p in PARTS},
+                {key: tuple(values[keypoint_column(*key, a)] for a in axes) for key in KEYPOINTS})
+            row_problems += _same_as_first(kf, firsts.setdefault(task, kf))
+            if not row_problems:
+                frames.append(kf)
+        problems += row_problems
     if problems:
         raise ErgonomicsError(problems, title)
     return frames
+
+
+def _same_as_first(kf: KeypointFrame, first: KeypointFrame) -> list[Problem]:
+    """Problems where a frame's duration or loads differ from its task's first row."""
+    mine = {"duration": kf.duration} | {f"{p}_load": v for p, v in kf.loads.items()}
+    theirs = {"duration": first.duration} | {f"{p}_load": v for p, v in first.loads.items()}
+    return [Problem(f"row {kf.row}", column, f"{mine[column]:g} differs from {theirs[column]:g} "
+                    f"on the first row of task {kf.task!r} (row {first.row})")
+            for column in KEYPOINT_FIELDS[1:] if mine[column] != theirs[column]]
 
 
 def angles_from_keypoints(frames: Sequence[KeypointFrame],

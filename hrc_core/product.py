@@ -13,7 +13,7 @@ import csv
 import hashlib
 import io
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import networkx as nx
@@ -585,3 +585,25 @@ def product_csv(product: Product) -> str:
                 row.append(_fmt(getattr(c, col)))
         w.writerow(row)
     return buf.getvalue()
+
+
+def with_ergonomic_risks(product: Product, levels: dict[str, str]) -> tuple[Product, list[tuple[str, str, str]]]:
+    """The product with ``ergonomic_risk`` set from ``levels`` ({component id: Low/Medium/High}).
+
+    Returns the new product and the changes as (id, old, new) for the
+    components whose level differs; nothing else in the product changes.
+    Ids in ``levels`` that are not components are refused with a problem each.
+    """
+    known = set(product.ids)
+    problems = [Problem(str(cid), "task", "not a component id of this product") for cid in levels if str(cid) not in known]
+    for cid, lv in levels.items():
+        if str(lv).lower() not in ERGONOMIC_LEVELS:
+            problems.append(Problem(str(cid), "ergonomic_risk", f"must be Low, Medium or High, got {lv!r}"))
+    if problems:
+        raise ProductError(problems, "the ergonomic risks cannot be applied")
+    new = {str(k): ERGONOMIC_LEVELS[str(v).lower()] for k, v in levels.items()}
+    changes = [(c.id, c.ergonomic_label, ERGONOMIC_LABELS[new[c.id]])
+               for c in product.components if c.id in new and new[c.id] != c.ergonomic_risk]
+    comps = tuple(replace(c, ergonomic_risk=new.get(c.id, c.ergonomic_risk)) for c in product.components)
+    text = product_csv(replace(product, components=comps))
+    return parse_product(text.encode("utf-8"), product.name), changes

@@ -75,3 +75,26 @@ def test_module_entry_point(tmp_path):
     r = subprocess.run([sys.executable, "-m", "hrc_core", "validate", str(bad)], cwd=ROOT,
                        capture_output=True, text=True)
     assert r.returncode == 2 and "UTF-8" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_ergonomics_command(tmp_path, capsys):
+    out = tmp_path / "risks.csv"
+    code, stdout, err = run(["ergonomics", DATA / "standing_fan_angles.csv", "--cycle-time", "35", "--out", out],
+                            capsys)
+    assert code == 0, err
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("task,") and len(lines) == 6 and "5 tasks" in stdout
+
+
+def test_ergonomics_bad_input_names_row_and_column(tmp_path, capsys):
+    text = (DATA / "standing_fan_angles.csv").read_text().splitlines()
+    header = text[0].split(",")
+    row = text[2].split(",")
+    row[header.index("left_elbow_load")] = "lots"
+    bad = tmp_path / "angles.csv"
+    bad.write_text("\n".join([text[0], text[1], ",".join(row)] + text[3:]) + "\n")
+    code, _, err = run(["ergonomics", bad, "--cycle-time", "35", "--out", tmp_path / "r.csv"], capsys)
+    assert code == 2 and "left_elbow_load" in err and row[0] in err and "Traceback" not in err
+    code, _, err = run(["ergonomics", DATA / "standing_fan_angles.csv", "--cycle-time", "-1",
+                        "--out", tmp_path / "r.csv"], capsys)
+    assert code == 2

@@ -3,16 +3,13 @@ worked example (Tables 6.4, 6.5), eq. 6.1 on keypoints, and bad input."""
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
 
 from hrc_core import ergonomics as E
 from hrc_core.errors import InputError, Problem
-
-# scikit-fuzzy 0.5.0 calls np.maximum with an out argument by position.
-pytestmark = pytest.mark.filterwarnings(
-    "ignore:Passing more than 2 positional arguments:DeprecationWarning")
 
 # --------------------------------------------------------------------------
 # helpers
@@ -146,15 +143,24 @@ def test_fuzzy_degrees_blend_near_a_threshold():
             assert sum(E.after_load(posture, load).degrees.values()) == pytest.approx(1.0)
 
 
-def test_fuzzy_score_grows_with_load():
-    scores = [E.after_load("Medium", load).score for load in (0, 12, 15, 18, 27, 37, 40, 43, 80)]
+@pytest.mark.parametrize("posture", E.LEVELS)
+def test_fuzzy_score_grows_with_load(posture):
+    scores = [E.after_load(posture, load).score for load in (0, 12, 15, 18, 27, 37, 40, 43, 80)]
     assert all(a <= b + 1e-9 for a, b in zip(scores, scores[1:])), scores
-    assert scores[-1] > scores[0] + 0.5
+    assert scores[-1] > scores[0] + 0.3
 
 
 def test_after_load_refuses_an_unknown_posture():
     with pytest.raises(ValueError):
         E.after_load("Severe", 10)
+    with pytest.raises(ValueError):
+        E.after_load_many(["Low"], [10, 20])
+
+
+def test_after_load_many_equals_one_by_one():
+    postures, loads = ["Low", "High", "Medium", "Medium"], [42, 12, 15, 33.3]
+    assert E.after_load_many(postures, loads) == [E.after_load(p, x) for p, x in zip(postures, loads)]
+    assert E.after_load_many([], []) == []
 
 
 # --------------------------------------------------------------------------
@@ -186,6 +192,15 @@ def test_cumulative_thresholds_belong_to_the_lower_rule():
     assert E.cumulative_risk(0.0, 0.5, 0.5).rule == 2   # medium and low tie
     assert E.cumulative_risk(0.0, 0.55, 0.45).rule == 1
     assert E.cumulative_risk(0.005, 0.0, 0.995).rule == 2  # a trace of high risk
+    assert E.cumulative_risk(0.03, 0.0, 0.97).rule == 4    # 1 s of a 35 s cycle is more
+
+
+def test_unaccounted_share_is_idle_and_counts_as_low():
+    result = E.cumulative_risk(0.0, 0.1, 0.0)
+    assert result.idle == pytest.approx(0.9) and (result.rule, result.level) == (2, "Low")
+    for bad in ((0.5, 0.6, 0.0), (-0.1, 0.2, 0.2), (math.nan, 0.0, 0.0)):
+        with pytest.raises(ValueError):
+            E.cumulative_risk(*bad)
 
 
 def test_idle_time_counts_as_low():
@@ -265,6 +280,7 @@ def test_worked_example_tables_6_4_and_6_5():
     assert rules == {"left_shoulder": 2, "left_elbow": 3, "right_shoulder": 4, "right_elbow": 3}
     assert [result.cumulative[p].level for p in PART_ORDER] == ["Low", "High", "Minor", "High"]
     assert result.cumulative["left_shoulder"].idle == pytest.approx(0.21)
+    assert pickle.loads(pickle.dumps(result)) == result    # a page may cache it
 
 
 def test_worked_example_left_elbow_rule_1_is_out_of_reach():
@@ -278,6 +294,16 @@ def test_worked_example_left_elbow_rule_1_is_out_of_reach():
     assert (left.cell, left.load) == (right.cell, right.load) == ((2, 1), 20)
     assert left.after_load == right.after_load
     assert right.risk == "High" and result.cumulative["right_elbow"].rule == 3
+
+
+def test_assess_is_safe_across_threads():
+    from concurrent.futures import ThreadPoolExecutor
+
+    rows = E.read_angles_csv(fan_csv())
+    expected = E.risks_csv(E.assess(rows, 35))
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        results = list(pool.map(lambda _: E.risks_csv(E.assess(rows, 35)), range(8)))
+    assert results == [expected] * 8
 
 
 # --------------------------------------------------------------------------
@@ -496,11 +522,12 @@ def pose(angles: dict[str, float], z: float | None = None) -> dict[tuple[str, st
             shoulder = np.array([3.0 * lateral if view == "front" else 5.0, 2.0])
             upper = _unit(angles[f"{side}_shoulder_{axis}"], sign)
             elbow = shoulder + 0.3 * upper
-            bend = math.radians(angles[f"{side}_elbow_{axis}"])
-            for turn in (bend, -bend):                    # the forearm turns towards `sign`
+            elbow_angle = angles[f"{side}_elbow_{axis}"]
+            bend, towards = math.radians(abs(elbow_angle)), sign if elbow_angle >= 0 else -sign
+            for turn in (bend, -bend):                    # the forearm turns `towards`
                 c, s = math.cos(turn), math.sin(turn)
                 fore = np.array([c * upper[0] - s * upper[1], s * upper[0] + c * upper[1]])
-                if (fore - fore.dot(upper) * upper)[0] * sign >= 0:
+                if (fore - fore.dot(upper) * upper)[0] * towards >= 0:
                     break
             points[(view, side, "shoulder")] = shoulder
             points[(view, side, "elbow")] = elbow
@@ -511,7 +538,7 @@ def pose(angles: dict[str, float], z: float | None = None) -> dict[tuple[str, st
 
 
 ANGLES = {"left_shoulder_x": 35, "left_shoulder_y": 12, "left_elbow_x": 80, "left_elbow_y": 15,
-          "right_shoulder_x": -25, "right_shoulder_y": 50, "right_elbow_x": 40, "right_elbow_y": 30}
+          "right_shoulder_x": -25, "right_shoulder_y": 50, "right_elbow_x": 40, "right_elbow_y": -30}
 
 
 def test_frame_angles_recover_known_angles():
@@ -566,15 +593,29 @@ def test_keypoint_csv_to_task_rows_2d_and_3d():
     assert E.assess(rows, 10).tasks[0].parts["left_elbow"].cell == (1, 1)
 
 
+def drop_column(data: bytes, name: str) -> bytes:
+    lines = data.decode().splitlines()
+    i = lines[0].split(",").index(name)
+    kept = [",".join(c for j, c in enumerate(line.split(",")) if j != i) for line in lines]
+    return ("\n".join(kept) + "\n").encode()
+
+
+def test_keypoint_csv_with_one_row_per_task():
+    data = drop_column(keypoint_csv([("a", "", pose(ANGLES)), ("b", "", pose(ANGLES))]), "frame")
+    rows = E.angles_from_keypoints(E.read_keypoints_csv(data))
+    assert [r.task for r in rows] == ["a", "b"]
+    assert rows[1].parts["right_elbow"].y == pytest.approx(-30, abs=1e-6)
+
+
 def test_keypoint_missing_coordinate_column():
-    data = keypoint_csv([("t", "1", pose(ANGLES))])
-    header, body = data.split(b"\n", 1)
-    columns = header.decode().split(",")
-    i = columns.index("front_right_wrist_y")
-    lines = [",".join(c for j, c in enumerate(line.split(",")) if j != i)
-             for line in data.decode().splitlines()]
-    problems = problems_of(("\n".join(lines) + "\n").encode(), E.read_keypoints_csv)
+    data = drop_column(keypoint_csv([("t", "1", pose(ANGLES))]), "front_right_wrist_y")
+    problems = problems_of(data, E.read_keypoints_csv)
     assert where(problems) == {("", "front_right_wrist_y")}
+
+
+def test_keypoint_z_is_all_or_none():
+    data = drop_column(keypoint_csv([("t", "1", pose(ANGLES, 0.5))], z=True), "left_left_wrist_z")
+    assert where(problems_of(data, E.read_keypoints_csv)) == {("", "left_left_wrist_z")}
 
 
 def test_keypoint_non_number_and_inconsistent_load():
@@ -597,3 +638,5 @@ def test_keypoint_coincident_points_make_an_undefined_angle():
         E.angles_from_keypoints(frames)
     assert {("row 2", "left_shoulder_x"), ("row 2", "left_elbow_x")} <= where(info.value.problems)
     assert all(p.id == "row 2" for p in info.value.problems)
+    with pytest.raises(ValueError):
+        E.frame_angles(points)

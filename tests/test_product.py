@@ -1,6 +1,8 @@
 """Product loading and validation (SPEC §1): one test per kind of bad input."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from conftest import FIXTURES, HEADER, csv_bytes, mini_rows, set_cell
@@ -282,3 +284,16 @@ def test_difficulty_classes(mini_bytes):
 def test_thresholds_validated():
     with pytest.raises(ValueError, match="TD1"):
         Thresholds(TD1=20, TD2=19)
+
+
+def test_with_ergonomic_risks_changes_only_that_column(mini_bytes):
+    from hrc_core.product import with_ergonomic_risks
+    p = parse_product(mini_bytes, "mini")
+    q, changes = with_ergonomic_risks(p, {"1": "High", "3": "Medium", "4": "low"})
+    assert changes == [("1", "Low", "High"), ("4", "High", "Low")]
+    assert [c.ergonomic_risk for c in q.components] == [1.0, 0.0, 0.5, 0.0]
+    for a, b in zip(p.components, q.components):
+        assert replace(a, ergonomic_risk=0) == replace(b, ergonomic_risk=0)
+    with pytest.raises(ProductError) as info:
+        with_ergonomic_risks(p, {"9": "High", "2": "Extreme"})
+    assert {(x.id, x.column) for x in info.value.problems} == {("9", "task"), ("2", "ergonomic_risk")}
