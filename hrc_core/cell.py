@@ -7,7 +7,8 @@ then the cobot; whenever an operator finishes (ties: the person first) the
 outcome is applied and every free operator picks again from what is
 eligible and open to it. Any *policy* drives it: a callable
 ``policy(episode, operator, candidates) -> (task, decided_by)`` that picks one
-of ``candidates`` (component indices) for ``operator`` (``HUMAN`` or ``COBOT``).
+of ``candidates`` (component indices) for ``operator`` (``HUMAN`` or ``COBOT``),
+or returns None to let the operator wait for the next event.
 
 The learned agents, the copilot, greedy, random, the exact planner's replay
 and the live dispatcher all use this module; none re-implements its rules.
@@ -175,13 +176,15 @@ class Episode:
 
     # ---------------------------------------------------------------- acting
     def offer(self, policy: Policy) -> None:
-        """Let every free operator pick, the person first."""
+        """Let every free operator pick, the person first. A policy that returns
+        None lets that operator wait for the next event (fixed plans do)."""
         for op in (HUMAN, COBOT):
             if self.current[op] is None:
                 cands = self.candidates(op)
                 if cands:
-                    task, who = policy(self, op, cands)
-                    self.start(op, task, who)
+                    choice = policy(self, op, cands)
+                    if choice is not None:
+                        self.start(op, *choice)
 
     def start(self, op: int, i: int, decided_by: str) -> Attempt:
         """``op`` starts task ``i`` now; its outcome is drawn at once (seeded)."""
@@ -252,8 +255,11 @@ class Episode:
             self.elig.remove(i)
             if op == HUMAN:
                 self.last_tool = self.cell.tool[i]
-        elif att.outcome == "failed" and not (self.cell.human_can & bit):
-            pass  # only the cobot can do it: it stays open to the cobot, which tries again
+        elif att.outcome == "failed":
+            # a failed cobot task goes to the person, unless only the cobot can do it;
+            # a failed attempt of the person (reported from a real cell) stays open to both
+            if op == COBOT and (self.cell.human_can & bit):
+                self.closed[op] |= bit
         else:
             self.closed[op] |= bit
         self.attempts.append(att)

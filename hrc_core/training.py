@@ -275,18 +275,21 @@ class AgentsError(InputError):
 
 # ---------------------------------------------------------------- training
 def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
-          on_progress: Callable[[EpisodeInfo], bool | None] | None = None) -> tuple[TrainedAgents, TrainingResult]:
+          on_progress: Callable[[EpisodeInfo], bool | None] | None = None,
+          make_agent: Callable[..., DQNAgent] = DQNAgent) -> tuple[TrainedAgents, TrainingResult]:
     """Train both agents on ``cell``; return them and the per-episode result.
 
     ``on_progress`` is called after every episode with an :class:`EpisodeInfo`;
     returning ``False`` stops the run (the agents trained so far are kept).
+    ``make_agent(state_dim, n_actions, config, seed)`` builds each agent (the
+    benchmarks swap in a reference implementation).
     """
     configure_torch_threads(1)
     # ---- seeding: everything random in a run comes from here
     s = settings.seed
     encoder = StateEncoder(cell, settings.tool_state)
-    human = DQNAgent(encoder.dims[HUMAN], cell.n, settings.human, seed=2 * s)
-    cobot = DQNAgent(encoder.dims[COBOT], cell.n, settings.cobot, seed=2 * s + 1)
+    human = make_agent(encoder.dims[HUMAN], cell.n, settings.human, seed=2 * s)
+    cobot = make_agent(encoder.dims[COBOT], cell.n, settings.cobot, seed=2 * s + 1)
     module_rng = random.Random(f"module-{s}")
     explorer_rng = random.Random(f"explorer-{s}")
     episode_seed = (s * 1_000_003) % (2**31)
