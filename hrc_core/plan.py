@@ -213,15 +213,19 @@ def episode_plan(ep: Episode, run: dict | None = None, training: dict | None = N
 
 
 # ---------------------------------------------------------------- checking
-def validate_plan(plan: Plan, product: Product, check_durations: bool = True) -> list[Problem]:
+def validate_plan(plan: Plan, product: Product, check_durations: bool | None = None) -> list[Problem]:
     """Every way ``plan`` is not a valid plan of ``product`` (SPEC §5); empty when valid.
 
     The plan is replayed through the cell's own rules (:class:`Episode`):
     eligibility at each start, no overlap, closures after infeasible or
     failed attempts, rewards and tool changes, then the KPIs.
-    ``check_durations`` compares each duration with the outcome model (off
-    for logs of a real cell, whose times were measured).
+    ``check_durations`` compares each duration with the outcome model; by
+    default it is on, except for the log of a real cell (``settings.measured``),
+    whose times were measured and where either operator may report a failure.
     """
+    measured = bool(plan.settings.get("measured"))
+    if check_durations is None:
+        check_durations = not measured
     problems: list[Problem] = []
     if plan.product.get("components") != product.n:
         problems.append(Problem("", "product.components",
@@ -276,7 +280,7 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool = True) ->
                        "not eligible yet (precedence)")
                 problems.append(Problem(where, "start", f"task {a.task} cannot start at {time:g}: {why}"))
                 continue
-            problems += _check_outcome(cell, a, i, op, where, settings, check_durations)
+            problems += _check_outcome(cell, a, i, op, where, settings, check_durations, measured)
             exp = ep.resolve(op, i, a.completed, a.outcome, a.start, a.end, a.decided_by)
             if a.tool_change != exp.tool_change:
                 problems.append(Problem(where, "tool_change", f"is {a.tool_change}, the sequence gives {exp.tool_change}"))
@@ -300,16 +304,18 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool = True) ->
 
 
 def _check_outcome(cell: Cell, a: PlanAttempt, i: int, op: int, where: str, settings: CellSettings,
-                   check_durations: bool) -> list[Problem]:
+                   check_durations: bool, measured: bool = False) -> list[Problem]:
     out = []
     can = cell.completes[op][i]
-    if a.outcome == "done" and not can:
+    if measured:
+        pass  # what happened on the floor is the truth
+    elif a.outcome == "done" and not can:
         out.append(Problem(where, "outcome", f"the {a.operator} cannot complete task {a.task} under these settings"))
     elif a.outcome == "infeasible" and can:
         out.append(Problem(where, "outcome", f"the {a.operator} completes task {a.task}: 'infeasible' is wrong"))
     elif a.outcome == "failed" and (op != COBOT or not can or not settings.failures):
         out.append(Problem(where, "outcome", "only a cobot attempt it can complete may fail, with failures on"))
-    if a.completed and not _close(a.quality, cell.quality[op][i]):
+    if a.completed and not measured and not _close(a.quality, cell.quality[op][i]):
         out.append(Problem(where, "quality", f"is {a.quality:g}, the model gives {cell.quality[op][i]:g}"))
     if check_durations:
         units = (a.end - a.start) / cell.scale[op][i]
