@@ -1,11 +1,34 @@
-"""The dashboard's entry page (placeholder until the dashboard issue lands)."""
+"""The dashboard's start page. The other pages are in pages/ (Streamlit's pages-folder convention).
+
+Run it with ``streamlit run app.py``. Each page keeps its session's data in
+one :class:`hrc_core.app_state.AppState` under ``st.session_state["hrc"]``.
+"""
 import streamlit as st
 
-import hrc_core
+from hrc_core.app_state import AppState
 
 st.set_page_config(page_title="HRC disassembly planner", layout="wide")
+if "hrc" not in st.session_state:
+    st.session_state["hrc"] = AppState.new()
+state: AppState = st.session_state["hrc"]
+
 st.title("Human-robot collaborative disassembly planner")
-product = hrc_core.load_product("data/electric_meter.csv")
-st.write(f"Sample product: **{product.name}**, {product.n} components.")
-st.info("The dashboard (product editor, training, plan download) is not built yet; "
-        "use the command line: `python -m hrc_core simulate data/electric_meter.csv --out plan.json`.")
+st.markdown(
+    "One person and one cobot take a product apart side by side. This planner learns who should "
+    "take which component next, so that the cell is fast, keeps parts in good shape, uses little "
+    "cobot energy and keeps the person safe."
+)
+st.markdown(
+    "1. **Product**: open a case study or upload your product table (CSV), edit it, check it.\n"
+    "2. **Plan**: say how much the economic, social and environmental pillars matter, train, and "
+    "download the plan, a report and the trained agents.\n"
+    "3. **History**: every finished run is kept; reopen, compare or delete runs."
+)
+p = state.product.product
+if p is not None:
+    st.info(f"Current product: **{p.name}**, {p.n} components, {max(p.levels)} levels "
+            f"({state.product.source}).")
+c1, c2, c3 = st.columns(3)
+c1.page_link("pages/1_Product.py", label="Product", icon=":material/table_chart:")
+c2.page_link("pages/2_Plan.py", label="Plan", icon=":material/play_circle:")
+c3.page_link("pages/3_History.py", label="History", icon=":material/history:")

@@ -171,7 +171,7 @@ def agent_loop(dim: int, hidden, n: int, warmup: int, cfg: DQNConfig) -> float:
 
 def speed(args) -> None:
     default = DQNConfig()
-    nets = [(8, 8)] + ([default.hidden] if default.hidden != (8, 8) else []) + args.extra_nets
+    nets = list(dict.fromkeys([(8, 8), default.hidden, (32, 32), *args.extra_nets]))
     threads0 = torch.get_num_threads()
     print(f"per-decision cost, microseconds (median of {args.repeats}; "
           f"{args.decisions} decisions after {args.warmup} of warm-up; 35 actions; "
@@ -311,31 +311,36 @@ def train_on_task(cfg: DQNConfig, seed: int, episodes: int = 300, features: int 
 def quality(args) -> None:
     base = DQNConfig()
     settings: list[tuple[str, DQNConfig]] = [
-        ("thesis (8,8) mse", DQNConfig.thesis()),
-        ("(8,8)", replace(base, hidden=(8, 8))),
         ("default", base),
-        ("(64,64)", replace(base, hidden=(64, 64))),
-        ("default lr 3e-4", replace(base, lr=3e-4)),
-        ("default lr 3e-3", replace(base, lr=3e-3)),
-        ("default mse", replace(base, loss="mse")),
-        ("default train_every 2", replace(base, train_every=2)),
-        ("default train_every 4", replace(base, train_every=4)),
+        ("thesis preset", DQNConfig.thesis()),
+        ("lr 1e-3", replace(base, lr=1e-3)),
+        ("lr 1e-2", replace(base, lr=1e-2)),
+        ("mse loss", replace(base, loss="mse")),
+        ("no grad clipping", replace(base, max_grad_norm=None)),
+        ("hidden (16, 16)", replace(base, hidden=(16, 16))),
+        ("hidden (32, 32)", replace(base, hidden=(32, 32))),
+        ("train_every 2", replace(base, train_every=2)),
+        ("train_every 4", replace(base, train_every=4)),
     ]
     seeds = range(args.seeds)
-    print(f"\nlearning quality: greedy regret per decision after 300 episodes "
-          f"(mean over {args.seeds} seeds; lower is better)")
-    print(f"{'setting':>24} {'human (140)':>12} {'cobot (70)':>11} {'s/run':>6}")
-    rand = []
+    print(f"\nlearning quality on the synthetic masked task (state dim 140, 35 actions): "
+          f"shortfall per decision of the greedy policy against the myopic oracle, "
+          f"mean +- standard error over {args.seeds} seeds; lower is better. "
+          f"Changes are against the default ({base.hidden}, lr {base.lr}).")
+    print(f"{'setting':>18} {'100 episodes':>14} {'300 episodes':>14} {'s per 300':>10}")
+    rand: list[float] = []
     for name, cfg in settings:
         cols, walls = [], []
-        for features in (4, 2):
-            res = [train_on_task(cfg, s, features=features) for s in seeds]
-            cols.append(statistics.mean(r[0] for r in res))
-            walls += [r[2] for r in res]
+        for episodes in (100, 300):
+            res = [train_on_task(cfg, s, episodes=episodes) for s in seeds]
+            v = [r[0] for r in res]
+            se = statistics.stdev(v) / len(v) ** 0.5 if len(v) > 1 else float("nan")
+            cols.append(f"{statistics.mean(v):6.3f} +- {se:5.3f}")
+            walls = [r[2] for r in res]
             rand += [r[1] for r in res]
-        print(f"{name:>24} {cols[0]:>12.2f} {cols[1]:>11.2f} {statistics.mean(walls):>6.2f}",
+        print(f"{name:>18} {cols[0]:>14} {cols[1]:>14} {statistics.mean(walls):>10.2f}",
               flush=True)
-    print(f"{'random allowed pick':>24} {statistics.mean(rand):>12.2f}")
+    print(f"{'random pick':>18} {statistics.mean(rand):6.3f}")
 
 
 def main() -> None:
@@ -347,7 +352,7 @@ def main() -> None:
                                                   for n in s.split(",")], default=[],
                    help="more hidden sizes, e.g. 64x64,16x16x16")
     p.add_argument("--quality", action="store_true", help="also measure learning quality")
-    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--seeds", type=int, default=8)
     p.add_argument("--no-speed", action="store_true")
     args = p.parse_args()
     if not args.no_speed:

@@ -35,8 +35,9 @@ def decision_times(d: Dispatcher) -> list[float]:
 def main() -> None:
     product = generate_product(200, seed=0)
     cell = Cell(product)
+    copilot = Copilot(cell)
     t0 = time.perf_counter()
-    ep = cell.run(Copilot(cell))
+    ep = cell.run(copilot)
     base = (time.perf_counter() - t0) / len(ep.attempts)
     print(f"baseline: the simulator's own decision with the copilot, {base * 1e3:.3f} ms")
     trained, _ = train(cell, TrainingSettings(episodes=3))

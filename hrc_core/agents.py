@@ -83,22 +83,26 @@ class DQNConfig:
     :meth:`thesis` gives the values of the thesis (§7.6) where it states them.
     """
 
-    hidden: tuple[int, ...] = (32, 32)
-    """Widths of the hidden layers of the MLP, input to output, ReLU between.
+    hidden: tuple[int, ...] = (8, 8)
+    """Widths of the hidden layers of the MLP, input to output, ReLU between;
+    ``()`` gives a linear Q-function.
 
-    ``(8, 8)`` is the thesis's "two layers of eight". The default is wider:
-    with 140 inputs and 35 actions, 8 units are a bottleneck, and on the
-    synthetic masked task of ``benchmarks/agents_speed.py --quality`` (32, 32)
-    learns a better greedy policy than (8, 8) at about 1.5x the cost per
-    decision."""
+    ``(8, 8)`` is the thesis's "two layers of eight". It stays the default:
+    on the synthetic masked task of ``benchmarks/agents_speed.py --quality``,
+    with lr 3e-3, it plans as well as (16, 16) to (64, 64) after 300 episodes
+    and only learns a little slower in the first 100, while (32, 32) costs
+    about 1.5x per decision. Whether wider nets plan better on real products
+    is for the training benchmark to show."""
 
     gamma: float = 0.1
     """Discount factor in [0, 1] (thesis 0.1)."""
 
-    lr: float = 1e-3
+    lr: float = 3e-3
     """Adam learning rate. The thesis's alpha = 0.2 is a tabular rate, not an
-    optimiser's; 1e-3 is Adam's usual rate and the best of those tried on the
-    quality benchmark. Adam's betas and eps are torch's defaults."""
+    optimiser's. On the quality benchmark 3e-3 beats Adam's usual 1e-3 with
+    (8, 8) (shortfall per decision 0.07 against 0.24 after 100 episodes, 0.00
+    against 0.07 after 300, 32 runs each; 1e-2 is no better). Adam's betas and
+    eps are torch's defaults."""
 
     batch_size: int = 50
     """Transitions per gradient step, drawn without replacement (thesis 50)."""
@@ -122,7 +126,8 @@ class DQNConfig:
 
     loss: Literal["huber", "mse"] = "huber"
     """``"huber"`` (smooth L1 with delta 1, as Stable-Baselines3) or ``"mse"``
-    (squared error, as CleanRL and the thesis's Keras model)."""
+    (squared error, as CleanRL). Huber bounds each transition's pull, which
+    suits rewards of -20 to +25; the quality benchmark finds the two alike."""
 
     max_grad_norm: float | None = 10.0
     """Clip the gradient to this global L2 norm before the Adam step
@@ -169,11 +174,16 @@ class DQNConfig:
     @classmethod
     def thesis(cls, **changes: Any) -> "DQNConfig":
         """The thesis's settings (§7.6): two layers of eight, gamma 0.1,
-        batch 50, memory 100, target sync 50, one update per decision, squared
-        error. The optimiser's rate is the project's (the thesis gives none)."""
+        batch 50, memory 100, target sync 50, one update per decision.
+
+        What the thesis does not fix is filled in plainly: squared error, no
+        gradient clipping, training from the first full batch, and the
+        project's Adam rate (the thesis's alpha = 0.2 is not an optimiser's).
+        ``changes`` override fields, e.g. ``DQNConfig.thesis(gamma=0.9)``.
+        """
         values: dict[str, Any] = dict(hidden=(8, 8), gamma=0.1, batch_size=50,
                                       memory_size=100, target_sync=50, train_every=1,
-                                      learning_starts=50, loss="mse")
+                                      learning_starts=50, loss="mse", max_grad_norm=None)
         values.update(changes)
         return cls(**values)
 
@@ -227,6 +237,11 @@ class ReplayMemory:
         """Store one transition, overwriting the oldest when full."""
         if not 0 <= action < self.n_actions:
             raise ValueError(f"action: expected 0 <= action < {self.n_actions}, got {action!r}")
+        for name, value, shape in (("state", state, (self.state_dim,)),
+                                   ("next_state", next_state, (self.state_dim,)),
+                                   ("next_mask", next_mask, (self.n_actions,))):
+            if np.shape(value) != shape:
+                raise ValueError(f"{name}: expected shape {shape}, got {np.shape(value)}")
         i = self._pos
         self.states[i] = state
         self.actions[i] = action
