@@ -80,3 +80,57 @@ def make_policy(name: str, cell: Cell, seed: int = 0):
     if name == "fuzzy":
         return Copilot(cell)
     raise ValueError(f"unknown policy {name!r}; choose from {', '.join(POLICIES)}")
+
+
+class FixedListPolicy:
+    """A plan made beforehand, executed as fixed per-operator lists with repair.
+
+    ``lists`` maps ``HUMAN``/``COBOT`` to task indices in the planned order.
+    Repair: a free operator takes the first task of its list that is open to
+    it now, or waits; a task the cobot failed moves to the front of the
+    person's list (unless only the cobot can do it); when an operator has
+    nothing of its own list open and the other operator has nothing either
+    (so the cell would stall), it takes the first open task of the other's
+    list. Counted in ``repairs``.
+    """
+
+    name = "fixed"
+
+    def __init__(self, lists: dict[int, list[int]], decided_by: str = "optimal"):
+        self.planned = {op: list(v) for op, v in lists.items()}
+        self.decided_by = decided_by
+        self.reset()
+
+    def reset(self) -> None:
+        self.lists = {op: list(v) for op, v in self.planned.items()}
+        self.repairs = 0
+        self._seen = 0
+
+    def _update(self, ep: Episode) -> None:
+        """Move tasks the cobot failed to the person's list."""
+        for a in ep.attempts[self._seen:]:
+            if a.operator == COBOT and a.outcome == "failed" and ep.cell.human_can & (1 << a.task):
+                if a.task in self.lists[COBOT]:
+                    self.lists[COBOT].remove(a.task)
+                if a.task not in self.lists[HUMAN]:
+                    self.lists[HUMAN].insert(0, a.task)
+                    self.repairs += 1
+        self._seen = len(ep.attempts)
+
+    def __call__(self, ep: Episode, op: int, cands: list[int]):
+        self._update(ep)
+        open_ = set(cands)
+        for i in self.lists[op]:
+            if i in open_:
+                self.lists[op].remove(i)
+                return i, self.decided_by
+        other = 1 - op
+        if ep.current[other] is None:
+            other_open = set(ep.candidates(other))
+            if not any(i in other_open for i in self.lists[other]):
+                for i in self.lists[other]:
+                    if i in open_:
+                        self.lists[other].remove(i)
+                        self.repairs += 1
+                        return i, self.decided_by
+        return None

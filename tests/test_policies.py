@@ -56,3 +56,39 @@ def test_copilot_and_greedy_beat_random_on_average():
 def test_unknown_policy():
     with pytest.raises(ValueError, match="unknown policy"):
         make_policy("clever", Cell(generate_product(3)))
+
+
+def test_fixed_lists_follow_their_order_and_repair_failures():
+    from hrc_core import CellSettings
+    from hrc_core.plan import episode_plan, validate_plan
+    from hrc_core.policies import FixedListPolicy
+    p = load_product(DATA / "electric_meter.csv")
+    cell = Cell(p)
+    ep = cell.run(make_policy("greedy", cell))
+    lists = {op: [a.task for a in sorted(ep.attempts, key=lambda a: a.start) if a.operator == op and a.completed]
+             for op in (HUMAN, COBOT)}
+    fixed = FixedListPolicy(lists, "greedy")
+    again = cell.run(fixed)
+    assert [(a.task, a.operator) for a in again.attempts] == [(a.task, a.operator) for a in ep.attempts]
+    assert fixed.repairs == 0
+    uncertain = Cell(p, CellSettings(failures=True, variable_times=True))
+    for seed in range(30):
+        fixed.reset()
+        run = uncertain.run(fixed, seed=seed)
+        assert validate_plan(episode_plan(run), p) == []
+        failed = [a.task for a in run.attempts if a.outcome == "failed"]
+        assert all(any(b.task == t and b.operator == HUMAN and b.completed for b in run.attempts)
+                   for t in failed if uncertain.human_can & (1 << t))
+
+
+def test_a_policy_may_wait():
+    p = load_product(DATA / "hard_disk_drive.csv")
+    cell = Cell(p)
+    greedy = make_policy("greedy", cell)
+    # the person waits whenever the cobot could take something
+    ep = cell.run(lambda ep, op, c: None if op == HUMAN and ep.cobot_collaborative() and ep.current[COBOT] is None
+                  else greedy(ep, op, c))
+    assert ep.done
+    from hrc_core.cell import CellStuck
+    with pytest.raises(CellStuck):
+        cell.run(lambda ep, op, c: None)
