@@ -1,0 +1,408 @@
+"""What one dashboard session holds, and the small conversions its pages need.
+
+Pure Python (no Streamlit): the pages keep one :class:`AppState` in their
+session state and call it; the tests drive it directly. It holds
+
+* the product: the last *valid* product (what the Plan page uses), the table
+  the editor starts from, and the problems of the current draft or of the last
+  refused upload. A refused upload or an invalid edit never replaces the
+  valid product;
+* the Plan page's inputs (widget state does not survive a page change);
+* the training job running for this session and the last finished run.
+"""
+from __future__ import annotations
+
+import ast
+import csv
+import inspect
+import io
+import textwrap
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from .errors import Problem
+from .jobs import COPILOT, LEARNED, OPTIMUM
+from .plan import Plan
+from .plots import KPI_BETTER, KPI_LABELS
+from .product import MAX_BYTES, Product, ProductError, parse_product
+from .rewards import PillarWeights
+from .settings import CellSettings
+from .training import TrainingSettings
+
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+CASE_STUDIES = {
+    "Electric meter (35 components, thesis Table 7.7)": "electric_meter.csv",
+    "Hard disk drive (15 components, thesis Table 5.3)": "hard_disk_drive.csv",
+    "Template: battery pack (5 components)": "template.csv",
+}
+"""The shipped products a user can open, by the label shown."""
+SAMPLE = "Electric meter (35 components, thesis Table 7.7)"
+
+COLUMN_HELP = {
+    "id": "Unique id of the component (text; no ';').",
+    "name": "Name shown to people (optional).",
+    "strength": "Feature §4.4.3, number >= 0.", "weight": "Feature §4.4.3, number >= 0.",
+    "size": "Feature §4.4.3, number >= 0.", "positioning": "Feature §4.4.3, number >= 0.",
+    "accessibility": "Feature §4.4.3, number >= 0.",
+    "destructive": "1 if the operation is destructive, else 0.",
+    "liaison_score": "Score of the liaison type, number >= 0.",
+    "liaison_property": "Liaison properties, number from 1 to 2.",
+    "hazardous": "1 if the task exposes a person to hazardous substances, else 0.",
+    "ergonomic_risk": "Low, Medium or High (or 0, 0.5, 1).",
+    "human_feasibility": "Technical feasibility for the person, number >= 0 (below TF1 = 1: the person cannot).",
+    "cobot_feasibility": "Technical feasibility for the cobot, number >= 0 (below TF1 = 1: the cobot cannot).",
+    "tool": "The one tool the task needs (short text).",
+    "connections": "Ids of the liaison-graph neighbours, joined by ';'.",
+    "origin": "1 for the base component (exactly one row), else 0.",
+    "predecessors": "Optional: ids that must be removed first, joined by ';'. Any filled row switches levels off.",
+    "human_time": "Optional: the person's nominal time in seconds (> 0).",
+    "cobot_time": "Optional: the cobot's nominal time in seconds (> 0).",
+}
+"""Editor column help, from SPEC §1."""
+
+
+# ---------------------------------------------------------------- tables
+def table_from_csv(data: bytes) -> pd.DataFrame:
+    """A CSV's cells as a text table (every cell a string, nothing converted).
+
+    Raises :class:`ProductError` when the bytes are not a readable CSV table.
+    Text cells keep the file's exact values, so a bad value stays visible in
+    the editor and validation names it.
+    """
+    if len(data) > MAX_BYTES:
+        raise ProductError(Problem("", "", f"the file is {len(data):,} bytes; the limit is {MAX_BYTES:,} bytes"))
+    if b"\x00" in data:
+        raise ProductError(Problem("", "", "this is not a CSV file (it contains binary data)"))
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise ProductError(Problem("", "", "the file is not UTF-8 text; save it as 'CSV UTF-8'")) from None
+    try:
+        rows = [r for r in csv.reader(io.StringIO(text, newline="")) if any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise ProductError(Problem("", "", f"this is not a readable CSV file: {exc}")) from None
+    if not rows:
+        raise ProductError(Problem("", "", "the file is empty"))
+    header = [h.strip() for h in rows[0]]
+    if len(set(header)) != len(header) or any(not h for h in header):
+        raise ProductError(Problem("", "", "the header has empty or repeated column names"))
+    body = [(r + [""] * len(header))[: len(header)] for r in rows[1:]]
+    return pd.DataFrame(body, columns=header, dtype="string").fillna("")
+
+
+def csv_from_table(table: pd.DataFrame) -> bytes:
+    """The table as CSV bytes (UTF-8, ``\\n`` line ends); empty rows dropped."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    cols = [str(c) for c in table.columns]
+    w.writerow(cols)
+    for row in table.itertuples(index=False):
+        cells = ["" if (v is None or v is pd.NA or (isinstance(v, float) and v != v)) else str(v) for v in row]
+        if any(c.strip() for c in cells):
+            w.writerow(cells)
+    return buf.getvalue().encode("utf-8")
+
+
+def problem_rows(problems: list[Problem]) -> list[dict]:
+    """Problems as table rows: the component (row) id, the column, the message."""
+    return [{"row (id)": p.id or "(whole file)", "column": p.column or "(whole row)", "problem": p.message}
+            for p in problems]
+
+
+# ---------------------------------------------------------------- the product slot
+@dataclass
+class ProductSlot:
+    """The session's product: the last valid one, the editor's base table, the problems."""
+
+    product: Product | None = None
+    data: bytes = b""
+    """The valid product's CSV bytes (what is downloaded and stored, sha256 of the plan)."""
+    source: str = ""
+    base_table: pd.DataFrame | None = None
+    """The table the editor starts from; replaced only when a product is opened."""
+    editor_version: int = 0
+    """Bumped when a product is opened, so the editor's pending edits start afresh."""
+    base_data: bytes = b""
+    base_name: str = "product"
+    base_source: str = ""
+    draft_problems: list[Problem] = field(default_factory=list)
+    """Problems of the editor's current table (empty when it is the valid product)."""
+    draft_data: bytes = b""
+    upload_problems: list[Problem] = field(default_factory=list)
+    upload_name: str = ""
+    upload_data: bytes = b""
+    upload_key: object = None
+
+    def open(self, data: bytes, name: str, source: str) -> list[Problem]:
+        """Validate ``data``; if valid it becomes the product and the editor's base.
+
+        Returns the problems (empty on success). On failure nothing changes.
+        """
+        try:
+            product = parse_product(data, name)
+            table = table_from_csv(data)
+        except ProductError as exc:
+            return exc.problems
+        self.product, self.data, self.source = product, data, source
+        self._set_base(table, data, name, source)
+        self.draft_problems = []
+        return []
+
+    def _set_base(self, table: pd.DataFrame, data: bytes, name: str, source: str) -> None:
+        self.base_table, self.base_data, self.base_name, self.base_source = table, data, name, source
+        self.editor_version += 1
+        self.draft_data = csv_from_table(table)
+
+    def open_case_study(self, label: str) -> list[Problem]:
+        path = DATA_DIR / CASE_STUDIES[label]
+        return self.open(path.read_bytes(), path.stem, f"case study: {label}")
+
+    def upload(self, data: bytes, filename: str, key: object = None) -> list[Problem]:
+        """A file from the uploader. A refused file leaves the product as it was.
+
+        ``key`` identifies the upload (the uploader's file id): the same file
+        seen again on a rerun is not processed twice.
+        """
+        if key is not None and key == self.upload_key:
+            return self.upload_problems
+        self.upload_key = key
+        name = Path(filename or "uploaded").stem or "uploaded"
+        if not (filename or "").lower().endswith(".csv"):
+            problems = [Problem("", "", f"{filename!r} is not a .csv file: save the table as CSV (UTF-8)")]
+        else:
+            problems = self.open(data, name, f"upload: {filename}")
+        self.upload_problems, self.upload_name = problems, filename
+        self.upload_data = data if problems else b""
+        return problems
+
+    def clear_upload(self) -> None:
+        """The uploader was emptied: forget the refused file and its message."""
+        self.upload_key, self.upload_problems, self.upload_name, self.upload_data = None, [], "", b""
+
+    def edit_refused_upload(self) -> bool:
+        """Open the refused upload in the editor to fix it there (the valid product stays).
+
+        Returns False when the file is not a readable table at all.
+        """
+        try:
+            table = table_from_csv(self.upload_data)
+        except ProductError:
+            return False
+        name = Path(self.upload_name).stem or "uploaded"
+        self._set_base(table, self.upload_data, name, f"upload: {self.upload_name}")
+        try:
+            parse_product(self.upload_data, name)
+            self.draft_problems = []
+        except ProductError as exc:
+            self.draft_problems = exc.problems
+        self.upload_problems, self.upload_data = [], b""
+        return True
+
+    def apply_edits(self, table: pd.DataFrame) -> list[Problem]:
+        """Validate the editor's table; when valid it becomes the product.
+
+        An unchanged table keeps the opened file's bytes (and so its sha256);
+        an invalid one keeps the last valid product and lists the problems.
+        """
+        data = csv_from_table(table)
+        if data == self.draft_data:
+            return self.draft_problems
+        self.draft_data = data
+        unchanged = self.base_table is not None and data == csv_from_table(self.base_table)
+        source_bytes = self.base_data if unchanged else data
+        try:
+            product = parse_product(source_bytes, self.base_name)
+        except ProductError as exc:
+            self.draft_problems = exc.problems
+            return exc.problems
+        self.product, self.data = product, source_bytes
+        self.source = self.base_source if unchanged else f"edited ({self.base_source})"
+        self.draft_problems = []
+        return []
+
+
+# ---------------------------------------------------------------- settings from the Plan page
+def field_doc(cls, name: str) -> str:
+    """The docstring written under a dataclass field (used as the widget's help text)."""
+    docs = _field_docs(cls)
+    return docs.get(name, "")
+
+
+_DOC_CACHE: dict = {}
+
+
+def _field_docs(cls) -> dict[str, str]:
+    if cls in _DOC_CACHE:
+        return _DOC_CACHE[cls]
+    out: dict[str, str] = {}
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+        body = tree.body[0].body
+        for node, nxt in zip(body, body[1:]):
+            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                    and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                    and isinstance(nxt.value.value, str)):
+                out[node.target.id] = " ".join(nxt.value.value.split()).replace("``", "`")
+    except (OSError, TypeError, SyntaxError):
+        pass
+    _DOC_CACHE[cls] = out
+    return out
+
+
+DEFAULT_EXACT_SECONDS = 10.0
+"""Time limit of the exact optimum computed beside each plan (0 to skip)."""
+
+
+def default_inputs() -> dict:
+    """The Plan page's inputs at their documented defaults."""
+    cs, ts = CellSettings(), TrainingSettings()
+    return {
+        "economic": int(cs.weights.economic), "social": int(cs.weights.social),
+        "environmental": int(cs.weights.environmental),
+        "skill": cs.skill, "episodes": ts.episodes, "exploration": ts.exploration,
+        "epsilon": ts.epsilon, "epsilon_decay": ts.epsilon_decay,
+        "outcome_model": cs.outcome_model, "variable_times": cs.variable_times,
+        "failures": cs.failures, "seed": ts.seed, "exact_seconds": DEFAULT_EXACT_SECONDS,
+    }
+
+
+def weights_from_inputs(inputs: dict) -> PillarWeights:
+    """The importances; raises ValueError with a message for people (e.g. all three 0)."""
+    return PillarWeights(float(inputs["economic"]), float(inputs["social"]), float(inputs["environmental"]))
+
+
+def settings_from_inputs(inputs: dict) -> tuple[CellSettings, TrainingSettings]:
+    """The run's settings from the Plan page's inputs; ValueError names what is wrong."""
+    cell = CellSettings(weights=weights_from_inputs(inputs), skill=inputs["skill"],
+                        outcome_model=inputs["outcome_model"], variable_times=bool(inputs["variable_times"]),
+                        failures=bool(inputs["failures"]))
+    training = TrainingSettings(episodes=int(inputs["episodes"]), exploration=inputs["exploration"],
+                                epsilon=float(inputs["epsilon"]), epsilon_decay=float(inputs["epsilon_decay"]),
+                                seed=int(inputs["seed"]))
+    return cell, training
+
+
+# ---------------------------------------------------------------- KPIs for people
+@dataclass(frozen=True)
+class KpiCard:
+    key: str
+    label: str
+    value: str
+    delta: str | None
+    """Against the reference plan (the copilot alone), or None."""
+    delta_color: str
+    """``normal`` when more is better, ``inverse`` when less is better (Streamlit's convention)."""
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        return f"{v:,.2f}".rstrip("0").rstrip(".") if isinstance(v, float) and not float(v).is_integer() \
+            else f"{int(v):,}"
+    return str(v)
+
+
+def kpi_cards(kpis: dict, reference: dict | None = None) -> list[KpiCard]:
+    """One card per SPEC §5 KPI; the delta is against ``reference`` when given."""
+    cards = []
+    for key, label in KPI_LABELS.items():
+        if key not in kpis:
+            continue
+        delta = None
+        if reference is not None and key in reference:
+            d = float(kpis[key]) - float(reference[key])
+            delta = ("+" if d > 0 else "") + _fmt(round(d, 2)) if d else "0"
+        cards.append(KpiCard(key, label, _fmt(kpis[key]), delta,
+                             "normal" if KPI_BETTER[key] > 0 else "inverse"))
+    return cards
+
+
+def kpi_table(kpis_by_plan: dict[str, dict]) -> pd.DataFrame:
+    """KPIs as rows, one column per plan (for a side-by-side table)."""
+    rows = []
+    for key, label in KPI_LABELS.items():
+        row = {"KPI": label, "better": "higher" if KPI_BETTER[key] > 0 else "lower"}
+        for name, kpis in kpis_by_plan.items():
+            v = kpis.get(key) if kpis else None
+            row[name] = _fmt(v) if v is not None else "–"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+# ---------------------------------------------------------------- the session
+@dataclass
+class AppState:
+    """Everything one browser session holds (kept in Streamlit's session state by the pages)."""
+
+    product: ProductSlot = field(default_factory=ProductSlot)
+    inputs: dict = field(default_factory=default_inputs)
+    job: object = None
+    """The :class:`hrc_core.jobs.TrainingJob` of this session (running or finished), or None."""
+    outcome: object = None
+    """The last finished :class:`hrc_core.jobs.RunOutcome` of this session, or None."""
+    last_error: str | None = None
+    """Why this session's last run failed, shown until the next run starts."""
+    reopened: dict = field(default_factory=dict)
+    """Stored runs this session reopened, by id (the last few, so the History page need not reparse)."""
+
+    REOPENED_KEEP = 4
+
+    def remember_run(self, run: "ReopenedRun") -> None:
+        self.reopened[run.id] = run
+        while len(self.reopened) > self.REOPENED_KEEP:
+            self.reopened.pop(next(iter(self.reopened)))
+
+    @classmethod
+    def new(cls) -> "AppState":
+        state = cls()
+        state.product.open_case_study(SAMPLE)
+        return state
+
+
+# ---------------------------------------------------------------- runs from the history
+@dataclass
+class ReopenedRun:
+    """A stored run made usable again: its product, its plan, the KPIs it was compared with."""
+
+    id: int
+    label: str
+    product: Product
+    plan: Plan
+    kpis_by_plan: dict[str, dict]
+    exact_message: str
+    agents: bytes | None
+    product_csv: bytes
+
+
+def reopen_run(record, label: str = "") -> ReopenedRun:
+    """Rebuild a run stored by :mod:`hrc_core.store` (a ``RunRecord``)."""
+
+    product = parse_product(record.product_csv, record.product_name)
+    plan = Plan.from_json(record.plan_json)
+    comp = record.comparisons or {}
+    kpis = {LEARNED: plan.kpis}
+    if comp.get("copilot"):
+        kpis[COPILOT] = comp["copilot"]
+    exact = comp.get("exact") or {}
+    if exact.get("kpis"):
+        kpis[OPTIMUM] = exact["kpis"]
+    return ReopenedRun(record.id, label or f"run #{record.id}", product, plan, kpis,
+                       exact.get("message", "not recorded"), record.agents, record.product_csv)
+
+
+def run_rows(summaries) -> pd.DataFrame:
+    """The history as a table (one row per stored run, newest first)."""
+    rows = []
+    for s in summaries:
+        w = s.weights
+        rows.append({"run": s.id, "when (UTC)": f"{s.created_at:%Y-%m-%d %H:%M:%S}", "product": s.product_name,
+                     "components": s.components,
+                     "economic / social / environmental": f"{w.get('economic', '?')} / {w.get('social', '?')} / "
+                                                          f"{w.get('environmental', '?')}",
+                     "skill": s.skill, "episodes": s.episodes,
+                     "makespan": s.kpis.get("makespan"), "reward": round(float(s.kpis.get("episode_reward", 0)), 2),
+                     "stopped early": "yes" if s.stopped else ""})
+    return pd.DataFrame(rows)

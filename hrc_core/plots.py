@@ -1,0 +1,249 @@
+"""Plot builders: pure functions from a product or a plan to a plotly Figure.
+
+Nothing here knows Streamlit. The dashboard pages and the HTML report
+(:mod:`hrc_core.report`) draw the same figures from these functions, and the
+tests check their structure (traces, rows, colours, hover text) without a
+browser.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from html import escape
+
+import plotly.graph_objects as go
+
+from .plan import Plan
+from .product import CLASS_NAMES, DifficultyWeights, Product, Thresholds, classify
+from .rewards import PillarWeights
+
+# Colours (colour-blind safe, Okabe-Ito / Tableau)
+OUTCOME_COLOURS = {"done": "#2E7D32", "failed": "#C62828", "infeasible": "#9E9E9E"}
+"""Gantt block colour by attempt outcome (SPEC §5)."""
+OUTCOME_LABELS = {"done": "done", "failed": "failed (cobot failure)", "infeasible": "not completed (infeasible)"}
+CLASS_COLOURS = {"Low": "#56B4E9", "Medium": "#E69F00", "High": "#D55E00"}
+"""Product-graph node colour by difficulty class."""
+PILLAR_COLOURS = {"economic": "#0072B2", "social": "#E69F00", "environmental": "#009E73"}
+REWARD_COLOURS = {"person": "#0072B2", "cobot": "#E69F00", "total": "#333333"}
+LEVEL_PALETTE = ("#4E79A7", "#F28E2B", "#59A14F", "#E15759", "#76B7B2", "#EDC948",
+                 "#B07AA1", "#FF9DA7", "#9C755F", "#BAB0AC")
+OPERATOR_ROWS = {"human": "Person", "cobot": "Cobot"}
+"""Gantt row label of each operator, top to bottom."""
+DECIDER_LABELS = {"rl": "learned agent", "fuzzy": "fuzzy copilot", "random": "random exploration",
+                  "greedy": "greedy rule", "optimal": "exact optimum", "person": "a person"}
+COLOUR_BY = ("level", "difficulty")
+
+
+def _layout(fig: go.Figure, title: str, height: int) -> go.Figure:
+    fig.update_layout(title=title, height=height, margin=dict(l=10, r=10, t=50, b=10),
+                      template="plotly_white", legend=dict(orientation="h", y=-0.12))
+    return fig
+
+
+# ---------------------------------------------------------------- the product graph
+def graph_positions(product: Product) -> dict[str, tuple[float, float]]:
+    """A layered drawing: y = level (the base at the bottom), x spread within a level.
+
+    Within a level, components are ordered by the mean x of their neighbours
+    one level down (one barycentre pass), which keeps most edges short.
+    """
+    by_level: dict[int, list[str]] = {}
+    for c, lv in zip(product.components, product.levels):
+        by_level.setdefault(lv, []).append(c.id)
+    pos: dict[str, tuple[float, float]] = {}
+    for lv in sorted(by_level):
+        ids = by_level[lv]
+        if lv > 1:
+            def key(cid, lv=lv):
+                below = [pos[n][0] for n in product.graph.neighbors(cid) if n in pos]
+                return sum(below) / len(below) if below else 0.5
+            ids = sorted(ids, key=key)
+        k = len(ids)
+        for j, cid in enumerate(ids):
+            pos[cid] = ((j + 1) / (k + 1), float(lv))
+    return pos
+
+
+def product_graph_figure(product: Product, colour_by: str = "level",
+                         thresholds: Thresholds = Thresholds(),
+                         weights: DifficultyWeights = DifficultyWeights()) -> go.Figure:
+    """Components as nodes (coloured by level or difficulty class), liaisons as edges.
+
+    One trace for all edges, then one node trace per colour group (so the
+    legend names the levels or classes). Hover shows id, name, level,
+    difficulty and its class, both feasibilities, hazard, ergonomic risk, tool.
+    """
+    if colour_by not in COLOUR_BY:
+        raise ValueError(f"colour_by must be one of {', '.join(COLOUR_BY)}, got {colour_by!r}")
+    pos = graph_positions(product)
+    ex: list = []
+    ey: list = []
+    for a, b in product.graph.edges():
+        ex += [pos[a][0], pos[b][0], None]
+        ey += [pos[a][1], pos[b][1], None]
+    fig = go.Figure()
+    fig.add_trace(go.Scatter(x=ex, y=ey, mode="lines", name="liaison", hoverinfo="skip",
+                             line=dict(color="#B0B0B0", width=1), showlegend=False))
+    diffs = product.difficulties(weights)
+    classes = [CLASS_NAMES[classify(d, thresholds.TD1, thresholds.TD2)] for d in diffs]
+    groups: dict[str, list[int]] = {}
+    for i, (lv, cls) in enumerate(zip(product.levels, classes)):
+        label = f"level {lv}" if colour_by == "level" else f"{cls} difficulty"
+        groups.setdefault(label, []).append(i)
+    if colour_by == "level":
+        order = sorted(groups, key=lambda s: int(s.split()[1]))
+    else:
+        order = [f"{c} difficulty" for c in CLASS_NAMES if f"{c} difficulty" in groups]
+    for label in order:
+        idx = groups[label]
+        if colour_by == "level":
+            colour = LEVEL_PALETTE[(int(label.split()[1]) - 1) % len(LEVEL_PALETTE)]
+        else:
+            colour = CLASS_COLOURS[label.split()[0]]
+        comps = [product.components[i] for i in idx]
+        hover = [_component_hover(c, product.levels[i], diffs[i], classes[i]) for c, i in zip(comps, idx)]
+        fig.add_trace(go.Scatter(
+            x=[pos[c.id][0] for c in comps], y=[pos[c.id][1] for c in comps],
+            mode="markers+text" if product.n <= 60 else "markers",
+            text=[c.id for c in comps], textposition="middle center",
+            textfont=dict(size=9, color="white"),
+            marker=dict(size=22 if product.n <= 60 else 10, color=colour, line=dict(width=1, color="#333")),
+            name=label, hovertext=hover, hoverinfo="text",
+            customdata=[c.id for c in comps]))
+    levels = sorted(set(product.levels))
+    fig.update_xaxes(visible=False, range=[0, 1])
+    fig.update_yaxes(title="level (1 = the base, removed last)", tickvals=levels,
+                     range=[min(levels) - 0.5, max(levels) + 0.5], zeroline=False)
+    what = "level" if colour_by == "level" else "difficulty class"
+    return _layout(fig, f"{escape(product.name)}: {product.n} components, "
+                   f"{product.graph.number_of_edges()} liaisons (colour: {what})",
+                   height=max(380, 70 * len(levels) + 120))
+
+
+def _component_hover(c, level: int, difficulty: float, cls: str) -> str:
+    return (f"<b>{escape(c.id)}</b> {escape(c.name)}<br>level {level}<br>"
+            f"difficulty {difficulty:.1f} ({cls})<br>"
+            f"human feasibility {c.human_feasibility:g}, cobot feasibility {c.cobot_feasibility:g}<br>"
+            f"hazardous {'yes' if c.hazardous else 'no'}, ergonomic risk {c.ergonomic_label}<br>"
+            f"tool {escape(c.tool)}")
+
+
+# ---------------------------------------------------------------- the importances
+def pillar_donut(weights: PillarWeights) -> go.Figure:
+    """A donut of the relative weight of the three pillars (it follows the inputs)."""
+    shares = weights.shares()
+    names = list(shares)
+    fig = go.Figure(go.Pie(
+        labels=[n.capitalize() for n in names], values=[getattr(weights, n) for n in names],
+        hole=0.55, sort=False, direction="clockwise",
+        marker=dict(colors=[PILLAR_COLOURS[n] for n in names]),
+        textinfo="label+percent",
+        hovertemplate="%{label}: importance %{value:g}, %{percent} of the total<extra></extra>"))
+    fig.update_layout(showlegend=False)
+    return _layout(fig, "Relative weight of the three pillars", height=320)
+
+
+# ---------------------------------------------------------------- the plan
+def _classes_for(plan: Plan, product: Product) -> dict[str, str]:
+    th = plan.settings.get("thresholds", {})
+    thresholds = Thresholds(**{k: float(th[k]) for k in ("TD1", "TD2", "TF1", "TF2") if k in th})
+    dw = plan.settings.get("difficulty_weights", {})
+    weights = DifficultyWeights(**{k: float(v) for k, v in dw.items()})
+    return {c.id: CLASS_NAMES[classify(d, thresholds.TD1, thresholds.TD2)]
+            for c, d in zip(product.components, product.difficulties(weights))}
+
+
+def gantt_figure(plan: Plan, product: Product, title: str = "Plan") -> go.Figure:
+    """One row per operator, one block per attempt, coloured by outcome.
+
+    One bar trace per outcome that occurs (``done``, ``failed``,
+    ``infeasible``). Hover shows the component, its difficulty class, the
+    time span, the quality and who decided.
+    """
+    names = {c.id: c.name for c in product.components}
+    classes = _classes_for(plan, product)
+    fig = go.Figure()
+    for outcome in ("done", "failed", "infeasible"):
+        atts = [a for a in plan.attempts if a.outcome == outcome]
+        if not atts:
+            continue
+        hover = [(f"<b>{escape(a.task)}</b> {escape(names.get(a.task, ''))}<br>"
+                  f"difficulty {classes.get(a.task, '?')}<br>"
+                  f"{OPERATOR_ROWS[a.operator]}, {a.start:g} to {a.end:g} ({a.duration:g})<br>"
+                  f"outcome {a.outcome}, quality {a.quality:g}, reward {a.reward:.2f}<br>"
+                  f"decided by {DECIDER_LABELS.get(a.decided_by, a.decided_by)}"
+                  + ("<br>tool change" if a.tool_change else "")) for a in atts]
+        fig.add_trace(go.Bar(
+            y=[OPERATOR_ROWS[a.operator] for a in atts], x=[a.duration for a in atts],
+            base=[a.start for a in atts], orientation="h", name=OUTCOME_LABELS[outcome],
+            marker=dict(color=OUTCOME_COLOURS[outcome], line=dict(color="white", width=1)),
+            text=[a.task for a in atts], textposition="inside", insidetextanchor="middle",
+            hovertext=hover, hoverinfo="text", customdata=[a.task for a in atts]))
+    unit = "s" if product.has_nominal_times else "time units"
+    fig.update_layout(barmode="overlay", bargap=0.35)
+    fig.update_yaxes(categoryorder="array", categoryarray=list(OPERATOR_ROWS.values())[::-1],
+                     type="category")
+    fig.update_xaxes(title=f"time ({unit})", rangemode="tozero")
+    mk = plan.kpis.get("makespan", 0)
+    return _layout(fig, f"{escape(title)}: makespan {mk:g} {unit}", height=300)
+
+
+def reward_curves_figure(rewards_human: Sequence[float], rewards_cobot: Sequence[float],
+                         rewards_total: Sequence[float], episodes: int | None = None,
+                         title: str = "Reward per training episode") -> go.Figure:
+    """The person's, the cobot's and the total reward per episode.
+
+    ``episodes`` fixes the x range (the run's length) so a curve that grows
+    during training does not rescale the axis.
+    """
+    fig = go.Figure()
+    for name, ys in (("person", rewards_human), ("cobot", rewards_cobot), ("total", rewards_total)):
+        fig.add_trace(go.Scatter(x=list(range(1, len(ys) + 1)), y=list(ys), mode="lines", name=name,
+                                 line=dict(color=REWARD_COLOURS[name], width=2 if name == "total" else 1.5),
+                                 hovertemplate=f"{name}: %{{y:.1f}} (episode %{{x}})<extra></extra>"))
+    fig.update_xaxes(title="episode", range=[1, max(episodes or len(rewards_total), 2)])
+    fig.update_yaxes(title="reward")
+    return _layout(fig, title, height=320)
+
+
+def plan_reward_curves(plan: Plan, title: str = "Reward per training episode") -> go.Figure | None:
+    """The reward curves of a plan that training produced (None for other plans)."""
+    tr = plan.training
+    if not tr or not tr.get("episode_rewards"):
+        return None
+    total = tr["episode_rewards"]
+    return reward_curves_figure(tr.get("rewards_human", []), tr.get("rewards_cobot", []), total,
+                                plan.settings.get("episodes"), title)
+
+
+KPI_LABELS = {
+    "makespan": "Makespan", "total_time": "Total time", "quality": "Quality",
+    "tool_changes": "Tool changes", "cobot_tasks": "Cobot tasks",
+    "human_hazardous": "Person's hazardous tasks", "human_ergonomic": "Person's ergonomic risk",
+    "failures": "Cobot failures", "episode_reward": "Reward",
+}
+"""People's names of the SPEC §5 KPIs, in display order."""
+KPI_BETTER = {"makespan": -1, "total_time": -1, "quality": 1, "tool_changes": -1, "cobot_tasks": -1,
+              "human_hazardous": -1, "human_ergonomic": -1, "failures": -1, "episode_reward": 1}
+"""+1 where more is better, -1 where less is better (cobot tasks cost energy)."""
+
+
+def kpi_comparison_figure(kpis_by_plan: dict[str, dict], title: str = "KPIs side by side") -> go.Figure:
+    """Grouped bars, one group per KPI, one bar per plan, each KPI scaled to its largest |value|.
+
+    The bars' hover gives the real values; scaling keeps a makespan of 50 and
+    a tool-change count of 3 readable on one axis.
+    """
+    keys = [k for k in KPI_LABELS if any(k in v for v in kpis_by_plan.values())]
+    fig = go.Figure()
+    for name, kpis in kpis_by_plan.items():
+        vals = [float(kpis.get(k, 0) or 0) for k in keys]
+        tops = [max((abs(float(v.get(k, 0) or 0)) for v in kpis_by_plan.values()), default=0) or 1.0 for k in keys]
+        fig.add_trace(go.Bar(x=[KPI_LABELS[k] for k in keys], y=[v / t for v, t in zip(vals, tops)],
+                             name=name, customdata=vals,
+                             hovertemplate=f"{escape(name)}: %{{customdata:g}}<extra>%{{x}}</extra>"))
+    fig.update_yaxes(title="share of the largest value", range=[-1.05, 1.05])
+    fig.update_xaxes(tickangle=-35)
+    _layout(fig, title, height=380)
+    fig.update_layout(barmode="group", legend=dict(orientation="h", y=1.02, yanchor="bottom", x=0),
+                      margin=dict(l=10, r=10, t=90, b=10))
+    return fig

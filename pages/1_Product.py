@@ -1,0 +1,80 @@
+"""Product page: open a case study or upload a CSV, edit it, see its problems and its graph."""
+import pandas as pd
+import streamlit as st
+
+from hrc_core.app_state import CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, problem_rows
+from hrc_core.plots import product_graph_figure
+from hrc_core.product import CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds
+
+st.set_page_config(page_title="Product · HRC planner", layout="wide")
+if "hrc" not in st.session_state:
+    st.session_state["hrc"] = AppState.new()
+state: AppState = st.session_state["hrc"]
+slot = state.product
+
+st.title("Product")
+
+# ---------------------------------------------------------------- open or upload
+left, right = st.columns(2)
+with left:
+    label = st.selectbox("Case study", list(CASE_STUDIES), key="case_study",
+                         help="The products shipped with the planner.")
+    if st.button("Open this case study", key="open_case"):
+        slot.open_case_study(label)
+        st.toast(f"Opened {label}")
+with right:
+    uploaded = st.file_uploader(f"Or upload a product table (CSV, UTF-8, at most {MAX_BYTES // 1_000_000} MB)",
+                                key="upload",
+                                help="One row per component, columns as in the template. "
+                                     "A refused file leaves the current product unchanged.")
+    if uploaded is not None:
+        slot.upload(uploaded.getvalue(), uploaded.name, key=uploaded.file_id)
+    elif slot.upload_key is not None:
+        slot.clear_upload()
+
+if slot.upload_problems:
+    st.error(f"**{slot.upload_name}** was refused ({len(slot.upload_problems)} problem(s)); "
+             f"the current product is unchanged.")
+    st.dataframe(pd.DataFrame(problem_rows(slot.upload_problems)), hide_index=True,
+                 key="upload_problems_table")
+    if slot.upload_data and st.button("Open the refused file in the editor to fix it", key="edit_refused"):
+        if slot.edit_refused_upload():
+            st.rerun()
+        st.error("The file is not a readable table; it cannot be edited here.")
+
+# ---------------------------------------------------------------- the editor
+p = slot.product
+st.subheader("Component table")
+status = st.container()
+config = {c: st.column_config.TextColumn(c, help=COLUMN_HELP.get(c, "An extra column (kept, not used)."))
+          for c in slot.base_table.columns}
+edited = st.data_editor(slot.base_table, key=f"editor-{slot.editor_version}", num_rows="dynamic",
+                        hide_index=True, column_config=config, width="stretch")
+problems = slot.apply_edits(edited)
+p = slot.product
+with status:
+    if problems:
+        st.error(f"The table has {len(problems)} problem(s). Until they are fixed the Plan page uses "
+                 f"the last valid version ({p.name}, {p.n} components).")
+        st.dataframe(pd.DataFrame(problem_rows(problems)), hide_index=True, key="draft_problems_table")
+    else:
+        counts = pd.Series([CLASS_NAMES[c] for c in difficulty_classes(p, DifficultyWeights(), Thresholds())])
+        cls = ", ".join(f"{counts.eq(n).sum()} {n}" for n in CLASS_NAMES)
+        order = "explicit precedence" if p.uses_precedence else f"{max(p.levels)} levels"
+        st.success(f"**{p.name}** is valid: {p.n} components, {order}, difficulty {cls} "
+                   f"({slot.source}).")
+
+d1, d2, _ = st.columns([1, 1, 2])
+d1.download_button("Download this table (CSV)", slot.draft_data, file_name=f"{p.name}.csv", mime="text/csv",
+                   key="download_table", on_click="ignore",
+                   help="The table as it is in the editor, problems included.")
+d2.download_button("Download the template (CSV)", (DATA_DIR / "template.csv").read_bytes(),
+                   file_name="template.csv", mime="text/csv", key="download_template", on_click="ignore")
+
+# ---------------------------------------------------------------- the graph
+st.subheader("Liaison graph")
+colour = st.radio("Colour components by", ["level", "difficulty"], horizontal=True, key="colour_by",
+                  format_func={"level": "level", "difficulty": "difficulty class"}.get)
+st.plotly_chart(product_graph_figure(p, colour), key="product_graph")
+st.caption("Levels follow the connections from the base (level 1): the highest level comes off first. "
+           "Hover a component for its values.")

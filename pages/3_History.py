@@ -1,0 +1,111 @@
+"""History page: every stored run; reopen one, compare two side by side, delete one."""
+import streamlit as st
+
+from hrc_core import plots
+from hrc_core.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows
+from hrc_core.errors import InputError
+from hrc_core.report import html_report
+from hrc_core.store import open_store
+
+st.set_page_config(page_title="History · HRC planner", layout="wide")
+if "hrc" not in st.session_state:
+    st.session_state["hrc"] = AppState.new()
+state: AppState = st.session_state["hrc"]
+
+st.title("History")
+try:
+    store = open_store()
+    runs = store.list_runs()
+except Exception as exc:  # noqa: BLE001 - a database problem is a message, not a traceback
+    st.error(f"The history database could not be read: {exc}")
+    st.stop()
+
+if not runs:
+    st.info("No runs yet. Every finished run of the Plan page is kept here.")
+    st.stop()
+
+st.dataframe(run_rows(runs), hide_index=True, key="runs_table")
+labels = {r.id: r.label() for r in runs}
+ids = list(labels)
+
+
+def load(run_id: int):
+    if run_id in state.reopened:
+        return state.reopened[run_id]
+    record = store.get_run(run_id)
+    if record is None:
+        st.warning(f"Run #{run_id} is no longer in the history.")
+        return None
+    try:
+        run = reopen_run(record, labels[run_id])
+    except InputError as exc:
+        st.error(f"Run #{run_id} cannot be reopened: {exc.report(5)}")
+        return None
+    state.remember_run(run)
+    return run
+
+
+mode = st.segmented_control("View", ["Open a run", "Compare two runs"], default="Open a run", key="history_view",
+                            label_visibility="collapsed") or "Open a run"
+if mode == "Open a run":
+    run_id = st.selectbox("Run", ids, format_func=labels.get, key="open_run")
+    run = load(run_id)
+    if run is not None:
+        plan, product = run.plan, run.product
+        s = plan.settings
+        st.caption(f"{product.name}, {product.n} components; skill {s.get('skill')}, outcome model "
+                   f"{s.get('outcome_model')}, variable times {'on' if s.get('variable_times') else 'off'}, "
+                   f"failures {'on' if s.get('failures') else 'off'}, {s.get('episodes')} episodes, "
+                   f"seed {s.get('seed')}. Exact optimum: {run.exact_message}.")
+        cards = kpi_cards(plan.kpis)
+        for col, card in zip(st.columns(len(cards)), cards):
+            col.metric(card.label, card.value, border=True)
+        st.plotly_chart(plots.gantt_figure(plan, product, f"Run #{run.id}"), key="history_gantt")
+        c1, c2 = st.columns([2, 3])
+        c1.dataframe(kpi_table(run.kpis_by_plan), hide_index=True, key="history_kpis")
+        curves = plots.plan_reward_curves(plan)
+        if curves is not None:
+            c2.plotly_chart(curves, key="history_curves")
+        stem = f"run{run.id}-{product.name}"
+        d1, d2, d3, d4, d5 = st.columns(5)
+        d1.download_button("Plan (JSON)", plan.to_json(), f"{stem}-plan.json", "application/json",
+                           key="h_json", on_click="ignore")
+        d2.download_button("Plan (CSV)", plan.to_csv(product), f"{stem}-plan.csv", "text/csv",
+                           key="h_csv", on_click="ignore")
+        d3.download_button("Report (HTML)", lambda: html_report(plan, product, run.kpis_by_plan),
+                           f"{stem}-report.html", "text/html", key="h_report", on_click="ignore")
+        d4.download_button("Product (CSV)", run.product_csv, f"{stem}.csv", "text/csv", key="h_product",
+                           on_click="ignore")
+        if run.agents:
+            d5.download_button("Trained agents", run.agents, f"{stem}-agents.pt", "application/octet-stream",
+                               key="h_agents", on_click="ignore")
+        a1, a2 = st.columns(2)
+        if a1.button("Open this run's product on the Product page", key="h_use_product"):
+            state.product.open(run.product_csv, product.name, f"history: run #{run.id}")
+            st.success(f"{product.name} is now the current product.")
+        with a2:
+            sure = st.checkbox(f"Yes, delete run #{run.id}", key="h_confirm_delete")
+            if st.button("Delete this run", disabled=not sure, key="h_delete"):
+                store.delete_run(run.id)
+                state.reopened.pop(run.id, None)
+                st.session_state.pop("h_confirm_delete", None)
+                st.rerun()
+
+else:
+    if len(ids) < 2:
+        st.info("Two runs are needed for a comparison.")
+    else:
+        c1, c2 = st.columns(2)
+        a_id = c1.selectbox("First run", ids, index=1, format_func=labels.get, key="cmp_a")
+        b_id = c2.selectbox("Second run", ids, index=0, format_func=labels.get, key="cmp_b")
+        a, b = load(a_id), load(b_id)
+        if a is not None and b is not None:
+            kpis = {f"run #{a.id}": a.plan.kpis, f"run #{b.id}": b.plan.kpis}
+            st.dataframe(kpi_table(kpis), hide_index=True, key="cmp_table")
+            st.plotly_chart(plots.kpi_comparison_figure(kpis, "The two runs' KPIs"), key="cmp_figure")
+            for col, run in ((c1, a), (c2, b)):
+                w = run.plan.settings.get("weights", {})
+                col.caption(f"{run.product.name}; economic {w.get('economic')}, social {w.get('social')}, "
+                            f"environmental {w.get('environmental')}; skill {run.plan.settings.get('skill')}")
+                col.plotly_chart(plots.gantt_figure(run.plan, run.product, f"Run #{run.id}"),
+                                 key=f"cmp_gantt_{'ab'[run is b]}")

@@ -1,0 +1,411 @@
+"""The dashboard without a browser: its pure helpers (app_state, jobs) and every page under AppTest."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from conftest import DATA, csv_bytes, mini_rows, set_cell
+from hrc_core.app_state import (AppState, ProductSlot, csv_from_table, default_inputs, field_doc, kpi_cards,
+                                kpi_table, settings_from_inputs, table_from_csv)
+from hrc_core.jobs import COPILOT, LEARNED, TrainingJob, exact_optimum
+from hrc_core.cell import Cell
+from hrc_core.plan import validate_plan
+from hrc_core.product import MAX_BYTES, load_product
+from hrc_core.settings import CellSettings
+from hrc_core.training import TrainingSettings
+
+APP = str(Path(__file__).resolve().parent.parent / "app.py")
+METER = (DATA / "electric_meter.csv").read_bytes()
+DISK = (DATA / "hard_disk_drive.csv").read_bytes()
+
+
+@pytest.fixture(autouse=True)
+def database(tmp_path, monkeypatch):
+    url = f"sqlite:///{tmp_path / 'runs.sqlite'}"
+    monkeypatch.setenv("HRC_DATABASE_URL", url)
+    return url
+
+
+# ================================================================ pure helpers
+def test_table_round_trip_keeps_the_file():
+    table = table_from_csv(METER)
+    assert table.shape == (35, 18) and table.loc[0, "id"] == "1"
+    assert all(str(t) == "string" for t in table.dtypes)
+    again = load_product(csv_from_table(table))
+    assert again.ids == load_product(METER).ids
+
+
+@pytest.mark.parametrize("data, words", [
+    (b"\xff\xfe\x00\x01", "binary"),
+    ("id,name\n1,caf\xe9\n".encode("latin-1"), "UTF-8"),
+    (b"x" * (MAX_BYTES + 1), "limit"),
+])
+def test_table_refuses_unreadable_files(data, words):
+    from hrc_core.product import ProductError
+    with pytest.raises(ProductError, match=words):
+        table_from_csv(data)
+
+
+def test_a_refused_upload_leaves_the_product_as_it_was():
+    slot = ProductSlot()
+    assert slot.open(METER, "electric_meter", "case study") == []
+    before = (slot.product, slot.data, slot.base_table, slot.editor_version)
+    rows = set_cell(mini_rows(), "3", "weight", "heavy")
+    problems = slot.upload(csv_bytes(rows), "mini.csv", key="f1")
+    assert [(p.id, p.column) for p in problems] == [("3", "weight")]
+    assert (slot.product, slot.data, slot.base_table, slot.editor_version) == before
+    assert slot.upload(csv_bytes(rows), "mini.csv", key="f1") == problems   # a rerun does not redo it
+    assert slot.upload(b"\x89PNG\r\n", "photo.png", key="f2")[0].message.startswith("'photo.png' is not a .csv")
+    assert slot.product is before[0]
+    assert slot.upload(DISK, "disk.csv", key="f3") == [] and slot.product.n == 15
+    assert slot.editor_version == before[3] + 1 and slot.upload_problems == []
+
+
+def test_a_refused_upload_can_be_fixed_in_the_editor():
+    slot = ProductSlot()
+    slot.open(METER, "electric_meter", "case study")
+    meter = slot.product
+    rows = set_cell(mini_rows(), "3", "weight", "heavy")
+    slot.upload(csv_bytes(rows), "mini.csv", key="f1")
+    assert slot.edit_refused_upload()
+    assert slot.product is meter                                  # still the valid one
+    assert [(p.id, p.column) for p in slot.draft_problems] == [("3", "weight")]
+    table = slot.base_table.copy()
+    table.loc[table["id"] == "3", "weight"] = "2"
+    assert slot.apply_edits(table) == []
+    assert slot.product.n == 4 and slot.product.name == "mini" and slot.source.startswith("edited")
+
+
+def test_edits_are_validated_and_an_invalid_edit_keeps_the_valid_product():
+    slot = ProductSlot()
+    slot.open(METER, "electric_meter", "case study")
+    meter = slot.product
+    assert slot.apply_edits(slot.base_table.copy()) == [] and slot.product is meter and slot.data == METER
+    bad = slot.base_table.copy()
+    bad.loc[4, "liaison_property"] = "7"
+    bad.loc[6, "origin"] = "1"
+    problems = slot.apply_edits(bad)
+    assert {(p.id, p.column) for p in problems} == {("5", "liaison_property"), ("12", "origin")}
+    assert slot.product is meter and slot.data == METER
+    good = slot.base_table.copy()
+    good.loc[0, "name"] = "bus bars"
+    assert slot.apply_edits(good) == []
+    assert slot.product.components[0].name == "bus bars" and slot.data != METER
+    assert slot.apply_edits(slot.base_table.copy()) == [] and slot.data == METER   # undone: the file's bytes
+
+
+def test_field_docs_become_help_texts():
+    assert "thesis plots 300" in field_doc(TrainingSettings, "episodes")
+    assert "acceptable, medium or high" in field_doc(CellSettings, "skill")
+    assert field_doc(CellSettings, "no_such_field") == ""
+
+
+def test_settings_from_the_default_inputs_are_the_documented_defaults():
+    cell, training = settings_from_inputs(default_inputs())
+    assert cell == CellSettings() and training == TrainingSettings()
+    with pytest.raises(ValueError, match="cannot all be 0"):
+        settings_from_inputs(dict(default_inputs(), economic=0, social=0, environmental=0))
+
+
+def test_kpi_cards_and_table():
+    cards = kpi_cards({"makespan": 40.0, "quality": 200.0}, {"makespan": 50.0, "quality": 190.0})
+    assert [(c.label, c.value, c.delta, c.delta_color) for c in cards] == [
+        ("Makespan", "40", "-10", "inverse"), ("Quality", "200", "+10", "normal")]
+    t = kpi_table({"a": {"makespan": 1.5}, "b": {"makespan": 2}})
+    assert list(t.columns) == ["KPI", "better", "a", "b"] and t.iloc[0].tolist() == ["Makespan", "lower", "1.5", "2"]
+
+
+def test_job_trains_in_a_thread_and_builds_every_plan():
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=8), exact_seconds=0).start()
+    assert job.join(60)
+    snap = job.snapshot()
+    assert snap.phase == "done" and snap.episode == 8 and len(snap.rewards_total) == 8
+    out = job.outcome
+    assert validate_plan(out.plan, product) == [] and validate_plan(out.copilot_plan, product) == []
+    assert set(out.kpis_by_plan()) >= {LEARNED, COPILOT}
+    assert {a.decided_by for a in out.copilot_plan.attempts} == {"fuzzy"}
+    assert not out.stopped and out.agents
+
+
+def test_job_stops_when_asked():
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=100_000), exact_seconds=0).start()
+    deadline = time.time() + 30
+    while job.snapshot().episode < 3 and time.time() < deadline:
+        time.sleep(0.02)
+    job.stop()
+    assert job.join(60)
+    assert job.outcome.stopped and job.snapshot().episode < 100_000
+    assert validate_plan(job.outcome.plan, product) == []
+
+
+def test_job_reports_a_failure_as_a_message():
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=3), exact_seconds=0)
+    job.product_data = None            # storing would fail later; break training itself instead:
+    job.cell_settings = "not settings"
+    job.start().join(30)
+    assert job.snapshot().phase == "failed" and job.error and job.outcome is None
+
+
+def test_exact_optimum_is_skipped_where_it_does_not_apply():
+    cell = Cell(load_product(METER), CellSettings(failures=True))
+    assert exact_optimum(cell, 5).status == "skipped"
+    assert exact_optimum(Cell(load_product(METER)), 0).status == "skipped"
+    res = exact_optimum(Cell(load_product(METER)), 5)
+    assert res.status != "error", res.message          # unavailable, or the solver's own status
+    if res.plan is not None:                            # hrc_core.exact is installed: its plan must be valid
+        assert validate_plan(res.plan, load_product(METER)) == []
+
+
+# ================================================================ the pages under AppTest
+def _app() -> AppTest:
+    return AppTest.from_file(APP, default_timeout=30)
+
+
+def _state(at) -> AppState:
+    return at.session_state["hrc"]
+
+
+def _no_exception(at):
+    assert len(at.exception) == 0, [e.value for e in at.exception]
+
+
+def _table(at, first_column: str) -> pd.DataFrame:
+    """The first st.dataframe whose first column is ``first_column`` (tables have no keys in AppTest)."""
+    for d in at.dataframe:
+        v = d.value
+        if len(v.columns) and v.columns[0] == first_column:
+            return v
+    raise AssertionError(f"no table starting with column {first_column!r}")
+
+
+def _plotly_specs(at) -> list[dict]:
+    return [json.loads(e.proto.spec) for e in at.get("plotly_chart")]
+
+
+def _train(at, episodes=5, timeout=60.0):
+    at.number_input(key="episodes").set_value(episodes)
+    at.button(key="train").click().run()
+    _no_exception(at)
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if _state(at).job is None and _state(at).outcome is not None:
+            break
+        time.sleep(0.2)
+        at.run()
+    _no_exception(at)
+    return at
+
+
+def test_home_page():
+    at = _app().run()
+    _no_exception(at)
+    assert "electric_meter" in at.info[0].value and "35 components" in at.info[0].value
+
+
+def test_product_page_shows_the_sample_its_table_and_graph():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    _no_exception(at)
+    assert "is valid: 35 components" in at.success[0].value
+    assert len(at.data_editor) == 1 and at.data_editor[0].value.shape == (35, 18)
+    graph = _plotly_specs(at)[0]
+    assert sum(len(t.get("x", [])) for t in graph["data"][1:]) == 35
+    at.radio(key="colour_by").set_value("difficulty").run()
+    names = [t["name"] for t in _plotly_specs(at)[0]["data"][1:]]
+    assert names == ["Low difficulty", "Medium difficulty", "High difficulty"]
+    assert {b.label for b in at.download_button} == {"Download this table (CSV)", "Download the template (CSV)"}
+
+
+@pytest.mark.parametrize("name, data, words", [
+    ("broken.csv", csv_bytes(set_cell(mini_rows(), "3", "weight", "heavy")), ["3", "weight", "not a number"]),
+    ("latin.csv", "id,name\n1,Gerät\n".encode("latin-1"), ["not UTF-8"]),
+    ("big.csv", b"id,name\n" + b"1,x\n" * (MAX_BYTES // 4 + 10), ["limit"]),
+    ("photo.png", b"\x89PNG\r\n\x1a\n\x00\x00", ["not a .csv file"]),
+    ("binary.csv", b"\x89PNG\r\n\x1a\n\x00\x00", ["binary"]),
+    ("short.csv", b"id,name,strength\n1,a\n", ["fields"]),
+])
+def test_product_page_refuses_bad_uploads_without_a_traceback(name, data, words):
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    before = _state(at).product.product
+    at.file_uploader(key="upload").upload(name, data, "text/csv").run()
+    _no_exception(at)
+    assert "was refused" in at.error[0].value and "unchanged" in at.error[0].value
+    table = _table(at, "row (id)")
+    text = " ".join(table.astype(str).agg(" ".join, axis=1))
+    for w in words:
+        assert w in text, (w, text)
+    assert _state(at).product.product is before
+    assert "is valid: 35 components" in at.success[0].value
+    at.file_uploader(key="upload").clear().run()                  # emptied: the message goes
+    _no_exception(at)
+    assert len(at.error) == 0 and _state(at).product.product is before
+
+
+def test_product_page_takes_a_good_upload():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    at.file_uploader(key="upload").upload("disk.csv", DISK, "text/csv").run()
+    _no_exception(at)
+    assert len(at.error) == 0
+    assert "**disk** is valid: 15 components" in at.success[0].value
+    assert at.data_editor[0].value.shape == (15, 18)
+
+
+def test_product_page_lists_edit_problems_by_row_and_column():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    key = f"editor-{_state(at).product.editor_version}"
+    at.session_state[key] = {"edited_rows": {2: {"weight": "heavy"}, 5: {"ergonomic_risk": "huge"}},
+                             "added_rows": [], "deleted_rows": []}
+    at.run()
+    _no_exception(at)
+    assert "2 problem(s)" in at.error[0].value
+    table = _table(at, "row (id)")
+    assert sorted(zip(table["row (id)"], table["column"])) == [("3", "weight"), ("6", "ergonomic_risk")]
+    assert _state(at).product.product.n == 35 and _state(at).product.data == METER
+    at.session_state[key] = {"edited_rows": {2: {"weight": "3"}}, "added_rows": [], "deleted_rows": []}
+    at.run()
+    _no_exception(at)
+    assert len(at.error) == 0 and "edited" in at.success[0].value
+    assert _state(at).product.product.components[2].weight == 3.0
+
+
+def test_product_page_opens_another_case_study():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    at.selectbox(key="case_study").select_index(1)
+    at.button(key="open_case").click().run()
+    _no_exception(at)
+    assert "hard_disk_drive** is valid: 15 components" in at.success[0].value
+
+
+def test_plan_page_donut_follows_the_importances():
+    at = _app().run()
+    at.switch_page("pages/2_Plan.py").run()
+    _no_exception(at)
+    donut = _plotly_specs(at)[0]["data"][0]
+    assert donut["type"] == "pie" and donut["values"] == [50, 50, 50]
+    at.slider(key="economic").set_value(80).run()
+    at.slider(key="social").set_value(10).run()
+    assert _plotly_specs(at)[0]["data"][0]["values"] == [80, 10, 50]
+    for k in ("economic", "social", "environmental"):
+        at.slider(key=k).set_value(0)
+    at.run()
+    _no_exception(at)
+    assert "cannot all be 0" in at.error[0].value
+    assert at.button(key="train").disabled
+
+
+def test_plan_page_help_texts_come_from_the_dataclasses():
+    at = _app().run()
+    at.switch_page("pages/2_Plan.py").run()
+    assert "thesis plots 300" in at.number_input(key="episodes").help
+    assert at.number_input(key="episodes").value == 300 and at.selectbox(key="skill").value == "medium"
+    assert at.checkbox(key="failures").value is False and at.selectbox(key="exploration").value == "fuzzy"
+
+
+def test_plan_page_trains_and_shows_the_result():
+    at = _app().run()
+    at.switch_page("pages/2_Plan.py").run()
+    at.slider(key="social").set_value(90)
+    _train(at, episodes=5)
+    out = _state(at).outcome
+    assert out is not None and out.plan.settings["weights"]["social"] == 90
+    assert len(out.plan.training["episode_rewards"]) == 5
+    assert [m.label for m in at.metric][:3] == ["Makespan", "Total time", "Quality"]
+    assert len(at.metric) == 9
+    assert not any("redraw" in m.value for m in at.markdown)     # no stray text from Streamlit's magic
+    specs = _plotly_specs(at)
+    gantts = [s for s in specs if s["layout"]["title"]["text"].startswith(("Learned", "Copilot"))]
+    assert len(gantts) >= 2 and {y for t in gantts[0]["data"] for y in t["y"]} <= {"Person", "Cobot"}
+    assert any([t.get("name") for t in s["data"]] == ["person", "cobot", "total"] for s in specs)
+    assert {b.label for b in at.download_button} == {"Plan (CSV)", "Plan (JSON)", "Report (HTML)",
+                                                     "Trained agents"}
+    assert "kept in the history as run #1" in " ".join(c.value for c in at.caption)
+    table = _table(at, "KPI")
+    assert {"learned plan", "copilot alone"} <= set(table.columns)
+    if importlib.util.find_spec("hrc_core.exact") is not None:   # the exact planner, when installed
+        assert "exact optimum" in table.columns and out.exact.plan is not None
+        assert any(s["layout"]["title"]["text"].startswith("Exact optimum") for s in specs)
+
+
+def test_plan_page_stop_button_ends_a_long_run():
+    at = _app().run()
+    at.switch_page("pages/2_Plan.py").run()
+    at.number_input(key="episodes").set_value(100_000)
+    at.button(key="train").click().run()
+    _no_exception(at)
+    assert at.button(key="train").disabled and len(at.get("progress")) == 1
+    time.sleep(0.5)
+    at.button(key="stop").click().run()
+    deadline = time.time() + 60
+    while _state(at).job is not None and time.time() < deadline:
+        time.sleep(0.2)
+        at.run()
+    _no_exception(at)
+    out = _state(at).outcome
+    assert out.stopped and len(out.plan.training["episode_rewards"]) < 100_000
+    assert "stopped early" in " ".join(c.value for c in at.caption)
+
+
+def test_plan_inputs_survive_a_page_change():
+    at = _app().run()
+    at.switch_page("pages/2_Plan.py").run()
+    at.slider(key="environmental").set_value(77).run()
+    at.switch_page("pages/1_Product.py").run()
+    at.switch_page("pages/2_Plan.py").run()
+    assert at.slider(key="environmental").value == 77
+
+
+def test_history_page_lists_reopens_compares_and_deletes():
+    at = _app().run()
+    at.switch_page("pages/3_History.py").run()
+    _no_exception(at)
+    assert "No runs yet" in at.info[0].value
+    at.switch_page("pages/2_Plan.py").run()
+    _train(at, episodes=3)
+    at.slider(key="economic").set_value(100)
+    _train(at, episodes=3)
+    at.switch_page("pages/3_History.py").run()
+    _no_exception(at)
+    runs = _table(at, "run")
+    assert runs["run"].tolist() == [2, 1] and runs["economic / social / environmental"].tolist()[0] == "100 / 50 / 50"
+    assert len(at.metric) == 9
+    assert "Plan (JSON)" in {b.label for b in at.download_button}
+    at.segmented_control(key="history_view").set_value("Compare two runs").run()
+    _no_exception(at)
+    cmp = _table(at, "KPI")
+    assert list(cmp.columns) == ["KPI", "better", "run #1", "run #2"]
+    assert len([s for s in _plotly_specs(at) if s["layout"]["title"]["text"].startswith("Run #")]) == 2
+    at.segmented_control(key="history_view").set_value("Open a run").run()
+    at.selectbox(key="open_run").set_value(1).run()
+    at.checkbox(key="h_confirm_delete").check().run()
+    at.button(key="h_delete").click().run()
+    _no_exception(at)
+    assert _table(at, "run")["run"].tolist() == [2]
+
+
+def test_history_page_reopens_a_product():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    at.file_uploader(key="upload").upload("disk.csv", DISK, "text/csv").run()
+    at.switch_page("pages/2_Plan.py").run()
+    _train(at, episodes=3)
+    at.switch_page("pages/1_Product.py").run()
+    at.selectbox(key="case_study").select_index(0)
+    at.button(key="open_case").click().run()
+    assert _state(at).product.product.n == 35
+    at.switch_page("pages/3_History.py").run()
+    at.button(key="h_use_product").click().run()
+    _no_exception(at)
+    assert _state(at).product.product.n == 15 and _state(at).product.data == DISK

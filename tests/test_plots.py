@@ -1,0 +1,160 @@
+"""The plot builders: figure structure (traces, rows, colours, hover text), no Streamlit, no browser."""
+from __future__ import annotations
+
+import pytest
+
+from conftest import DATA
+from hrc_core import plots
+from hrc_core.cell import Cell
+from hrc_core.plan import episode_plan
+from hrc_core.policies import make_policy
+from hrc_core.product import CLASS_NAMES, load_product
+from hrc_core.rewards import PillarWeights
+from hrc_core.settings import CellSettings
+
+
+@pytest.fixture(scope="module")
+def meter():
+    return load_product(DATA / "electric_meter.csv")
+
+
+@pytest.fixture(scope="module")
+def failing_plan(meter):
+    """A plan with failed attempts (cobot failures on) and the copilot deciding."""
+    cell = Cell(meter, CellSettings(failures=True, failure_theta=0.05))
+    return episode_plan(cell.run(make_policy("fuzzy", cell), seed=3), {"policy": "fuzzy", "seed": 3})
+
+
+def _points(fig, skip_edges=True):
+    traces = [t for t in fig.data if not (skip_edges and t.name == "liaison")]
+    return [(t, i) for t in traces for i in range(len(t.x))]
+
+
+# ---------------------------------------------------------------- product graph
+def test_graph_has_one_node_per_component_and_every_liaison(meter):
+    fig = plots.product_graph_figure(meter)
+    edges = fig.data[0]
+    assert edges.name == "liaison" and edges.mode == "lines"
+    assert list(edges.x).count(None) == meter.graph.number_of_edges()
+    nodes = [cid for t in fig.data[1:] for cid in t.customdata]
+    assert sorted(nodes) == sorted(meter.ids)
+
+
+def test_graph_by_level_puts_each_component_at_its_level(meter):
+    fig = plots.product_graph_figure(meter, "level")
+    names = [t.name for t in fig.data[1:]]
+    assert names == [f"level {lv}" for lv in sorted(set(meter.levels))]
+    level = dict(zip(meter.ids, meter.levels))
+    for t in fig.data[1:]:
+        assert {level[c] for c in t.customdata} == {int(t.name.split()[1])}
+        assert set(t.y) == {float(t.name.split()[1])}
+    colours = {t.marker.color for t in fig.data[1:]}
+    assert len(colours) == len(names)
+
+
+def test_graph_by_difficulty_uses_the_class_colours(meter):
+    fig = plots.product_graph_figure(meter, "difficulty")
+    by_name = {t.name: t for t in fig.data[1:]}
+    assert set(by_name) == {f"{c} difficulty" for c in CLASS_NAMES}
+    for cls in CLASS_NAMES:
+        t = by_name[f"{cls} difficulty"]
+        assert t.marker.color == plots.CLASS_COLOURS[cls]
+        assert all(f"({cls})" in h for h in t.hovertext)
+    # the meter's counts from data/README.md: Low 16, Medium 8, High 11
+    assert [len(by_name[f"{c} difficulty"].x) for c in CLASS_NAMES] == [16, 8, 11]
+
+
+def test_graph_hover_names_the_component_and_its_values(meter):
+    fig = plots.product_graph_figure(meter, "difficulty")
+    hover = {cid: h for t in fig.data[1:] for cid, h in zip(t.customdata, t.hovertext)}
+    assert "housing base" in hover["12"] and "level 1" in hover["12"] and "difficulty 105.2 (High)" in hover["12"]
+
+
+def test_graph_escapes_names():
+    from conftest import csv_bytes, mini_rows, set_cell
+    from hrc_core.product import parse_product
+    rows = set_cell(mini_rows(), "2", "name", "<script>x</script>")
+    fig = plots.product_graph_figure(parse_product(csv_bytes(rows), "mini"))
+    text = " ".join(h for t in fig.data[1:] for h in t.hovertext)
+    assert "<script>" not in text and "&lt;script&gt;" in text
+
+
+def test_graph_refuses_an_unknown_colouring(meter):
+    with pytest.raises(ValueError, match="colour_by"):
+        plots.product_graph_figure(meter, "rainbow")
+
+
+# ---------------------------------------------------------------- donut
+def test_donut_follows_the_weights():
+    fig = plots.pillar_donut(PillarWeights(80, 20, 0))
+    pie = fig.data[0]
+    assert pie.type == "pie" and pie.hole > 0
+    assert list(pie.labels) == ["Economic", "Social", "Environmental"]
+    assert list(pie.values) == [80, 20, 0]
+    assert list(pie.marker.colors) == [plots.PILLAR_COLOURS[k] for k in ("economic", "social", "environmental")]
+    other = plots.pillar_donut(PillarWeights(10, 10, 10)).data[0]
+    assert list(other.values) == [10, 10, 10]
+
+
+# ---------------------------------------------------------------- Gantt
+def test_gantt_has_one_row_per_operator_and_one_block_per_attempt(failing_plan, meter):
+    fig = plots.gantt_figure(failing_plan, meter)
+    assert all(t.type == "bar" and t.orientation == "h" for t in fig.data)
+    rows = {y for t in fig.data for y in t.y}
+    assert rows == {"Person", "Cobot"}
+    assert sum(len(t.x) for t in fig.data) == len(failing_plan.attempts)
+    for t in fig.data:
+        for y, base, dur, task in zip(t.y, t.base, t.x, t.customdata):
+            match = [a for a in failing_plan.attempts
+                     if a.task == task and a.start == base and plots.OPERATOR_ROWS[a.operator] == y]
+            assert match and match[0].duration == pytest.approx(dur)
+
+
+def test_gantt_colours_blocks_by_outcome(failing_plan, meter):
+    fig = plots.gantt_figure(failing_plan, meter)
+    outcomes = {a.outcome for a in failing_plan.attempts}
+    assert "failed" in outcomes  # the fixture must exercise a failure
+    by_name = {t.name: t for t in fig.data}
+    for outcome in outcomes:
+        t = by_name[plots.OUTCOME_LABELS[outcome]]
+        assert t.marker.color == plots.OUTCOME_COLOURS[outcome]
+        assert len(t.x) == sum(1 for a in failing_plan.attempts if a.outcome == outcome)
+    assert len({t.marker.color for t in fig.data}) == len(outcomes)
+
+
+def test_gantt_hover_shows_component_class_and_decider(failing_plan, meter):
+    fig = plots.gantt_figure(failing_plan, meter)
+    hover = [h for t in fig.data for h in t.hovertext]
+    first = next(a for a in failing_plan.attempts if a.task == "10")
+    h = next(h for h in hover if h.startswith("<b>10</b>"))
+    assert "terminal cover seal" in h and "difficulty Low" in h and "decided by fuzzy copilot" in h
+    assert f"{first.start:g} to {first.end:g}" in h
+    assert all("decided by" in h and "difficulty " in h for h in hover)
+
+
+def test_gantt_rows_are_person_then_cobot(failing_plan, meter):
+    fig = plots.gantt_figure(failing_plan, meter)
+    assert list(fig.layout.yaxis.categoryarray) == ["Cobot", "Person"]  # plotly draws bottom-up
+    assert "makespan" in fig.layout.title.text
+
+
+# ---------------------------------------------------------------- reward curves and KPIs
+def test_reward_curves_have_person_cobot_total():
+    fig = plots.reward_curves_figure([1, 2, 3], [4, 5, 6], [5, 7, 9], episodes=10)
+    assert [t.name for t in fig.data] == ["person", "cobot", "total"]
+    assert list(fig.data[2].y) == [5, 7, 9] and list(fig.data[2].x) == [1, 2, 3]
+    assert tuple(fig.layout.xaxis.range) == (1, 10)
+    assert fig.data[0].line.color != fig.data[1].line.color
+
+
+def test_plan_reward_curves_only_for_trained_plans(failing_plan):
+    assert plots.plan_reward_curves(failing_plan) is None
+
+
+def test_kpi_comparison_scales_each_kpi_and_keeps_the_values():
+    fig = plots.kpi_comparison_figure({"a": {"makespan": 50, "quality": 10}, "b": {"makespan": 25, "quality": -5}})
+    assert [t.name for t in fig.data] == ["a", "b"]
+    a, b = fig.data
+    assert list(a.x) == ["Makespan", "Quality"]
+    assert list(a.y) == [1.0, 1.0] and list(b.y) == [0.5, -0.5]
+    assert list(b.customdata) == [25, -5]

@@ -1,0 +1,125 @@
+"""The run history (SQLAlchemy 2 over SQLite): store, list, reopen, delete, survive a killed process."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from conftest import DATA
+from hrc_core.cell import Cell
+from hrc_core.jobs import TrainingJob
+from hrc_core.plan import Plan, validate_plan
+from hrc_core.product import load_product
+from hrc_core.settings import CellSettings
+from hrc_core.store import DEFAULT_URL, ENV_VAR, RunStore, database_url, open_store
+from hrc_core.training import TrainedAgents, TrainingSettings
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _add(store: RunStore, name="p", kpis=None, agents=b"agents") -> int:
+    plan = {"product": {"components": 3}}
+    return store.add_run(product_name=name, product_csv=b"id\n1\n", cell_settings={"weights": {"economic": 50},
+                         "skill": "high"}, training_settings={"episodes": 7}, plan_json=json.dumps(plan),
+                         kpis=kpis or {"makespan": 3.0}, agents=agents, comparisons={"copilot": {"makespan": 4}})
+
+
+def test_database_url_comes_from_the_environment(monkeypatch):
+    monkeypatch.delenv(ENV_VAR, raising=False)
+    assert database_url() == DEFAULT_URL == "sqlite:///runs.sqlite"
+    monkeypatch.setenv(ENV_VAR, "sqlite:///elsewhere.sqlite")
+    assert database_url() == "sqlite:///elsewhere.sqlite"
+
+
+def test_add_list_get_delete(tmp_path):
+    store = RunStore(f"sqlite:///{tmp_path / 'h.sqlite'}")
+    a = _add(store, "first", {"makespan": 5.0, "episode_reward": 1.5})
+    b = _add(store, "second")
+    runs = store.list_runs()
+    assert [r.id for r in runs] == [b, a]                      # newest first
+    assert runs[1].product_name == "first" and runs[1].kpis["episode_reward"] == 1.5
+    assert runs[1].skill == "high" and runs[1].episodes == 7 and runs[1].components == 3
+    assert not hasattr(runs[0], "agents")                       # the list carries no blobs
+    rec = store.get_run(a)
+    assert rec.product_csv == b"id\n1\n" and rec.agents == b"agents"
+    assert rec.comparisons == {"copilot": {"makespan": 4}} and rec.created_at.tzinfo is not None
+    assert store.delete_run(a) is True
+    assert store.get_run(a) is None and store.delete_run(a) is False
+    assert [r.id for r in store.list_runs()] == [b] and store.count() == 1
+
+
+def test_a_new_store_on_the_same_file_sees_every_run(tmp_path):
+    url = f"sqlite:///{tmp_path / 'h.sqlite'}"
+    first = RunStore(url)
+    rid = _add(first)
+    second = RunStore(url)                                      # nothing closed, nothing flushed by hand
+    assert second.get_run(rid) is not None
+    first.close()
+    second.close()
+
+
+def test_open_store_shares_one_store_per_url(tmp_path):
+    url = f"sqlite:///{tmp_path / 'h.sqlite'}"
+    assert open_store(url) is open_store(url)
+    assert open_store(url) is not open_store(f"sqlite:///{tmp_path / 'other.sqlite'}")
+
+
+def test_a_killed_process_loses_no_finished_run(tmp_path):
+    """A process stores a run, then is killed (SIGKILL) mid-way through its next one."""
+    db = tmp_path / "h.sqlite"
+    script = textwrap.dedent(f"""
+        import json, sys, time
+        sys.path.insert(0, {str(ROOT)!r})
+        from hrc_core.store import RunStore
+        s = RunStore({f"sqlite:///{db}"!r})
+        rid = s.add_run(product_name="kept", product_csv=b"x", cell_settings={{}}, training_settings={{}},
+                        plan_json=json.dumps({{"product": {{"components": 1}}}}), kpis={{"makespan": 1}})
+        print(rid, flush=True)
+        time.sleep(60)   # "training" the next run when the server is killed
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        rid = int(proc.stdout.readline())
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    rec = RunStore(f"sqlite:///{db}").get_run(rid)
+    assert rec is not None and rec.product_name == "kept"
+
+
+@pytest.mark.slow
+def test_a_finished_job_is_stored_with_agents_that_load(tmp_path):
+    url = f"sqlite:///{tmp_path / 'h.sqlite'}"
+    product = load_product(DATA / "electric_meter.csv")
+    data = (DATA / "electric_meter.csv").read_bytes()
+    job = TrainingJob(product, data, CellSettings(skill="high"), TrainingSettings(episodes=5),
+                      store=RunStore(url), exact_seconds=0).start()
+    assert job.join(60)
+    assert job.error is None and job.outcome.run_id is not None
+    rec = RunStore(url).get_run(job.outcome.run_id)               # a fresh store, as after a restart
+    assert rec.product_csv == data and rec.product_name == "electric_meter"
+    plan = Plan.from_json(rec.plan_json)
+    assert validate_plan(plan, product) == []
+    assert rec.kpis == plan.kpis and rec.cell_settings["skill"] == "high"
+    assert rec.training_settings["episodes"] == 5
+    agents = TrainedAgents.load(rec.agents, product)
+    assert isinstance(agents.cell, Cell)
+    assert rec.comparisons["copilot"]["makespan"] > 0 and rec.comparisons["exact"]["status"] == "skipped"
+
+
+def test_two_threads_store_at_once(tmp_path):
+    import threading
+    store = RunStore(f"sqlite:///{tmp_path / 'h.sqlite'}")
+    ids = []
+    threads = [threading.Thread(target=lambda: ids.extend(_add(store) for _ in range(10))) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(set(ids)) == 20 and store.count() == 20
