@@ -178,23 +178,33 @@ def speed(args) -> None:
           f"torch {torch.__version__}, numpy {np.__version__}, {os.cpu_count()} CPUs)")
     print(f"{'net':>9} {'dim':>4} {'ref T=' + str(threads0):>9} {'ref T=1':>8} "
           f"{'tuned T=1':>10} {'agent':>7} {'ref/agent':>10}")
+    default_us: list[float] = []
+    ref_default_us: list[float] = []
     for hidden in nets:
         for dim in DIMS:
             runs: dict[str, list[float]] = collections.defaultdict(list)
+            run = (dim, hidden, args.decisions, args.warmup, default)
             for _ in range(args.repeats):
                 torch.set_num_threads(threads0)
-                runs["ref"].append(reference_loop(dim, hidden, args.decisions, args.warmup, default))
+                runs["ref"].append(reference_loop(*run))
                 torch.set_num_threads(1)
-                runs["ref1"].append(reference_loop(dim, hidden, args.decisions, args.warmup, default))
-                runs["tuned"].append(torch_tuned_loop(dim, hidden, args.decisions, args.warmup,
-                                                      default))
-                runs["agent"].append(agent_loop(dim, hidden, args.decisions, args.warmup, default))
+                runs["ref1"].append(reference_loop(*run))
+                runs["tuned"].append(torch_tuned_loop(*run))
+                runs["agent"].append(agent_loop(*run))
             torch.set_num_threads(threads0)
             us = {k: statistics.median(v) * 1e6 for k, v in runs.items()}
             ratio = min(us["ref"], us["ref1"]) / us["agent"]
+            if hidden == default.hidden:
+                ref_default_us.append(min(us["ref"], us["ref1"]))
             print(f"{str(hidden):>9} {dim:>4} {us['ref']:>9.0f} {us['ref1']:>8.0f} "
                   f"{us['tuned']:>10.0f} {us['agent']:>7.0f} {ratio:>9.1f}x", flush=True)
-    print(f"(default config: {default})")
+            if hidden == default.hidden:
+                default_us.append(us["agent"])
+    # The thesis's training: 300 episodes of about 40 decisions, split between the agents.
+    print(f"default config: {default}")
+    print(f"agent work for 300 x 40 decisions with the default net: about "
+          f"{12_000 * statistics.mean(default_us) / 1e6:.1f} s "
+          f"(the reference: {12_000 * statistics.mean(ref_default_us) / 1e6:.1f} s)")
 
 
 # -- quality -----------------------------------------------------------------
@@ -345,7 +355,7 @@ def quality(args) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--decisions", type=int, default=2000)
+    p.add_argument("--decisions", type=int, default=1500)
     p.add_argument("--warmup", type=int, default=200)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--extra-nets", type=lambda s: [tuple(int(x) for x in n.split("x"))

@@ -16,13 +16,15 @@ A next state with no allowed action counts as terminal.
 
 How it runs. The networks are small (140 inputs, two layers of eight, 35
 outputs in the thesis), so a step costs far more in framework overhead than
-in arithmetic. Measured on the project's 2-core CPU box
-(``benchmarks/agents_speed.py``): a torch autograd update (forward, backward,
-fused Adam) costs about 0.3 to 0.6 ms, the same update written with numpy
-about 0.09 ms; a torch forward pass for one state about 20 to 40 us, a numpy
-one about 8 us. So the hot path (acting, sampling, the gradient, Adam) is
-written with numpy on the agent's own float32 arrays, and the backward pass
-is checked against torch autograd and the Adam step against
+in arithmetic. Measured with ``benchmarks/agents_speed.py`` on the project's
+2-core CPU machine: the plain torch loop (one forward pass and one Adam step
+per decision) costs 0.75 to 0.95 ms per decision; the same algorithm done
+carefully in torch (inference_mode, preallocated memory, fused Adam, one
+thread) still 0.55 to 0.65 ms, nearly all of it the autograd update. Written
+with numpy, a whole decision (act, remember, update) costs 0.10 to 0.12 ms
+with (8, 8) and 0.14 to 0.19 ms with (32, 32). So the hot path (acting,
+sampling, the gradient, Adam) runs on the agent's own float32 numpy arrays;
+the backward pass is checked against torch autograd and the Adam step against
 ``torch.optim.Adam`` in ``tests/test_agents.py``. Torch is the exchange
 format: :class:`Batch` holds torch tensors, :meth:`DQNAgent.state_dict` gives
 tensors keyed like an ``nn.Sequential`` of ``nn.Linear``/``nn.ReLU`` (so
@@ -58,6 +60,7 @@ __all__ = [
 _ADAM_BETAS = (0.9, 0.999)
 _ADAM_EPS = 1e-8
 _STATE_FORMAT = "hrc_core.agents.DQNAgent/1"
+Network = Literal["prediction", "target"]
 
 
 def configure_torch_threads(n: int = 1) -> None:
@@ -87,12 +90,13 @@ class DQNConfig:
     """Widths of the hidden layers of the MLP, input to output, ReLU between;
     ``()`` gives a linear Q-function.
 
-    ``(8, 8)`` is the thesis's "two layers of eight". It stays the default:
-    on the synthetic masked task of ``benchmarks/agents_speed.py --quality``,
-    with lr 3e-3, it plans as well as (16, 16) to (64, 64) after 300 episodes
-    and only learns a little slower in the first 100, while (32, 32) costs
-    about 1.5x per decision. Whether wider nets plan better on real products
-    is for the training benchmark to show."""
+    ``(8, 8)`` is the thesis's "two layers of eight", and it stays the
+    default: on the synthetic masked task of ``benchmarks/agents_speed.py
+    --quality`` (lr 3e-3, 32 paired runs) (16, 16) and (32, 32) plan no better
+    after 300 episodes (shortfall per decision +0.01 and -0.01 against (8, 8),
+    standard error 0.03); (32, 32) learns a little faster in the first 100
+    (-0.04 +- 0.03) at about 1.5x the cost per decision. Whether wider nets
+    plan better on real products is for the training benchmark to show."""
 
     gamma: float = 0.1
     """Discount factor in [0, 1] (thesis 0.1)."""
@@ -116,9 +120,11 @@ class DQNConfig:
 
     train_every: int = 1
     """One gradient update every this many transitions stored, once
-    ``learning_starts`` is reached. 1 (the thesis's one update per decision)
-    costs about 0.1 ms per decision here, so there is no need to trade
-    learning for speed."""
+    ``learning_starts`` is reached. 1 is the thesis's one update per decision.
+    It costs about 0.1 ms per decision here, and on the quality benchmark 2
+    and 4 learn worse (shortfall per decision after 300 episodes 0.04, 0.10,
+    0.12 for 1, 2, 4; after 100, 4 gives 0.21 against 0.09), so speed is not
+    bought with learning."""
 
     learning_starts: int = 50
     """Transitions stored before the first update; at least ``batch_size``
@@ -131,7 +137,9 @@ class DQNConfig:
 
     max_grad_norm: float | None = 10.0
     """Clip the gradient to this global L2 norm before the Adam step
-    (as ``torch.nn.utils.clip_grad_norm_``); ``None`` for no clipping."""
+    (as ``torch.nn.utils.clip_grad_norm_``); ``None`` for no clipping. A
+    guard against a rare large step: with the Huber loss it did not bind in
+    the quality benchmark, and it costs about 2 us."""
 
     def __post_init__(self) -> None:
         def fail(field: str, expected: str) -> None:
@@ -145,10 +153,7 @@ class DQNConfig:
             return (isinstance(v, (int, float, np.integer, np.floating))
                     and not isinstance(v, (bool, np.bool_)) and math.isfinite(v))
 
-        hidden = self.hidden
-        if isinstance(hidden, list):
-            hidden = tuple(hidden)
-            object.__setattr__(self, "hidden", hidden)
+        hidden = tuple(self.hidden) if isinstance(self.hidden, list) else self.hidden
         if not isinstance(hidden, tuple) or not all(is_int(h) and h >= 1 for h in hidden):
             fail("hidden", "a tuple of integers >= 1, e.g. (8, 8)")
         object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
@@ -170,6 +175,14 @@ class DQNConfig:
         if self.max_grad_norm is not None and (
                 not is_real(self.max_grad_norm) or self.max_grad_norm <= 0):
             fail("max_grad_norm", "a number > 0 or None")
+        # Plain Python numbers, so that state_dict() stays loadable with weights_only.
+        for field in ("gamma", "lr") + (("max_grad_norm",) if self.max_grad_norm is not None
+                                        else ()):
+            object.__setattr__(self, field, float(getattr(self, field)))
+        for field in ("batch_size", "memory_size", "target_sync", "train_every",
+                      "learning_starts"):
+            object.__setattr__(self, field, int(getattr(self, field)))
+        object.__setattr__(self, "loss", str(self.loss))
 
     @classmethod
     def thesis(cls, **changes: Any) -> "DQNConfig":
@@ -394,14 +407,20 @@ class DQNAgent:
                 keep.append(x)
         return x
 
-    def q_values(self, state, network: Literal["prediction", "target"] = "prediction") -> np.ndarray:
+    def _network(self, network: str):
+        if network == "prediction":
+            return self._params
+        if network == "target":
+            return self._params_target
+        raise ValueError(f"network: expected 'prediction' or 'target', got {network!r}")
+
+    def q_values(self, state, network: Network = "prediction") -> np.ndarray:
         """Q-values of one state (shape (n_actions,)) or of a batch (B, n_actions)."""
         x = np.asarray(state, dtype=np.float32)
         if x.shape[-1:] != (self.state_dim,) or x.ndim > 2:
             raise ValueError(f"state: expected shape ({self.state_dim},) or (B, {self.state_dim}),"
                              f" got {x.shape}")
-        params = self._params if network == "prediction" else self._params_target
-        return self._forward(params, x)
+        return self._forward(self._network(network), x)
 
     def act(self, state, mask) -> int:
         """The allowed action of highest Q-value; ties go to the lowest index.
@@ -549,7 +568,7 @@ class DQNAgent:
             out[f"{2 * k}.bias"] = torch.from_numpy(b.copy())
         return out
 
-    def to_torch(self, network: Literal["prediction", "target"] = "prediction") -> torch.nn.Sequential:
+    def to_torch(self, network: Network = "prediction") -> torch.nn.Sequential:
         """A ``torch.nn.Sequential`` (Linear, ReLU, ..., Linear) holding a copy of a network."""
         sizes = (self.state_dim, *self.config.hidden, self.n_actions)
         layers: list[torch.nn.Module] = []
@@ -558,7 +577,7 @@ class DQNAgent:
             if k < len(sizes) - 2:
                 layers.append(torch.nn.ReLU())
         module = torch.nn.Sequential(*layers)
-        views = self._params if network == "prediction" else self._params_target
+        views = self._network(network)
         module.load_state_dict(self._torch_params(views), assign=True)
         return module
 
