@@ -216,6 +216,9 @@ class Batch(NamedTuple):
     """bool, (B, n_actions): the actions allowed in the next state."""
     dones: torch.Tensor
     """bool, (B,)."""
+    next_priors: torch.Tensor | None = None
+    """float32, (B, n_actions): a known part of the next state's action values (see
+    :meth:`DQNAgent.act`); zeros, or None, when the agent has no prior."""
 
 
 class ReplayMemory:
@@ -240,13 +243,15 @@ class ReplayMemory:
         self.next_states = np.zeros((capacity, state_dim), np.float32)
         self.next_masks = np.zeros((capacity, n_actions), np.bool_)
         self.dones = np.zeros(capacity, np.bool_)
+        self.next_priors = np.zeros((capacity, n_actions), np.float32)
         self._size = 0
         self._pos = 0  # where the next transition goes
 
     def __len__(self) -> int:
         return self._size
 
-    def add(self, state, action: int, reward: float, next_state, next_mask, done: bool) -> None:
+    def add(self, state, action: int, reward: float, next_state, next_mask, done: bool,
+            next_prior=None) -> None:
         """Store one transition, overwriting the oldest when full."""
         if not 0 <= action < self.n_actions:
             raise ValueError(f"action: expected 0 <= action < {self.n_actions}, got {action!r}")
@@ -262,6 +267,12 @@ class ReplayMemory:
         self.next_states[i] = next_state
         self.next_masks[i] = next_mask
         self.dones[i] = done
+        if next_prior is None:
+            self.next_priors[i] = 0.0
+        else:
+            if np.shape(next_prior) != (self.n_actions,):
+                raise ValueError(f"next_prior: expected shape ({self.n_actions},), got {np.shape(next_prior)}")
+            self.next_priors[i] = next_prior
         self._pos = i + 1 if i + 1 < self.capacity else 0
         if self._size < self.capacity:
             self._size += 1
@@ -277,7 +288,7 @@ class ReplayMemory:
         """As :meth:`sample`, as numpy arrays (copies), in :class:`Batch` order."""
         idx = self.sample_indices(batch_size, rng)
         return (self.states[idx], self.actions[idx], self.rewards[idx],
-                self.next_states[idx], self.next_masks[idx], self.dones[idx])
+                self.next_states[idx], self.next_masks[idx], self.dones[idx], self.next_priors[idx])
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
         """``batch_size`` distinct stored transitions, uniformly at random.
@@ -297,13 +308,16 @@ class ReplayMemory:
             "next_states": torch.from_numpy(self.next_states.copy()),
             "next_masks": torch.from_numpy(self.next_masks.copy()),
             "dones": torch.from_numpy(self.dones.copy()),
+            "next_priors": torch.from_numpy(self.next_priors.copy()),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`state_dict` gave (same capacity and shapes)."""
         if state["capacity"] != self.capacity:
             raise ValueError(f"capacity: saved {state['capacity']}, this memory {self.capacity}")
-        for name in ("states", "actions", "rewards", "next_states", "next_masks", "dones"):
+        for name in ("states", "actions", "rewards", "next_states", "next_masks", "dones", "next_priors"):
+            if name not in state:
+                continue
             mine = getattr(self, name)
             value = np.asarray(state[name].numpy() if torch.is_tensor(state[name]) else state[name])
             if value.shape != mine.shape:
@@ -422,12 +436,17 @@ class DQNAgent:
                              f" got {x.shape}")
         return self._forward(self._network(network), x)
 
-    def act(self, state, mask) -> int:
+    def act(self, state, mask, prior=None) -> int:
         """The allowed action of highest Q-value; ties go to the lowest index.
 
         ``mask`` is a boolean vector of length ``n_actions``, True where the
         action is allowed. Disallowed actions get -inf, so one is never
         returned; a mask with no allowed action raises ``ValueError``.
+        ``prior`` (optional, length ``n_actions``) is a known part of each
+        action's value added to the network's output: the network then learns
+        only the rest. Give the same prior of the next state to
+        :meth:`remember` as ``next_prior``, and store ``reward - prior[action]``
+        as the reward, so that ``prior + Q`` satisfies the Bellman equation.
         """
         mask = np.asarray(mask, dtype=np.bool_)
         if mask.shape != (self.n_actions,):
@@ -435,14 +454,16 @@ class DQNAgent:
         if not mask.any():
             raise ValueError("mask: no action is allowed")
         q = self.q_values(state)
+        if prior is not None:
+            q = q + np.asarray(prior, np.float32)
         return int(np.argmax(np.where(mask, q, -np.inf)))
 
     # -- learning ---------------------------------------------------------
 
     def remember(self, state, action: int, reward: float, next_state, next_mask,
-                 done: bool) -> None:
-        """Store one transition in the replay memory."""
-        self.memory.add(state, action, reward, next_state, next_mask, done)
+                 done: bool, next_prior=None) -> None:
+        """Store one transition in the replay memory (``next_prior``: see :meth:`act`)."""
+        self.memory.add(state, action, reward, next_state, next_mask, done, next_prior)
         self.n_stored += 1
 
     def maybe_update(self) -> bool:
@@ -458,8 +479,10 @@ class DQNAgent:
         self.update()
         return True
 
-    def _targets(self, rewards, next_states, next_masks, dones) -> np.ndarray:
+    def _targets(self, rewards, next_states, next_masks, dones, next_priors=None) -> np.ndarray:
         q_next = self._forward(self._params_target, next_states)
+        if next_priors is not None:
+            q_next += next_priors
         q_next = np.where(next_masks, q_next, -np.inf).max(axis=1)
         # No allowed action in s' is terminal; this also keeps -inf out of y.
         live = next_masks.any(axis=1) & ~dones
@@ -467,12 +490,14 @@ class DQNAgent:
 
     def targets(self, batch: Batch) -> np.ndarray:
         """The TD targets y of a batch (float32, (B,)), from the target network."""
-        _, _, r, s2, m2, d = (t.numpy() for t in batch)
-        return self._targets(r, s2, m2, d)
+        _, _, r, s2, m2, d = (t.numpy() for t in batch[:6])
+        p2 = batch.next_priors.numpy() if batch.next_priors is not None else None
+        return self._targets(r, s2, m2, d, p2)
 
-    def _backward(self, states, actions, rewards, next_states, next_masks, dones) -> None:
+    def _backward(self, states, actions, rewards, next_states, next_masks, dones,
+                  next_priors=None) -> None:
         """Fill ``self._grad`` with the gradient of the loss on one batch."""
-        y = self._targets(rewards, next_states, next_masks, dones)
+        y = self._targets(rewards, next_states, next_masks, dones, next_priors)
         acts: list[np.ndarray] = []
         q = self._forward(self._params, states, keep=acts)
         rows = np.arange(states.shape[0])
@@ -555,7 +580,7 @@ class DQNAgent:
 
         For checks and diagnostics; changes nothing but :attr:`last_loss`.
         """
-        self._backward(*(t.numpy() for t in batch))
+        self._backward(*(None if t is None else t.numpy() for t in batch))
         return self._torch_params(self._grads)
 
     # -- torch interop, saving and loading ---------------------------------

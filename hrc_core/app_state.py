@@ -155,6 +155,27 @@ class ProductSlot:
         self.editor_version += 1
         self.draft_data = csv_from_table(table)
 
+    def set_cells(self, column: str, values: dict[str, str], source: str) -> list[Problem]:
+        """Set ``column`` of some components ({component id: text}) in the valid product and open it.
+
+        Starts from the valid product's own CSV (``data``), so every other cell
+        keeps its text; the result is validated and opened like any file (the
+        editor starts from it). Returns the problems; on any, nothing changes.
+        """
+        if self.product is None:
+            return [Problem("", "", "there is no product to change")]
+        table = table_from_csv(self.data)
+        ids = table["id"].str.strip()
+        problems = [Problem(str(cid), "id", "not a component id of this product")
+                    for cid in values if str(cid) not in set(ids)]
+        if column not in table.columns:
+            problems.append(Problem("", column, "the product has no such column"))
+        if problems:
+            return problems
+        for cid, text in values.items():
+            table.loc[ids == str(cid), column] = str(text)
+        return self.open(csv_from_table(table), self.product.name, source)
+
     def open_case_study(self, label: str) -> list[Problem]:
         path = DATA_DIR / CASE_STUDIES[label]
         return self.open(path.read_bytes(), path.stem, f"case study: {label}")

@@ -61,7 +61,7 @@ class Dispatcher:
     def _policy(self, ep: Episode, op: int, cands: list[int]):
         eff = self.copilot.effectiveness[op]
         if self.agents is not None:
-            q = self.agents.q_values(ep, op)
+            q = self.agents.q_values(ep, op, cands)
             ranked = sorted(cands, key=lambda i: (-q[i], i))
             self.reasons[OPERATORS[op]] = [Candidate(self.cell.task_id(i), float(q[i]), float(eff[i]))
                                            for i in ranked[:3]]

@@ -247,3 +247,104 @@ def kpi_comparison_figure(kpis_by_plan: dict[str, dict], title: str = "KPIs side
     fig.update_layout(barmode="group", legend=dict(orientation="h", y=1.02, yanchor="bottom", x=0),
                       margin=dict(l=10, r=10, t=90, b=10))
     return fig
+
+
+# ---------------------------------------------------------------- ergonomics (thesis chapter 6)
+RISK_LEVELS = ("Low", "Medium", "High")
+"""The per-task levels of :mod:`hrc_core.ergonomics` (after load), least severe first."""
+RISK_COLOURS = {"Low": "#7BC67B", "Medium": "#F2C14E", "High": "#D55E00"}
+"""Heat-map colour of a risk after load (a traffic light; the cell's text names the level too)."""
+VERDICT_FILLS = {"green": "#7BC67B", "yellow": "#F0E442", "orange": "#F0A830", "red": "#D55E00"}
+"""Fill of a cumulative verdict's cell, by the thesis's colour name (§6.4.1)."""
+TASK_COLUMN = "task (worst part)"
+"""The heat map's last column: the task's one level, the product's ``ergonomic_risk``."""
+
+
+def part_label(part: str) -> str:
+    """``left_shoulder`` -> ``left shoulder``."""
+    return part.replace("_", " ")
+
+
+def _pct(share: float) -> str:
+    return f"{100 * share:.1f} %"
+
+
+def ergonomic_heatmap_figure(result, title: str = "Risk after load, per task and body part") -> go.Figure:
+    """A heat map of an :class:`hrc_core.ergonomics.Assessment`: one row per task, one column per body part.
+
+    Each cell is the part's risk after load (Table 6.3) coloured Low / Medium /
+    High, with the level written in it (for up to 60 tasks); the last column
+    is the task's level (its worst part), the value for the product's
+    ``ergonomic_risk``. Hover gives the angles, the table cell, the posture,
+    the load and its class, the fuzzy degrees and score; for the task column
+    the duration and its share of the cycle. Task names are escaped.
+    """
+    tasks = list(result.tasks)
+    parts = list(tasks[0].parts) if tasks else []
+    columns = [part_label(p) for p in parts] + [TASK_COLUMN]
+    names = [escape(t.task) for t in tasks]
+    z, text, hover = [], [], []
+    for t, name in zip(tasks, names):
+        zr, tr, hr = [], [], []
+        for part in parts:
+            pr = t.parts[part]
+            d = pr.after_load.degrees
+            zr.append(RISK_LEVELS.index(pr.risk))
+            tr.append(pr.risk)
+            hr.append(f"<b>{name}</b>, {part_label(part)}<br>"
+                      f"x {pr.x:g}°, y {pr.y:g}°: cell {pr.cell[0]} & {pr.cell[1]}, posture {pr.posture}<br>"
+                      f"load {pr.load:g} %MVC ({pr.load_class})<br>"
+                      f"risk after load <b>{pr.risk}</b> (Low {d['Low']:.2f}, Medium {d['Medium']:.2f}, "
+                      f"High {d['High']:.2f}; score {pr.after_load.score:.2f})")
+        zr.append(RISK_LEVELS.index(t.level))
+        tr.append(t.level)
+        hr.append(f"<b>{name}</b>: <b>{t.level}</b> (its worst body part)<br>"
+                  f"duration {t.duration:g} s, {_pct(t.share)} of the cycle time")
+        z.append(zr)
+        text.append(tr)
+        hover.append(hr)
+    edges = [0.0, 1 / 3, 2 / 3, 1.0]
+    scale = [[edges[i + j], RISK_COLOURS[lv]] for i, lv in enumerate(RISK_LEVELS) for j in (0, 1)]
+    show_text = len(tasks) <= 60
+    fig = go.Figure(go.Heatmap(
+        z=z, x=columns, y=names, text=text, hovertext=hover, hoverinfo="text",
+        texttemplate="%{text}" if show_text else None, colorscale=scale, zmin=-0.5, zmax=2.5,
+        xgap=2, ygap=2, name="risk after load",
+        colorbar=dict(title="risk", tickvals=[0, 1, 2], ticktext=list(RISK_LEVELS))))
+    fig.update_xaxes(type="category", side="top", categoryorder="array", categoryarray=columns)
+    fig.update_yaxes(type="category", autorange="reversed", title="task")
+    return _layout(fig, escape(title), height=min(max(300, 30 * len(tasks) + 160), 1600))
+
+
+def cumulative_rows(result) -> list[dict]:
+    """The cumulative verdict of each body part (§6.4.1) as table rows for people.
+
+    Shares are of the cycle time (idle time counts as low-risk time in the rules).
+    """
+    rows = []
+    for part, c in result.cumulative.items():
+        rows.append({"body part": part_label(part), "high": _pct(c.high), "medium": _pct(c.medium),
+                     "low": _pct(c.low), "idle": _pct(c.idle),
+                     "rule": "–" if c.rule is None else f"rule {c.rule}",
+                     "verdict": c.level, "colour": c.colour})
+    return rows
+
+
+def cumulative_verdict_figure(result, title: str = "Cumulative risk of each body part over the cycle"
+                              ) -> go.Figure:
+    """A small table: per body part the shares of the cycle at High / Medium / Low risk and idle,
+    the strongest rule of §6.4.1 and the verdict, its cell filled with the verdict's colour."""
+    rows = cumulative_rows(result)
+    headers = ["body part", "high", "medium", "low", "idle", "rule", "verdict"]
+    shown = {"high": "time at High", "medium": "at Medium", "low": "at Low", "idle": "idle"}
+    values = [[r[h] for r in rows] for h in headers[:-1]]
+    values.append([f"{r['verdict']} ({r['colour']})" for r in rows])
+    white = ["white"] * len(rows)
+    fills = [white] * (len(headers) - 1) + [[VERDICT_FILLS.get(r["colour"], "white") for r in rows]]
+    fig = go.Figure(go.Table(
+        header=dict(values=[f"<b>{shown.get(h, h)}</b>" for h in headers], fill_color="#EEEEEE",
+                    align="left"),
+        cells=dict(values=values, fill_color=fills, align="left", height=28)))
+    _layout(fig, escape(title), height=70 + 30 * (len(rows) + 1))
+    fig.update_layout(margin=dict(l=10, r=10, t=40, b=0))
+    return fig

@@ -54,6 +54,9 @@ class TrainingSettings:
     """Seeds the agents' weights and minibatches, the module's draws and the cell's episodes."""
     tool_state: bool = True
     """Add a one-hot of the person's current tool to the person's state."""
+    reward_prior: bool = True
+    """Learn Q as the attempt's expected immediate reward (known from the outcome
+    model) plus a learned rest, instead of learning it whole (off in ``thesis``)."""
     human: DQNConfig = field(default_factory=DQNConfig)
     """The person's agent."""
     cobot: DQNConfig = field(default_factory=DQNConfig)
@@ -82,8 +85,8 @@ class TrainingSettings:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainingSettings":
-        kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state")
-              if k in d}
+        kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
+                                "reward_prior") if k in d}
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -100,7 +103,8 @@ def _config_dict(c: DQNConfig) -> dict:
 
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
-    "thesis": TrainingSettings(tool_state=False, human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
+    "thesis": TrainingSettings(tool_state=False, reward_prior=False, human=DQNConfig.thesis(),
+                               cobot=DQNConfig.thesis()),
 }
 
 
@@ -215,6 +219,14 @@ class StateEncoder:
         m[cands] = True
         return m
 
+    def prior(self, ep: Episode, op: int, cands: list[int]) -> np.ndarray:
+        """The expected immediate reward of each candidate (0 elsewhere)."""
+        p = np.zeros(self.n, np.float32)
+        expected = ep.cell.expected_reward
+        for i in cands:
+            p[i] = expected(ep, op, i)
+        return p
+
 
 # ---------------------------------------------------------------- the agents together
 class TrainedAgents:
@@ -226,13 +238,18 @@ class TrainedAgents:
         self.agents = (human, cobot)
         self.encoder = StateEncoder(cell, settings.tool_state)
 
-    def q_values(self, ep: Episode, op: int) -> np.ndarray:
-        return self.agents[op].q_values(self.encoder.state(ep, op))
+    def q_values(self, ep: Episode, op: int, cands: list[int] | None = None) -> np.ndarray:
+        """The agent's action values now (with the reward prior, for ``cands``, when it has one)."""
+        q = self.agents[op].q_values(self.encoder.state(ep, op))
+        if self.settings.reward_prior and cands is not None:
+            q = q + self.encoder.prior(ep, op, cands)
+        return q
 
     def policy(self, ep: Episode, op: int, cands: list[int]) -> tuple[int, str]:
         """Greedy over the allowed tasks: the policy of a trained plan and of live dispatch."""
         s = self.encoder.state(ep, op)
-        return self.agents[op].act(s, self.encoder.mask(cands)), "rl"
+        prior = self.encoder.prior(ep, op, cands) if self.settings.reward_prior else None
+        return self.agents[op].act(s, self.encoder.mask(cands), prior), "rl"
 
     # -------------------------------------------------------- saving
     def save(self, path_or_buffer) -> None:
@@ -296,6 +313,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     # ----
     agents = (human, cobot)
     copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
+    use_prior = settings.reward_prior
     result = TrainingResult()
     eps = settings.epsilon if settings.exploration != "none" else 0.0
     t0 = time.perf_counter()
@@ -307,9 +325,10 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
         def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str]:
             state = encoder.state(ep, op)
             mask = encoder.mask(cands)
+            prior = encoder.prior(ep, op, cands) if use_prior else None
             if pending[op] is not None:
-                ps, pa = pending[op]
-                agents[op].remember(ps, pa, ep.last[op].reward, state, mask, False)
+                ps, pa, pp = pending[op]
+                agents[op].remember(ps, pa, ep.last[op].reward - pp, state, mask, False, prior)
                 agents[op].maybe_update()
             counts[0] += 1
             if eps > module_rng.random():
@@ -319,16 +338,16 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
                 else:
                     task, who = cands[explorer_rng.randrange(len(cands))], "random"
             else:
-                task, who = agents[op].act(state, mask), "rl"
-            pending[op] = (state, task)
+                task, who = agents[op].act(state, mask, prior), "rl"
+            pending[op] = (state, task, float(prior[task]) if use_prior else 0.0)
             return task, who
 
         ep = cell.run(policy, seed=episode_seed + k)
         for op in (HUMAN, COBOT):
             if pending[op] is not None:
-                ps, pa = pending[op]
+                ps, pa, pp = pending[op]
                 final = encoder.state(ep, op)
-                agents[op].remember(ps, pa, ep.last[op].reward, final, np.zeros(cell.n, bool), True)
+                agents[op].remember(ps, pa, ep.last[op].reward - pp, final, np.zeros(cell.n, bool), True)
                 agents[op].maybe_update()
         rh, rc = ep.rewards_by_operator()
         result.rewards_human.append(rh)
@@ -356,5 +375,5 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
     ep = trained.cell.run(trained.policy, seed=seed)
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
-           "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
+           "reward_prior": st.reward_prior, "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

@@ -158,3 +158,72 @@ def test_kpi_comparison_scales_each_kpi_and_keeps_the_values():
     assert list(a.x) == ["Makespan", "Quality"]
     assert list(a.y) == [1.0, 1.0] and list(b.y) == [0.5, -0.5]
     assert list(b.customdata) == [25, -5]
+
+
+# ---------------------------------------------------------------- ergonomics
+@pytest.fixture(scope="module")
+def fan():
+    """The thesis's worked example (Tables 6.4, 6.5): the standing fan, CT 35 s."""
+    from hrc_core import ergonomics as E
+    return E.assess(E.read_angles_csv((DATA / "standing_fan_angles.csv").read_bytes()), 35)
+
+
+FAN_RISKS = {  # task -> risk after load of LS, LE, RS, RE, then the task (docs/ergonomics.md §5)
+    "1": ["Low", "Medium", "Low", "Low", "Medium"],
+    "2": ["Low", "High", "Low", "Medium", "High"],
+    "3": ["Medium", "High", "Low", "Medium", "High"],
+    "4": ["Medium", "Medium", "High", "High", "High"],
+    "5": ["Low", "Medium", "Low", "High", "High"],
+}
+
+
+def test_ergonomic_heatmap_has_a_row_per_task_and_a_column_per_part(fan):
+    fig = plots.ergonomic_heatmap_figure(fan)
+    (hm,) = fig.data
+    assert hm.type == "heatmap"
+    assert list(hm.x) == ["left shoulder", "left elbow", "right shoulder", "right elbow", plots.TASK_COLUMN]
+    assert list(hm.y) == list(FAN_RISKS)
+    assert [list(r) for r in hm.text] == list(FAN_RISKS.values())
+    assert [list(r) for r in hm.z] == [[plots.RISK_LEVELS.index(v) for v in r] for r in FAN_RISKS.values()]
+    assert fig.layout.yaxis.type == "category" and fig.layout.xaxis.type == "category"  # "1" is a name
+    assert fig.layout.yaxis.autorange == "reversed"                                       # first task on top
+    assert hm.texttemplate == "%{text}"
+
+
+def test_ergonomic_heatmap_colours_and_hover(fan):
+    hm = plots.ergonomic_heatmap_figure(fan).data[0]
+    assert (hm.zmin, hm.zmax) == (-0.5, 2.5)
+    for level, value in zip(plots.RISK_LEVELS, (0, 1, 2)):   # each level's band has its colour
+        pos = (value + 0.5) / 3
+        band = [c for (a, c), (b, _) in zip(hm.colorscale, hm.colorscale[1:]) if a <= pos <= b and a != b]
+        assert band == [plots.RISK_COLOURS[level]]
+    assert list(hm.colorbar.ticktext) == list(plots.RISK_LEVELS)
+    left_elbow_2 = hm.hovertext[1][1]
+    assert "<b>2</b>, left elbow" in left_elbow_2 and "cell 2 & 1" in left_elbow_2
+    assert "posture High" in left_elbow_2 and "20 %MVC (Medium)" in left_elbow_2
+    assert "High" in hm.hovertext[1][4] and "20.0 % of the cycle time" in hm.hovertext[1][4]
+
+
+def test_ergonomic_heatmap_escapes_task_names_and_scales():
+    from hrc_core import ergonomics as E
+    neutral = E.PartInput(10, 0, 5)
+    rows = [E.TaskRow("<b>x</b>", 1, {p: neutral for p in E.PARTS})] + [
+        E.TaskRow(f"t{i}", 1, {p: neutral for p in E.PARTS}) for i in range(70)]
+    hm = plots.ergonomic_heatmap_figure(E.assess(rows, 100)).data[0]
+    assert hm.y[0] == "&lt;b&gt;x&lt;/b&gt;" and "<b>&lt;b&gt;" in hm.hovertext[0][0]
+    assert hm.texttemplate is None and len(hm.y) == 71      # no text in cells past 60 tasks
+
+
+def test_cumulative_verdicts_as_rows_and_a_table(fan):
+    rows = plots.cumulative_rows(fan)
+    assert [(r["body part"], r["rule"], r["verdict"], r["colour"]) for r in rows] == [
+        ("left shoulder", "rule 2", "Low", "green"), ("left elbow", "rule 3", "High", "red"),
+        ("right shoulder", "rule 4", "Minor", "yellow"), ("right elbow", "rule 3", "High", "red")]
+    assert (rows[1]["high"], rows[1]["idle"]) == ("37.0 %", "21.0 %")
+    (table,) = plots.cumulative_verdict_figure(fan).data
+    assert table.type == "table"
+    assert len(table.header.values) == 7 and "verdict" in table.header.values[-1]
+    assert list(table.cells.values[0]) == ["left shoulder", "left elbow", "right shoulder", "right elbow"]
+    assert list(table.cells.values[-1]) == ["Low (green)", "High (red)", "Minor (yellow)", "High (red)"]
+    assert list(table.cells.fill.color[-1]) == [plots.VERDICT_FILLS[c] for c in ("green", "red", "yellow", "red")]
+    assert set(table.cells.fill.color[0]) == {"white"}
