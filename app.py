@@ -22,13 +22,15 @@ st.markdown(
     "1. **Product**: open a case study or upload your product table (CSV), edit it, check it.\n"
     "2. **Plan**: say how much the economic, social and environmental pillars matter, train, and "
     "download the plan, a report and the trained agents.\n"
-    "3. **History**: every finished run is kept; reopen, compare or delete runs."
+    "3. **History**: every finished run is kept; reopen, compare or delete runs.\n"
+    "4. **Ergonomics**: turn the person's joint angles per task into the product's ergonomic risk column."
 )
 p = state.product.product
 if p is not None:
     st.info(f"Current product: **{p.name}**, {p.n} components, {max(p.levels)} levels "
             f"({state.product.source}).")
-c1, c2, c3 = st.columns(3)
+c1, c2, c3, c4 = st.columns(4)
 c1.page_link("pages/1_Product.py", label="Product", icon=":material/table_chart:")
 c2.page_link("pages/2_Plan.py", label="Plan", icon=":material/play_circle:")
 c3.page_link("pages/3_History.py", label="History", icon=":material/history:")
+c4.page_link("pages/5_Ergonomics.py", label="Ergonomics", icon=":material/accessibility:")

@@ -480,3 +480,22 @@ def test_configure_torch_threads():
         torch.set_num_threads(before)
     with pytest.raises(ValueError, match="n"):
         configure_torch_threads(0)
+
+
+def test_prior_is_added_when_acting_and_in_the_target_max():
+    agent = DQNAgent(DIM, N_ACTIONS, small_config(gamma=0.5), seed=0)
+    set_constant_q(agent, [1.0, 2.0, 3.0, 0.0][:N_ACTIONS] + [0.0] * (N_ACTIONS - 4), "prediction")
+    set_constant_q(agent, [1.0, 2.0, 3.0, 0.0][:N_ACTIONS] + [0.0] * (N_ACTIONS - 4), "target")
+    s = np.zeros(DIM, np.float32)
+    mask = np.zeros(N_ACTIONS, bool)
+    mask[:3] = True
+    assert agent.act(s, mask) == 2
+    prior = np.zeros(N_ACTIONS, np.float32)
+    prior[0] = 5.0
+    assert agent.act(s, mask, prior) == 0            # 1 + 5 beats 3
+    memory = ReplayMemory(5, DIM, N_ACTIONS)
+    memory.add(s, 1, 1.0, s, mask, False, prior)
+    memory.add(s, 1, 1.0, s, mask, False)
+    batch = memory.sample(2, np.random.default_rng(0))
+    y = sorted(agent.targets(batch).tolist())
+    assert y == pytest.approx([1.0 + 0.5 * 3.0, 1.0 + 0.5 * 6.0])   # max(Q) = 3; max(Q + prior) = 6
