@@ -75,6 +75,14 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--save-agents", metavar="AGENTS.pt", help="also save the trained agents")
     _cell_options(t)
 
+    o = sub.add_parser("optimal", help="the proven-optimal plan of the deterministic crisp model (CP-SAT)")
+    o.add_argument("product", metavar="PRODUCT.csv")
+    o.add_argument("--out", required=True, metavar="PLAN.json", help="where to write the plan (JSON)")
+    o.add_argument("--csv", metavar="PLAN.csv", help="also write the attempts as CSV")
+    o.add_argument("--time-limit", type=float, default=20.0, metavar="S", help="solver time limit (default 20 s)")
+    o.add_argument("--workers", type=int, default=2, help="solver threads (default 2)")
+    _cell_options(o, uncertainty=False)
+
     e = sub.add_parser("ergonomics", help="ergonomic risk per task from joint angles (thesis ch. 6)")
     e.add_argument("angles", metavar="ANGLES.csv")
     e.add_argument("--cycle-time", type=float, required=True, metavar="S", help="the cycle time in seconds")
@@ -171,6 +179,25 @@ def cmd_plan(args) -> int:
     return EXIT_OK
 
 
+def cmd_optimal(args) -> int:
+    from .exact import solve
+    product = load_product(args.product)
+    cell = Cell(product, settings_from_args(args))
+    if not (args.time_limit > 0 and args.workers >= 1):
+        raise BadInput("--time-limit must be > 0 and --workers >= 1")
+    print(f"solving {product.name} ({product.n} components, limit {args.time_limit:g} s)...", file=sys.stderr)
+    res = solve(cell, time_limit=args.time_limit, workers=args.workers, seed=args.seed)
+    if res.plan is None:
+        print(f"no plan found ({res.status}) within {args.time_limit:g} s", file=sys.stderr)
+        return EXIT_INTERNAL
+    write_text(args.out, res.plan.to_json())
+    if args.csv:
+        write_text(args.csv, res.plan.to_csv(product))
+    print(f"{res.status}: episode reward {res.reward:.2f} (bound {res.bound:.2f}, gap {100 * res.gap:.2f} %), "
+          f"makespan {res.makespan:g}, {res.wall_seconds:.1f} s -> {args.out}")
+    return EXIT_OK
+
+
 def cmd_ergonomics(args) -> int:
     path = Path(args.angles)
     try:
@@ -191,7 +218,8 @@ def cmd_ergonomics(args) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"validate": cmd_validate, "simulate": cmd_simulate, "plan": cmd_plan, "ergonomics": cmd_ergonomics}
+COMMANDS = {"validate": cmd_validate, "simulate": cmd_simulate, "plan": cmd_plan, "optimal": cmd_optimal,
+            "ergonomics": cmd_ergonomics}
 
 
 def main(argv: list[str] | None = None) -> int:

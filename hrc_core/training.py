@@ -57,6 +57,10 @@ class TrainingSettings:
     reward_prior: bool = True
     """Learn Q as the attempt's expected immediate reward (known from the outcome
     model) plus a learned rest, instead of learning it whole (off in ``thesis``)."""
+    wait_action: bool = True
+    """Give each agent one more action, *wait*: leave the open tasks for now and
+    decide again at the next event (only while the other operator is working, so
+    the cell never stalls). Off in ``thesis``, whose actions are components only."""
     human: DQNConfig = field(default_factory=DQNConfig)
     """The person's agent."""
     cobot: DQNConfig = field(default_factory=DQNConfig)
@@ -86,7 +90,7 @@ class TrainingSettings:
     @classmethod
     def from_dict(cls, d: dict) -> "TrainingSettings":
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
-                                "reward_prior") if k in d}
+                                "reward_prior", "wait_action") if k in d}
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -103,7 +107,7 @@ def _config_dict(c: DQNConfig) -> dict:
 
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
-    "thesis": TrainingSettings(tool_state=False, reward_prior=False, human=DQNConfig.thesis(),
+    "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, human=DQNConfig.thesis(),
                                cobot=DQNConfig.thesis()),
 }
 
@@ -177,10 +181,13 @@ def convergence_episode(rewards: list[float], window: int = CONVERGENCE_WINDOW,
 class StateEncoder:
     """Turns an episode into each agent's state vector and action mask."""
 
-    def __init__(self, cell: Cell, tool_state: bool):
+    def __init__(self, cell: Cell, tool_state: bool, wait_action: bool = False):
         comps = cell.product.components
         n = cell.n
         self.n = n
+        self.wait = n if wait_action else None
+        """The index of the wait action, or None."""
+        self.n_actions = n + 1 if wait_action else n
         d = np.asarray(cell.difficulty, float)
         hf = np.asarray([c.human_feasibility for c in comps], float)
         cf = np.asarray([c.cobot_feasibility for c in comps], float)
@@ -214,14 +221,26 @@ class StateEncoder:
             s = np.concatenate([s, tools])
         return s
 
-    def mask(self, cands: list[int]) -> np.ndarray:
-        m = np.zeros(self.n, bool)
+    def can_wait(self, ep: Episode, op: int) -> bool:
+        """Waiting is allowed when the other operator is working, or, for the person (who is
+        offered first), when the free cobot has a task it will start now: either way an event
+        is coming, so the cell never stalls. The cobot, offered second, waits only while the
+        person works."""
+        if self.wait is None:
+            return False
+        other = 1 - op
+        return ep.current[other] is not None or (op == HUMAN and bool(ep.candidates(other)))
+
+    def mask(self, cands: list[int], can_wait: bool = False) -> np.ndarray:
+        m = np.zeros(self.n_actions, bool)
         m[cands] = True
+        if can_wait:
+            m[self.wait] = True
         return m
 
     def prior(self, ep: Episode, op: int, cands: list[int]) -> np.ndarray:
-        """The expected immediate reward of each candidate (0 elsewhere)."""
-        p = np.zeros(self.n, np.float32)
+        """The expected immediate reward of each candidate (0 elsewhere, and for waiting)."""
+        p = np.zeros(self.n_actions, np.float32)
         expected = ep.cell.expected_reward
         for i in cands:
             p[i] = expected(ep, op, i)
@@ -236,7 +255,7 @@ class TrainedAgents:
         self.cell = cell
         self.settings = settings
         self.agents = (human, cobot)
-        self.encoder = StateEncoder(cell, settings.tool_state)
+        self.encoder = StateEncoder(cell, settings.tool_state, settings.wait_action)
 
     def q_values(self, ep: Episode, op: int, cands: list[int] | None = None) -> np.ndarray:
         """The agent's action values now (with the reward prior, for ``cands``, when it has one)."""
@@ -245,11 +264,13 @@ class TrainedAgents:
             q = q + self.encoder.prior(ep, op, cands)
         return q
 
-    def policy(self, ep: Episode, op: int, cands: list[int]) -> tuple[int, str]:
-        """Greedy over the allowed tasks: the policy of a trained plan and of live dispatch."""
-        s = self.encoder.state(ep, op)
-        prior = self.encoder.prior(ep, op, cands) if self.settings.reward_prior else None
-        return self.agents[op].act(s, self.encoder.mask(cands), prior), "rl"
+    def policy(self, ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
+        """Greedy over the allowed tasks (None: wait): the policy of a trained plan and of live dispatch."""
+        enc = self.encoder
+        s = enc.state(ep, op)
+        prior = enc.prior(ep, op, cands) if self.settings.reward_prior else None
+        a = self.agents[op].act(s, enc.mask(cands, enc.can_wait(ep, op)), prior)
+        return None if a == enc.wait else (a, "rl")
 
     # -------------------------------------------------------- saving
     def save(self, path_or_buffer) -> None:
@@ -304,9 +325,9 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     configure_torch_threads(1)
     # ---- seeding: everything random in a run comes from here
     s = settings.seed
-    encoder = StateEncoder(cell, settings.tool_state)
-    human = make_agent(encoder.dims[HUMAN], cell.n, settings.human, seed=2 * s)
-    cobot = make_agent(encoder.dims[COBOT], cell.n, settings.cobot, seed=2 * s + 1)
+    encoder = StateEncoder(cell, settings.tool_state, settings.wait_action)
+    human = make_agent(encoder.dims[HUMAN], encoder.n_actions, settings.human, seed=2 * s)
+    cobot = make_agent(encoder.dims[COBOT], encoder.n_actions, settings.cobot, seed=2 * s + 1)
     module_rng = random.Random(f"module-{s}")
     explorer_rng = random.Random(f"explorer-{s}")
     episode_seed = (s * 1_000_003) % (2**31)
@@ -322,13 +343,14 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
         pending: list = [None, None]          # (state, action) awaiting its reward, per operator
         counts = [0, 0]                       # decisions, explorer decisions
 
-        def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str]:
+        def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
             state = encoder.state(ep, op)
-            mask = encoder.mask(cands)
+            mask = encoder.mask(cands, encoder.can_wait(ep, op))
             prior = encoder.prior(ep, op, cands) if use_prior else None
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
-                agents[op].remember(ps, pa, ep.last[op].reward - pp, state, mask, False, prior)
+                r = 0.0 if pa == encoder.wait else ep.last[op].reward
+                agents[op].remember(ps, pa, r - pp, state, mask, False, prior)
                 agents[op].maybe_update()
             counts[0] += 1
             if eps > module_rng.random():
@@ -340,14 +362,15 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             else:
                 task, who = agents[op].act(state, mask, prior), "rl"
             pending[op] = (state, task, float(prior[task]) if use_prior else 0.0)
-            return task, who
+            return None if task == encoder.wait else (task, who)
 
         ep = cell.run(policy, seed=episode_seed + k)
         for op in (HUMAN, COBOT):
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
                 final = encoder.state(ep, op)
-                agents[op].remember(ps, pa, ep.last[op].reward - pp, final, np.zeros(cell.n, bool), True)
+                r = 0.0 if pa == encoder.wait else ep.last[op].reward
+                agents[op].remember(ps, pa, r - pp, final, np.zeros(encoder.n_actions, bool), True)
                 agents[op].maybe_update()
         rh, rc = ep.rewards_by_operator()
         result.rewards_human.append(rh)
@@ -375,5 +398,5 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
     ep = trained.cell.run(trained.policy, seed=seed)
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
-           "reward_prior": st.reward_prior, "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
+           "reward_prior": st.reward_prior, "wait_action": st.wait_action, "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)
