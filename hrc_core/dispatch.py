@@ -23,6 +23,8 @@ from .product import Product, bits
 from .settings import CellSettings
 
 OUTCOMES = ("done", "failed")
+WAIT = "(wait)"
+"""The task name of a reason that says the agent chose to wait."""
 DISPATCH_FORMAT = "hrc-dispatch/1"
 
 
@@ -34,7 +36,7 @@ class DispatchError(ValueError):
 class Candidate:
     task: str
     q_value: float | None
-    effectiveness: float
+    effectiveness: float | None
 
 
 class Dispatcher:
@@ -63,9 +65,12 @@ class Dispatcher:
         if self.agents is not None:
             q = self.agents.q_values(ep, op, cands)
             ranked = sorted(cands, key=lambda i: (-q[i], i))
-            self.reasons[OPERATORS[op]] = [Candidate(self.cell.task_id(i), float(q[i]), float(eff[i]))
-                                           for i in ranked[:3]]
-            return ranked[0], "rl"
+            reasons = [Candidate(self.cell.task_id(i), float(q[i]), float(eff[i])) for i in ranked[:3]]
+            choice = self.agents.policy(ep, op, cands)
+            if choice is None:       # the agent leaves the open tasks to the other operator for now
+                reasons.insert(0, Candidate(WAIT, float(q[self.agents.encoder.wait]), None))
+            self.reasons[OPERATORS[op]] = reasons
+            return choice
         ranked = sorted(cands, key=lambda i: (-eff[i], i))
         self.reasons[OPERATORS[op]] = [Candidate(self.cell.task_id(i), None, float(eff[i])) for i in ranked[:3]]
         return ranked[0], "fuzzy"

@@ -10,6 +10,15 @@ The database is named by a URL: ``HRC_DATABASE_URL`` in the environment, or
 ``sqlite:///runs.sqlite`` (a file in the working directory). PostgreSQL is a
 URL away (``postgresql+psycopg://user:pass@host/db``, with its driver
 installed). Nothing here knows Streamlit.
+
+A second table, ``live_sessions``, keeps the live cell's sessions as they go
+(the Live cell page): one row per session with its product CSV, the trained
+agents it dispatches with (a copy, so the session outlives its run), the
+``Dispatcher.to_dict()`` JSON, the wall-clock time of its start and a
+version number. Every save is one committed transaction that succeeds only
+when the row still has the version the caller loaded
+(:class:`LiveConflict` otherwise), so two windows on one session cannot
+overwrite each other's reports.
 """
 from __future__ import annotations
 
@@ -21,7 +30,7 @@ import threading
 from dataclasses import dataclass
 
 from sqlalchemy import (JSON, Boolean, DateTime, Float, Integer, LargeBinary, String, Text, create_engine, delete,
-                        func, select)
+                        func, select, update)
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 
@@ -102,6 +111,79 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+class LiveConflict(RuntimeError):
+    """The live session was changed (or closed) elsewhere since it was loaded; nothing was written."""
+
+
+LIVE_OPEN, LIVE_FINISHED, LIVE_CLOSED = "open", "finished", "closed"
+"""Status of a live session: still running, every task done, or closed by a person unfinished."""
+
+
+class LiveSessionRow(Base):
+    __tablename__ = "live_sessions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    created_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True), index=True)
+    updated_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True))
+    clock_start: Mapped[float] = mapped_column(Float)
+    """Wall-clock time of the start (seconds since the epoch): the session's clock counts from it."""
+    run_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    """The stored run whose agents dispatch (None: the copilot alone). Not a foreign key: deleting
+    the run keeps the session, which has its own copy of the agents."""
+    product_name: Mapped[str] = mapped_column(String(200))
+    product_sha256: Mapped[str] = mapped_column(String(64))
+    components: Mapped[int] = mapped_column(Integer)
+    product_csv: Mapped[bytes] = mapped_column(LargeBinary)
+    agents: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
+    dispatch: Mapped[dict] = mapped_column(JSON)
+    """``Dispatcher.to_dict()``: the settings and every event so far."""
+    events: Mapped[int] = mapped_column(Integer, default=0)
+    status: Mapped[str] = mapped_column(String(16), index=True, default=LIVE_OPEN)
+    version: Mapped[int] = mapped_column(Integer, default=1)
+
+
+@dataclass(frozen=True)
+class LiveSummary:
+    """A live session as listed: no blobs."""
+
+    id: int
+    created_at: dt.datetime
+    updated_at: dt.datetime
+    run_id: int | None
+    product_name: str
+    components: int
+    events: int
+    status: str
+
+    def label(self) -> str:
+        who = f"run #{self.run_id}" if self.run_id is not None else "copilot alone"
+        return (f"live #{self.id} {self.product_name} ({who}), started {self.created_at:%Y-%m-%d %H:%M} UTC, "
+                f"{self.events} event(s), last {self.updated_at:%H:%M:%S}")
+
+
+@dataclass(frozen=True)
+class LiveRecord:
+    """A live session with everything stored for it."""
+
+    id: int
+    created_at: dt.datetime
+    updated_at: dt.datetime
+    clock_start: float
+    run_id: int | None
+    product_name: str
+    product_sha256: str
+    product_csv: bytes
+    agents: bytes | None
+    dispatch: dict
+    events: int
+    status: str
+    version: int
+
+
+def _now() -> dt.datetime:
+    return dt.datetime.now(dt.timezone.utc)
+
+
 class RunStore:
     """The run history in the database at ``url`` (created if missing)."""
 
@@ -168,6 +250,74 @@ class RunStore:
     def count(self) -> int:
         with Session(self.engine) as session:
             return int(session.execute(select(func.count(RunRow.id))).scalar_one())
+
+    # ---------------------------------------------------------------- live sessions
+    def add_live(self, *, product_name: str, product_csv: bytes, dispatch: dict, clock_start: float,
+                 components: int, run_id: int | None = None, agents: bytes | None = None,
+                 status: str = LIVE_OPEN) -> int:
+        """Store a new live session (version 1) and commit; returns its id."""
+        now = _now()
+        row = LiveSessionRow(created_at=now, updated_at=now, clock_start=float(clock_start), run_id=run_id,
+                             product_name=product_name[:200], product_sha256=_sha(product_csv),
+                             components=int(components), product_csv=product_csv, agents=agents,
+                             dispatch=dispatch, events=len(dispatch.get("events", [])), status=status, version=1)
+        with Session(self.engine) as session, session.begin():
+            session.add(row)
+            session.flush()
+            return row.id
+
+    def save_live(self, live_id: int, dispatch: dict, expected_version: int, status: str = LIVE_OPEN) -> int:
+        """Write a session's new state if it is still at ``expected_version``; returns the new version.
+
+        Raises :class:`LiveConflict` (nothing written) when the row is gone, was changed since, or
+        is no longer open.
+        """
+        stmt = (update(LiveSessionRow)
+                .where(LiveSessionRow.id == int(live_id), LiveSessionRow.version == int(expected_version),
+                       LiveSessionRow.status == LIVE_OPEN)
+                .values(dispatch=dispatch, events=len(dispatch.get("events", [])), status=status,
+                        updated_at=_now(), version=int(expected_version) + 1))
+        with Session(self.engine) as session, session.begin():
+            if session.execute(stmt).rowcount != 1:
+                raise LiveConflict(f"live session #{live_id} was changed or closed elsewhere")
+        return int(expected_version) + 1
+
+    def close_live(self, live_id: int) -> bool:
+        """Mark an open session closed (it is kept, no longer listed as open); False if it was not open."""
+        stmt = (update(LiveSessionRow).where(LiveSessionRow.id == int(live_id), LiveSessionRow.status == LIVE_OPEN)
+                .values(status=LIVE_CLOSED, updated_at=_now(), version=LiveSessionRow.version + 1))
+        with Session(self.engine) as session, session.begin():
+            return session.execute(stmt).rowcount == 1
+
+    def get_live(self, live_id: int) -> LiveRecord | None:
+        with Session(self.engine) as session:
+            r = session.get(LiveSessionRow, int(live_id))
+            if r is None:
+                return None
+            return LiveRecord(id=r.id, created_at=_aware(r.created_at), updated_at=_aware(r.updated_at),
+                              clock_start=float(r.clock_start), run_id=r.run_id, product_name=r.product_name,
+                              product_sha256=r.product_sha256, product_csv=r.product_csv, agents=r.agents,
+                              dispatch=r.dispatch, events=int(r.events), status=r.status, version=int(r.version))
+
+    def live_version(self, live_id: int) -> int | None:
+        """The stored version of a session (a cheap check whether another window changed it)."""
+        with Session(self.engine) as session:
+            v = session.execute(select(LiveSessionRow.version).where(LiveSessionRow.id == int(live_id))).scalar()
+            return None if v is None else int(v)
+
+    def list_live(self, status: str | None = LIVE_OPEN, limit: int = 200) -> list[LiveSummary]:
+        """Live sessions, most recently updated first (only ``status`` ones; None for all)."""
+        cols = (LiveSessionRow.id, LiveSessionRow.created_at, LiveSessionRow.updated_at, LiveSessionRow.run_id,
+                LiveSessionRow.product_name, LiveSessionRow.components, LiveSessionRow.events,
+                LiveSessionRow.status)
+        q = select(*cols).order_by(LiveSessionRow.updated_at.desc(), LiveSessionRow.id.desc()).limit(limit)
+        if status is not None:
+            q = q.where(LiveSessionRow.status == status)
+        with Session(self.engine) as session:
+            rows = session.execute(q).all()
+        return [LiveSummary(id=r.id, created_at=_aware(r.created_at), updated_at=_aware(r.updated_at),
+                            run_id=r.run_id, product_name=r.product_name, components=r.components,
+                            events=int(r.events), status=r.status) for r in rows]
 
 
 def _aware(t: dt.datetime) -> dt.datetime:

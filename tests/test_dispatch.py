@@ -58,9 +58,12 @@ def test_trained_agents_dispatch_like_their_plan_and_give_reasons(meter):
     d = Dispatcher(meter, trained)
     d.start()
     reasons = d.state()["reasons"]["human"]
-    assert 1 <= len(reasons) <= 3 and all(r["q_value"] is not None for r in reasons)
-    qs = [r["q_value"] for r in reasons]
-    assert qs == sorted(qs, reverse=True) and reasons[0]["task"] == d.assignments()["human"]
+    waits = reasons and reasons[0]["task"] == "(wait)"
+    tasks = reasons[1:] if waits else reasons
+    assert 1 <= len(tasks) <= 3 and all(r["q_value"] is not None for r in reasons)
+    qs = [r["q_value"] for r in tasks]
+    assert qs == sorted(qs, reverse=True)
+    assert d.assignments()["human"] == (None if waits else tasks[0]["task"])
     d2 = Dispatcher(meter, trained)
     run_nominal(d2)
     plan = trained_plan(trained, res)

@@ -1,0 +1,277 @@
+"""The live cell: one dispatching session on the floor, kept in the store as it goes.
+
+A :class:`LiveSession` wraps a :class:`~hrc_core.dispatch.Dispatcher` (the
+trained agents of a stored run, or the copilot alone) with what is needed to
+keep it: its row in the store (``live_sessions``, :mod:`hrc_core.store`), the
+version of that row, and the wall-clock time of its start. Its clock is the
+seconds since that start; every report and override uses the clock's time.
+
+Every action first checks that the stored row is still at the version this
+session loaded (another window may have reported meanwhile) and reloads it
+if not, then applies the action to the dispatcher and writes
+``Dispatcher.to_dict()`` back in one commit. An action the dispatcher refuses
+(:class:`~hrc_core.dispatch.DispatchError`) changes nothing, here or in the
+store; a write that fails puts the dispatcher back as it was stored.
+
+:func:`load_live` rebuilds a session from its row with
+:meth:`Dispatcher.resume` (a reload, a server restart, another browser).
+The rest are pure helpers for the Live cell page: the current task's data,
+the reasons, the tasks an override may choose, the Gantt so far. Nothing
+here knows Streamlit.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import plotly.graph_objects as go
+
+from .cell import COBOT, HUMAN, OPERATORS
+from .dispatch import Dispatcher, DispatchError
+from .errors import InputError
+from .plan import Plan
+from .plots import OPERATOR_ROWS, OUTCOME_LABELS, gantt_figure
+from .product import CLASS_NAMES, Product, bits, classify, parse_product
+from .settings import CellSettings
+from .store import LIVE_CLOSED, LIVE_FINISHED, LIVE_OPEN, LiveConflict, LiveRecord
+
+__all__ = ["LiveError", "LiveSession", "start_live", "load_live", "wall_clock", "task_details", "reasons_rows",
+           "override_options", "live_gantt", "CLOCK_DECIMALS"]
+
+CLOCK_DECIMALS = 1
+"""Reported times are the clock's seconds rounded to this many decimals."""
+IN_PROGRESS_COLOUR = "#90A4AE"
+
+
+def wall_clock() -> float:
+    """Seconds since the epoch (the page reads the clock through this, so tests can set it)."""
+    return time.time()
+
+
+class LiveError(RuntimeError):
+    """A live session that cannot be started, loaded or saved; the message is for people."""
+
+
+def _agents(agents_bytes: bytes | None, product: Product):
+    if not agents_bytes:
+        return None
+    from .training import TrainedAgents   # torch: only when agents are used
+    return TrainedAgents.load(agents_bytes, product)
+
+
+@dataclass
+class LiveSession:
+    """A running (or finished) live session and its row in the store."""
+
+    id: int
+    dispatcher: Dispatcher
+    product: Product
+    product_csv: bytes
+    run_id: int | None
+    agents_bytes: bytes | None
+    agents: object
+    clock_start: float
+    version: int
+    status: str = LIVE_OPEN
+
+    # ---------------------------------------------------------------- reading
+    @property
+    def source(self) -> str:
+        return (f"the trained agents of run #{self.run_id}" if self.agents is not None and self.run_id is not None
+                else "trained agents" if self.agents is not None else "the copilot alone")
+
+    @property
+    def finished(self) -> bool:
+        return self.dispatcher.finished
+
+    @property
+    def is_open(self) -> bool:
+        return self.status == LIVE_OPEN
+
+    def elapsed(self, now: float | None = None) -> float:
+        """Seconds since the start by the wall clock (never negative)."""
+        return max(0.0, (wall_clock() if now is None else now) - self.clock_start)
+
+    def clock_time(self, now: float | None = None) -> float:
+        """The time an action now is recorded at: the clock, rounded, and never before the last event."""
+        return max(round(self.elapsed(now), CLOCK_DECIMALS), float(self.dispatcher.ep.time))
+
+    def state(self) -> dict:
+        return self.dispatcher.state()
+
+    def plan(self) -> Plan:
+        return self.dispatcher.to_plan()
+
+    # ---------------------------------------------------------------- acting
+    def refresh(self, store) -> bool:
+        """Reload from the store when another window changed the session; True when it did."""
+        v = store.live_version(self.id)
+        if v is None:
+            raise LiveError(f"live session #{self.id} is no longer in the database")
+        if v == self.version:
+            return False
+        record = store.get_live(self.id)
+        if record is None:
+            raise LiveError(f"live session #{self.id} is no longer in the database")
+        self._replace(_rebuild(record))
+        return True
+
+    def _replace(self, other: "LiveSession") -> None:
+        self.__dict__.update(other.__dict__)
+
+    def report(self, store, operator: str, task: str, outcome: str, now: float | None = None) -> dict:
+        """``operator`` finished (``done``) or failed ``task`` at the clock's time; stored at once."""
+        return self._act(store, lambda d, t: d.report(operator, task, outcome, t), now)
+
+    def override(self, store, operator: str, task: str, now: float | None = None) -> dict:
+        """A person gives ``task`` to ``operator`` at the clock's time; stored at once."""
+        return self._act(store, lambda d, t: d.override(operator, task, t), now)
+
+    def _act(self, store, action, now) -> dict:
+        try:
+            self.refresh(store)
+        except LiveError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the database, unreachable or locked
+            raise LiveError(f"the database could not be read, so nothing was recorded: {exc}") from None
+        if self.status != LIVE_OPEN:
+            raise DispatchError(f"live session #{self.id} is {self.status}: nothing more can be reported")
+        before = self.dispatcher.to_dict()
+        result = action(self.dispatcher, self.clock_time(now))      # DispatchError: nothing changed
+        status = LIVE_FINISHED if self.dispatcher.finished else LIVE_OPEN
+        try:
+            self.version = store.save_live(self.id, self.dispatcher.to_dict(), self.version, status)
+        except LiveConflict:
+            record = store.get_live(self.id)
+            if record is None:
+                raise LiveError(f"live session #{self.id} is no longer in the database") from None
+            self._replace(_rebuild(record))
+            raise LiveError("another window changed this live session at the same moment; its state is "
+                            "shown now, try again") from None
+        except Exception as exc:
+            self.dispatcher = Dispatcher.resume(self.product, before, self.agents)
+            raise LiveError(f"the live session could not be saved, so nothing was recorded: {exc}") from None
+        self.status = status
+        return result
+
+    def close(self, store) -> None:
+        """Close an unfinished session (kept in the database, no longer offered to resume)."""
+        store.close_live(self.id)
+        self.status = LIVE_CLOSED
+
+
+def start_live(store, product: Product, product_csv: bytes, *, agents_bytes: bytes | None = None,
+               run_id: int | None = None, settings: CellSettings | None = None,
+               now: float | None = None) -> LiveSession:
+    """A new session: the dispatcher is built and started, and the session is stored (clock at 0)."""
+    try:
+        agents = _agents(agents_bytes, product)
+        d = Dispatcher(product, agents, None if agents is not None else settings)
+    except (InputError, DispatchError) as exc:
+        raise LiveError(_message(exc)) from None
+    d.start()
+    clock_start = wall_clock() if now is None else now
+    try:
+        live_id = store.add_live(product_name=product.name, product_csv=product_csv, dispatch=d.to_dict(),
+                                 clock_start=clock_start, components=product.n, run_id=run_id,
+                                 agents=agents_bytes or None, status=LIVE_FINISHED if d.finished else LIVE_OPEN)
+    except Exception as exc:  # noqa: BLE001 - nothing kept means no live session
+        raise LiveError(f"the live session could not be stored: {exc}") from None
+    return LiveSession(live_id, d, product, product_csv, run_id, agents_bytes or None, agents, clock_start, 1,
+                       LIVE_FINISHED if d.finished else LIVE_OPEN)
+
+
+def load_live(store, live_id: int) -> LiveSession:
+    """The stored session ``live_id``, resumed where it was (its events replayed)."""
+    try:
+        record = store.get_live(int(live_id))
+    except Exception as exc:  # noqa: BLE001 - the database, unreachable or locked
+        raise LiveError(f"live session #{live_id} could not be read from the database: {exc}") from None
+    if record is None:
+        raise LiveError(f"there is no live session #{live_id} in the database")
+    return _rebuild(record)
+
+
+def _rebuild(record: LiveRecord) -> LiveSession:
+    try:
+        product = parse_product(record.product_csv, record.product_name)
+        agents = _agents(record.agents, product)
+        d = Dispatcher.resume(product, record.dispatch, agents)
+    except (InputError, DispatchError, KeyError, TypeError) as exc:
+        raise LiveError(f"live session #{record.id} cannot be resumed: {_message(exc)}") from None
+    return LiveSession(record.id, d, product, record.product_csv, record.run_id, record.agents, agents,
+                       record.clock_start, record.version, record.status)
+
+
+def _message(exc: Exception) -> str:
+    return exc.report(5) if isinstance(exc, InputError) else str(exc)
+
+
+# ---------------------------------------------------------------- what the page shows
+def _op(operator: str) -> int:
+    return OPERATORS.index(operator)
+
+
+def task_details(d: Dispatcher, operator: str) -> dict | None:
+    """The operator's current task and its component data; None while it waits."""
+    op = _op(operator)
+    a = d.ep.current[op]
+    if a is None:
+        return None
+    cell = d.cell
+    c = cell.product.components[a.task]
+    th = cell.settings.thresholds
+    feas = c.human_feasibility if op == HUMAN else c.cobot_feasibility
+    return {"task": c.id, "name": c.name, "difficulty": round(float(cell.difficulty[a.task]), 2),
+            "difficulty_class": CLASS_NAMES[cell.difficulty_class[a.task]],
+            "feasibility": float(feas), "feasibility_class": CLASS_NAMES[classify(feas, th.TF1, th.TF2)],
+            "hazardous": bool(c.hazardous), "ergonomic_risk": c.ergonomic_label, "tool": c.tool,
+            "started": float(a.start), "decided_by": a.decided_by,
+            "can_complete": bool(cell.completes[op][a.task])}
+
+
+def reasons_rows(d: Dispatcher, operator: str) -> list[dict]:
+    """The top candidates of the operator's last assignment: task, name, Q-value, copilot effectiveness."""
+    names = {c.id: c.name for c in d.product.components}
+    return [{"task": r.task, "name": names.get(r.task, ""),
+             "Q-value": None if r.q_value is None else round(r.q_value, 3),
+             "copilot effectiveness": round(r.effectiveness, 3)} for r in d.reasons.get(operator, [])]
+
+
+def override_options(d: Dispatcher, operator: str) -> list[str]:
+    """Tasks an override may give ``operator`` now: eligible, not the other operator's, not closed
+    to this one, and not its current task (the same rule as :meth:`Dispatcher.override`)."""
+    if not d.started or d.finished:
+        return []
+    op = _op(operator)
+    other = d.ep.current[COBOT if op == HUMAN else HUMAN]
+    mine = d.ep.current[op]
+    taken = (1 << other.task if other is not None else 0) | (1 << mine.task if mine is not None else 0)
+    mask = d.ep.elig.mask & ~taken & ~d.ep.closed[op]
+    return [d.cell.task_id(i) for i in bits(mask)]
+
+
+def live_gantt(session: LiveSession, now: float | None = None, title: str = "So far") -> go.Figure:
+    """The plots module's Gantt of the executed log, plus the tasks in progress and a line at the clock."""
+    d = session.dispatcher
+    fig = gantt_figure(d.to_plan(), session.product, title)
+    for trace in fig.data:              # on the floor either operator may report a failure
+        if trace.name == OUTCOME_LABELS["failed"]:
+            trace.name = "failed"
+    t_now = session.clock_time(now) if not d.finished else float(d.ep.time)
+    running = [(OPERATORS[op], a) for op, a in enumerate(d.ep.current) if a is not None]
+    if running:
+        names = {c.id: c.name for c in session.product.components}
+        fig.add_trace(go.Bar(
+            y=[OPERATOR_ROWS[o] for o, _ in running], x=[max(t_now - a.start, 0.0) for _, a in running],
+            base=[a.start for _, a in running], orientation="h", name="in progress",
+            marker=dict(color=IN_PROGRESS_COLOUR, pattern=dict(shape="/"), line=dict(color="white", width=1)),
+            text=[d.cell.task_id(a.task) for _, a in running], textposition="inside", insidetextanchor="middle",
+            hovertext=[f"<b>{d.cell.task_id(a.task)}</b> {names.get(d.cell.task_id(a.task), '')}<br>"
+                       f"in progress since {a.start:g} s" for _, a in running],
+            hoverinfo="text", customdata=[d.cell.task_id(a.task) for _, a in running]))
+    if not d.finished:
+        fig.add_vline(x=t_now, line=dict(color="#333333", dash="dot", width=1))
+    fig.update_xaxes(title="seconds since the start", rangemode="tozero")
+    fig.update_layout(title_text=f"{title}: {len(d.ep.attempts)} attempt(s), last event at {d.ep.time:g} s")
+    return fig

@@ -1,0 +1,308 @@
+"""Live cell page: the trained agents (or the copilot alone) dispatch a running cell, report by report.
+
+The session lives in the store (``live_sessions``) and is written after every
+report and override; the URL carries its id (``?live=N``), so a reload or a
+server restart resumes it with ``Dispatcher.resume``.
+"""
+import pandas as pd
+import streamlit as st
+
+from hrc_core import live
+from hrc_core.app_state import AppState, kpi_cards, settings_from_inputs
+from hrc_core.dispatch import DispatchError
+from hrc_core.errors import InputError
+from hrc_core.plots import DECIDER_LABELS, OPERATOR_ROWS
+from hrc_core.product import parse_product
+from hrc_core.store import open_store
+
+st.set_page_config(page_title="Live cell · HRC planner", layout="wide")
+if "hrc" not in st.session_state:
+    st.session_state["hrc"] = AppState.new()
+state: AppState = st.session_state["hrc"]
+
+LIVE = "hrc_live"  # this browser session's hrc_core.live.LiveSession (kept beside the AppState)
+MESSAGE = "hrc_live_message"
+CLOCK_SECONDS = 1.0  # how often the clock redraws (and checks whether another window reported)
+COPILOT_SOURCE, RUN_SOURCE = "The copilot alone, on the current product", "The trained agents of a stored run"
+
+st.title("Live cell")
+try:
+    store = open_store()
+except Exception as exc:  # noqa: BLE001 - a database problem is a message, not a traceback
+    st.error(f"The database could not be opened, so no live session can be kept: {exc}")
+    st.stop()
+
+
+def say(kind: str, text: str) -> None:
+    st.session_state[MESSAGE] = (kind, text)
+
+
+def forget() -> None:
+    st.session_state.pop(LIVE, None)
+    if "live" in st.query_params:
+        del st.query_params["live"]
+
+
+# ---------------------------------------------------------------- which session
+session: live.LiveSession | None = st.session_state.get(LIVE)
+wanted = st.query_params.get("live")
+if session is None and wanted:
+    try:
+        session = live.load_live(store, int(wanted))
+    except (ValueError, TypeError):
+        say("warning", f"'{wanted}' is not a live session number.")
+        forget()
+    except live.LiveError as exc:
+        say("warning", f"{exc}.")
+        forget()
+    else:
+        st.session_state[LIVE] = session
+        if session.is_open:
+            say("info", f"Live session #{session.id} resumed where it was ({len(session.state()['log'])} "
+                        f"attempt(s) recorded).")
+elif session is not None:
+    try:
+        session.refresh(store)
+    except live.LiveError as exc:
+        say("warning", f"{exc}.")
+        forget()
+        session = None
+    except Exception as exc:  # noqa: BLE001 - shown from memory; the next action checks again
+        say("warning", f"The database could not be read; showing this session as last seen: {exc}")
+    if session is not None and st.query_params.get("live") != str(session.id):
+        st.query_params["live"] = str(session.id)
+
+if MESSAGE in st.session_state:
+    kind, text = st.session_state.pop(MESSAGE)
+    getattr(st, kind)(text)
+
+
+# ---------------------------------------------------------------- starting or resuming
+def start_panel():
+    st.markdown("The cell on the floor does the work; this page says who takes which task next, and you "
+                "report each task as **done** or **failed** when it ends. Every report is stored at once, so a "
+                "reload or a server restart carries on where it was.")
+    source = st.radio("Who dispatches", [COPILOT_SOURCE, RUN_SOURCE], key="live_source")
+    runs = []
+    if source == RUN_SOURCE:
+        try:
+            runs = store.list_runs()
+        except Exception as exc:  # noqa: BLE001
+            st.error(f"The history could not be read: {exc}")
+        if not runs:
+            st.info("No trained runs yet: train one on the Plan page, or dispatch with the copilot alone.")
+        else:
+            labels = {r.id: r.label() for r in runs}
+            st.selectbox("Run", list(labels), format_func=labels.get, key="live_run")
+    else:
+        p = state.product.product
+        st.caption(f"Product: **{p.name}**, {p.n} components ({state.product.source}); the skill level and "
+                   "importances are those of the Plan page.")
+    if st.button("Start", type="primary", key="live_start", disabled=source == RUN_SOURCE and not runs):
+        try:
+            if source == RUN_SOURCE:
+                record = store.get_run(int(st.session_state["live_run"]))
+                if record is None:
+                    raise live.LiveError("that run is no longer in the history")
+                if not record.agents:
+                    raise live.LiveError(f"run #{record.id} has no trained agents")
+                product = parse_product(record.product_csv, record.product_name)
+                new = live.start_live(store, product, record.product_csv, agents_bytes=record.agents,
+                                      run_id=record.id)
+            else:
+                cell_settings, _ = settings_from_inputs(state.inputs)
+                new = live.start_live(store, state.product.product, state.product.data, settings=cell_settings)
+        except (live.LiveError, InputError, ValueError) as exc:
+            st.error(f"The live session could not start: {exc}")
+        else:
+            st.session_state[LIVE] = new
+            st.query_params["live"] = str(new.id)
+            st.rerun()
+
+    try:
+        open_sessions = store.list_live()
+    except Exception as exc:  # noqa: BLE001
+        st.error(f"The open live sessions could not be listed: {exc}")
+        return
+    if open_sessions:
+        st.subheader("Open live sessions")
+        labels = {s.id: s.label() for s in open_sessions}
+        pick = st.selectbox("Resume an open session", list(labels), format_func=labels.get, key="live_pick")
+        if st.button("Resume", key="live_resume"):
+            try:
+                resumed = live.load_live(store, int(pick))
+            except live.LiveError as exc:
+                st.error(f"{exc}.")
+            else:
+                st.session_state[LIVE] = resumed
+                st.query_params["live"] = str(resumed.id)
+                st.rerun()
+
+
+if session is None:
+    start_panel()
+    st.stop()
+
+
+# ---------------------------------------------------------------- the running session
+def report(operator: str, task: str, outcome: str) -> None:
+    s = st.session_state.get(LIVE)
+    if s is None:
+        return
+    try:
+        s.report(open_store(), operator, task, outcome)
+    except DispatchError as exc:
+        say("error", f"That cannot be recorded: {exc}.")
+    except live.LiveError as exc:
+        say("warning", f"{exc}.")
+
+
+def override(operator: str) -> None:
+    s = st.session_state.get(LIVE)
+    task = st.session_state.get(f"live_override_task_{operator}")
+    if s is None:
+        return
+    if task is None:
+        say("error", f"Choose a task for the {OPERATOR_ROWS[operator].lower()} first.")
+        return
+    try:
+        s.override(open_store(), operator, str(task))
+    except DispatchError as exc:
+        say("error", f"That override cannot be made: {exc}.")
+    except live.LiveError as exc:
+        say("warning", f"{exc}.")
+
+
+d = session.dispatcher
+product = session.product
+st.caption(f"Live session #{session.id}: **{product.name}**, {product.n} components, dispatched by "
+           f"{session.source}. The link of this page resumes it.")
+
+
+def clock():
+    s = st.session_state.get(LIVE)
+    if s is None:
+        return
+    if s.finished or not s.is_open:
+        st.metric("Clock", f"{s.dispatcher.ep.time:,.1f} s", help="The time of the last report.", border=True)
+        return
+    st.metric("Clock", f"{s.elapsed():,.0f} s", border=True,
+              help="Seconds since the start of this live session; reports and overrides are recorded at this time.")
+    try:
+        changed = store.live_version(s.id) != s.version
+    except Exception:  # noqa: BLE001 - checked again at the next tick
+        changed = False
+    if changed:                          # another window reported: redraw the whole page
+        st.rerun()
+
+
+top = st.columns([1, 1, 1, 2])
+with top[0]:
+    if session.is_open and not session.finished:
+        st.fragment(run_every=CLOCK_SECONDS)(clock)()
+    else:
+        clock()
+snap = session.state()
+top[1].metric("Done", f"{len(snap['done'])} of {product.n}", border=True)
+top[2].metric("Attempts", f"{len(snap['log'])}", border=True)
+
+if not session.is_open and not session.finished:
+    st.warning(f"Live session #{session.id} was closed unfinished; it can be exported but not continued.")
+
+
+def operator_panel(operator: str):
+    row = OPERATOR_ROWS[operator]
+    st.subheader(row)
+    info = live.task_details(d, operator)
+    running = session.is_open and not session.finished
+    if info is None:
+        if session.finished:
+            st.success("Finished.")
+        elif operator == "cobot":
+            st.info("Waiting (inactive mode): no Low-difficulty task it can do is open. It gets one at the next "
+                    "report, or by an override.")
+        else:
+            st.info("Waiting: no open task for the person now. An override can give one.")
+    else:
+        who = DECIDER_LABELS.get(info["decided_by"], info["decided_by"])
+        name = f" · {info['name']}" if info["name"] else ""
+        st.markdown(f"#### Task {info['task']}{name}")
+        st.markdown(
+            f"- since **{info['started']:g} s**, chosen by the {who}\n"
+            f"- difficulty **{info['difficulty']:g}** ({info['difficulty_class']})\n"
+            f"- {row.lower()}'s feasibility **{info['feasibility']:g}** ({info['feasibility_class']})\n"
+            f"- hazardous: **{'yes' if info['hazardous'] else 'no'}** · ergonomic risk: "
+            f"**{info['ergonomic_risk']}** · tool: **{info['tool']}**")
+        if not info["can_complete"]:
+            st.warning(f"By the product table the {row.lower()} cannot complete this task (Low feasibility or "
+                       "High difficulty): expect *failed*.")
+        b1, b2 = st.columns(2)
+        b1.button("Done", key=f"live_done_{operator}", type="primary", disabled=not running, on_click=report,
+                  args=(operator, info["task"], "done"), width="stretch")
+        b2.button("Failed", key=f"live_failed_{operator}", disabled=not running, on_click=report,
+                  args=(operator, info["task"], "failed"), width="stretch")
+    reasons = pd.DataFrame(live.reasons_rows(d, operator))
+    if len(reasons):
+        if reasons["Q-value"].isna().all():
+            reasons = reasons.drop(columns="Q-value")
+            st.caption("Why: the top candidates of this assignment, by the fuzzy copilot's effectiveness.")
+        else:
+            st.caption("Why: the top candidates of this assignment, by the learned agent's Q-value (the fuzzy "
+                       "copilot's effectiveness beside it).")
+        st.dataframe(reasons, hide_index=True, key=f"live_reasons_{operator}")
+    if running:
+        options = live.override_options(d, operator)
+        with st.expander(f"Override: give the {row.lower()} another task"):
+            if not options:
+                st.caption("No other task is open to it now.")
+            else:
+                names = {c.id: c.name for c in product.components}
+                st.selectbox("Task", options, key=f"live_override_task_{operator}",
+                             format_func=lambda t: f"{t} · {names.get(t, '')}" if names.get(t) else t)
+                st.button(f"Give it to the {row.lower()}", key=f"live_override_{operator}", on_click=override,
+                          args=(operator,))
+
+
+left, right = st.columns(2)
+with left:
+    operator_panel("human")
+with right:
+    operator_panel("cobot")
+
+if session.is_open and not session.finished and all(v is None for v in d.assignments().values()):
+    st.warning("Nobody has a task now, though components remain: give one with an override.")
+
+st.plotly_chart(live.live_gantt(session), key="live_gantt")
+
+if snap["log"]:
+    with st.expander("What has happened (the log)"):
+        st.dataframe(pd.DataFrame(snap["log"]), hide_index=True, key="live_log")
+
+plan = session.plan()
+if session.finished:
+    st.success(f"All {product.n} components are done, at {d.ep.time:g} s. The executed log is a plan "
+               "(hrc-plan/1): download it below.")
+    cards = kpi_cards(plan.kpis)
+    for col, card in zip(st.columns(len(cards)), cards):
+        col.metric(card.label, card.value, border=True)
+if session.finished or not session.is_open:
+    stem = f"live{session.id}-{product.name}"
+    d1, d2, d3 = st.columns([1, 1, 3])
+    d1.download_button("Plan (JSON)", plan.to_json(), f"{stem}-plan.json", "application/json", key="live_json",
+                       on_click="ignore")
+    d2.download_button("Plan (CSV)", plan.to_csv(product), f"{stem}-plan.csv", "text/csv", key="live_csv",
+                       on_click="ignore")
+
+st.divider()
+a1, a2 = st.columns(2)
+if a1.button("Leave this session" if session.is_open and not session.finished else "Start another live session",
+             key="live_leave", help="An unfinished session stays open in the database and can be resumed."):
+    forget()
+    st.rerun()
+if session.is_open and not session.finished:
+    with a2:
+        sure = st.checkbox(f"Yes, close live session #{session.id} unfinished", key="live_confirm_close")
+        if st.button("Close it", disabled=not sure, key="live_close"):
+            session.close(store)
+            st.session_state.pop("live_confirm_close", None)
+            st.rerun()

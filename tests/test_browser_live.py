@@ -1,0 +1,96 @@
+"""The Live cell page in a real browser: start, report, reload mid-run (the same state), finish, download.
+
+Uses the server and browser fixtures of test_browser.py (Debian's chromium through Playwright; skipped
+with the reason when it is missing).
+"""
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+
+from conftest import DATA
+from hrc_core.plan import Plan, validate_plan
+from hrc_core.product import load_product
+
+pytestmark = pytest.mark.browser
+tb = pytest.importorskip("test_browser", reason="the browser fixtures are not available")
+server, browser = tb.server, tb.browser          # the module-scoped fixtures, as fixtures of this module
+
+
+def _op_busy(page, operator: str) -> bool:
+    return page.locator(f".st-key-live_done_{operator} button").count() > 0
+
+
+def _click(page, key: str) -> None:
+    before = _settled(page)
+    page.locator(f".st-key-{key} button").click()
+    tb.until(lambda: _visible(page) != before, 20, f"the page to change after {key}")
+    tb.wait_idle(page)
+
+
+def _settled(page, timeout=20.0) -> dict:
+    """The visible state once the Gantt is drawn and two reads in a row agree."""
+    last = None
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        now = _visible(page)
+        if now["gantt"] is not None and now == last:
+            return now
+        last = now
+        time.sleep(0.25)
+    raise AssertionError("the page did not settle")
+
+
+def _visible(page) -> dict:
+    """What the page shows of the session: the Gantt's blocks, each operator's task, the counters."""
+    gantt = page.evaluate("""() => {
+        const d = Array.from(document.querySelectorAll('.js-plotly-plot'))
+            .find(p => ((p.layout && p.layout.title && p.layout.title.text) || '').replace(/<[^>]+>/g, '')
+                    .startsWith('So far'));
+        if (!d) return null;
+        return {title: d.layout.title.text, traces: d.data.map(t => ({name: t.name, y: t.y, base: t.base,
+            text: t.text, x: t.name === 'in progress' ? null : t.x}))};
+    }""")
+    tasks = page.locator("h4").all_inner_texts()
+    metrics = page.locator('[data-testid="stMetricValue"]').all_inner_texts()[1:]   # not the clock
+    return {"gantt": gantt, "tasks": [t for t in tasks if t.startswith("Task ")], "metrics": metrics}
+
+
+def test_live_cell_reports_survive_a_reload_and_export_a_plan(server, browser):
+    page = tb.open_page(browser, server)
+    tb.upload(page, DATA / "hard_disk_drive.csv")
+    page.get_by_text("hard_disk_drive is valid: 15 components").wait_for(timeout=15_000)
+    tb.go(page, "Live cell")
+    page.locator(".st-key-live_start button").click()
+    page.locator(".st-key-live_done_human button").wait_for(timeout=20_000)
+    tb.wait_idle(page)
+    live_id = re.search(r"[?&]live=(\d+)", page.url).group(1)
+    assert page.get_by_text(f"Live session #{live_id}: hard_disk_drive").count() == 1
+
+    _click(page, "live_done_human")
+    time.sleep(1.1)                                         # the clock moves on; reports use it
+    _click(page, "live_failed_human")
+    _click(page, "live_done_human")
+    before = _settled(page)
+    assert before["gantt"] is not None and before["metrics"][:2] == ["2 of 15", "3"]
+    assert {t["name"] for t in before["gantt"]["traces"]} >= {"done", "failed"}
+
+    page.reload()                                           # a new browser session on the same URL
+    page.get_by_text(f"Live session #{live_id} resumed where it was").wait_for(timeout=30_000)
+    tb.wait_idle(page)
+    assert _settled(page) == before
+    assert page.locator('[data-testid="stException"]').count() == 0
+
+    for _ in range(40):                                     # report everything done, whoever is busy
+        if page.get_by_text("All 15 components are done").count():
+            break
+        _click(page, "live_done_human" if _op_busy(page, "human") else "live_done_cobot")
+    page.get_by_text("All 15 components are done").wait_for(timeout=10_000)
+    plan = Plan.from_json(tb.download(page, "Plan (JSON)"))
+    assert validate_plan(plan, load_product(DATA / "hard_disk_drive.csv")) == []
+    assert plan.settings["measured"] is True and [a.outcome for a in plan.attempts].count("failed") == 1
+    assert tb.download(page, "Plan (CSV)").startswith(b"task,name,operator")
+    assert page.locator('[data-testid="stException"]').count() == 0
+    page.close()
