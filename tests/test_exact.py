@@ -1,0 +1,289 @@
+"""The exact planner (issue 4): against a brute force over every plan the simulator allows,
+on tiny products; validity of every plan; the settings it refuses; the time limit."""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import pytest
+
+from conftest import DATA, csv_bytes, mini_rows, set_cell
+from hrc_core.cell import COBOT, HUMAN, INF, Cell
+from hrc_core.exact import ExactResult, optimal_lists, solve
+from hrc_core.generate import generate_product
+from hrc_core.plan import validate_plan
+from hrc_core.policies import make_policy
+from hrc_core.product import bits, load_product, parse_product
+from hrc_core.rewards import Alphas, PillarWeights
+from hrc_core.settings import CellSettings
+
+TOL = 1e-6
+
+
+# ---------------------------------------------------------------- the brute force
+def brute_force(cell: Cell, infeasible: bool = False) -> tuple[float, float]:
+    """(best episode reward, least makespan among the plans of that reward) over every plan.
+
+    A depth-first search over the simulator's own states: at t = 0 and after every finish
+    (ties: the person's first), each free operator either starts any task open to it or
+    waits for the next event; rewards and tool changes come from ``Episode.resolve``.
+    Any valid plan can be shifted left until each start is at 0 or at a finish without
+    changing any operator's order, hence its reward, and without raising its makespan, so
+    this covers every plan. With ``infeasible`` the search also tries attempts that do not
+    complete (they only cost; slow beyond 6 components).
+    """
+    full = (1 << cell.n) - 1
+
+    def episode(t, removed, cur, closed, last_tool):
+        ep = cell.episode()
+        ep.time = t
+        for i in bits(removed):
+            ep.elig.remove(i)
+        for att in cur:
+            if att is not None:
+                ep.begin(att)
+        ep.closed = list(closed)
+        ep.last_tool = last_tool
+        return ep
+
+    @lru_cache(maxsize=None)
+    def best(t, removed, cur, closed, last_tool):
+        if removed == full:
+            return 0.0, t
+        ep = episode(t, removed, cur, closed, last_tool)
+        options = {}
+        for op in (HUMAN, COBOT):
+            options[op] = [None]
+            if cur[op] is None:
+                options[op] += [i for i in bits(ep.open_mask(op)) if infeasible or cell.completes[op][i]]
+        result = None
+        for a in options[HUMAN]:
+            for b in options[COBOT]:
+                if a is not None and a == b:
+                    continue
+                new, gain = list(cur), 0.0
+                for op, i in ((HUMAN, a), (COBOT, b)):
+                    if i is None:
+                        continue
+                    done = bool(cell.completes[op][i])
+                    att = ep.resolve(op, i, done, "done" if done else "infeasible", t,
+                                     t + cell.scale[op][i] * cell.units[op][i], "optimal")
+                    new[op] = att
+                    gain += att.reward
+                if new[HUMAN] is None and new[COBOT] is None:
+                    continue
+                ends = [new[op].end if new[op] is not None else INF for op in (HUMAN, COBOT)]
+                op = HUMAN if ends[HUMAN] <= ends[COBOT] else COBOT
+                att, new[op] = new[op], None
+                rem, cl, lt = removed, list(closed), last_tool
+                if att.completed:
+                    rem |= 1 << att.task
+                    if op == HUMAN:
+                        lt = cell.tool[att.task]
+                else:
+                    cl[op] |= 1 << att.task
+                sub = best(att.end, rem, tuple(new), tuple(cl), lt)
+                if sub is None:
+                    continue
+                cand = (gain + sub[0], sub[1])
+                if (result is None or cand[0] > result[0] + TOL
+                        or (abs(cand[0] - result[0]) <= TOL and cand[1] < result[1])):
+                    result = cand
+        return result
+
+    return best(0.0, 0, (None, None), (0, 0), None)
+
+
+def check(result: ExactResult, cell: Cell):
+    """Everything a returned result must satisfy."""
+    assert result.status in ("OPTIMAL", "FEASIBLE")
+    assert validate_plan(result.plan, cell.product) == []
+    assert result.plan.settings["policy"] == "optimal"
+    assert "time_limit" in result.plan.settings
+    assert all(a.decided_by == "optimal" and a.completed for a in result.attempts)
+    assert sorted(a.task for a in result.attempts) == list(range(cell.n))
+    assert result.reward == pytest.approx(sum(a.reward for a in result.attempts), abs=TOL)
+    assert result.reward == pytest.approx(result.plan.kpis["episode_reward"], abs=TOL)
+    assert result.makespan == pytest.approx(result.plan.kpis["makespan"])
+    assert result.bound >= result.reward - TOL
+    assert result.gap >= 0
+
+
+def assert_matches(cell: Cell, infeasible: bool = False):
+    reward, makespan = brute_force(cell, infeasible)
+    result = solve(cell, time_limit=10)
+    check(result, cell)
+    assert result.status == "OPTIMAL"
+    assert result.reward == pytest.approx(reward, rel=TOL, abs=TOL)
+    assert result.bound == pytest.approx(reward, rel=TOL, abs=TOL)
+    assert result.makespan == pytest.approx(makespan, rel=TOL)
+    assert result.makespan_bound == pytest.approx(makespan, rel=TOL)
+    return result, reward
+
+
+# ---------------------------------------------------------------- against the brute force
+ECONOMIC = PillarWeights(economic=100, social=0, environmental=50)   # tool changes cost ~50
+
+
+@pytest.mark.parametrize("n", range(1, 9))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_matches_brute_force_on_generated_products(n, seed):
+    assert_matches(Cell(generate_product(n, seed)), infeasible=n <= 4)
+
+
+@pytest.mark.parametrize("n", [5, 7, 8])
+@pytest.mark.parametrize("seed", [2, 3])
+@pytest.mark.parametrize("weights,skill", [(ECONOMIC, "medium"), (PillarWeights(70, 40, 20), "high"),
+                                           (PillarWeights(), "acceptable")])
+def test_matches_brute_force_with_other_weights_and_skills(n, seed, weights, skill):
+    """α from unequal weights are not round numbers: the rewards are rounded at 1e-6 inside."""
+    assert_matches(Cell(generate_product(n, seed), CellSettings(weights=weights, skill=skill)))
+
+
+@pytest.mark.parametrize("n", [3, 5, 7, 8])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_matches_brute_force_with_explicit_precedence(n, seed):
+    product = generate_product(n, seed, precedence=True)
+    assert product.uses_precedence
+    assert_matches(Cell(product), infeasible=n <= 3)
+
+
+@pytest.mark.parametrize("n", [3, 6, 8])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_matches_brute_force_with_nominal_times(n, seed):
+    product = generate_product(n, seed, nominal_times=True)
+    assert product.has_nominal_times
+    assert_matches(Cell(product))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_matches_brute_force_on_dense_graphs_and_two_tools(seed):
+    assert_matches(Cell(generate_product(9, seed, extra_edges=0.6, tools=2)))
+    assert_matches(Cell(generate_product(9, seed + 10, tools=4), CellSettings(weights=ECONOMIC)))
+
+
+def test_without_a_tool_cost():
+    cell = Cell(generate_product(8, 3), CellSettings(alphas_override=Alphas(tool=0.0)))
+    assert_matches(cell)
+
+
+def test_the_brute_force_has_something_to_find():
+    """The comparisons above would pass for a planner that copied the greedy policy if greedy
+    were optimal: it is not, on most of these products."""
+    better = 0
+    for seed in range(6):
+        cell = Cell(generate_product(8, seed))
+        greedy = cell.run(make_policy("greedy", cell)).total_reward
+        better += brute_force(cell)[0] > greedy + TOL
+    assert better >= 3
+
+
+# ---------------------------------------------------------------- hand-built products
+def chain_rows():
+    """1 (origin, tool A) - 2 (B) - 3 (A) - 4 (A): one component per level."""
+    rows = mini_rows()
+    set_cell(rows, "1", "connections", "2")
+    set_cell(rows, "2", "connections", "1;3")
+    set_cell(rows, "3", "connections", "2;4")
+    set_cell(rows, "4", "connections", "3")
+    for rid, tool in (("1", "A"), ("2", "B"), ("3", "A"), ("4", "A")):
+        set_cell(rows, rid, "tool", tool)
+    return rows
+
+
+def test_mini_product_and_chain():
+    assert_matches(Cell(parse_product(csv_bytes(mini_rows()))), infeasible=True)
+    assert_matches(Cell(parse_product(csv_bytes(chain_rows()))), infeasible=True)
+
+
+def test_taking_the_origin_early_saves_a_tool_change():
+    """Origin 1 (A) holds 2 (B) and 3 (A); 4 (A) sits on 3. On levels alone the person's tools
+    go A(4) A(3) B(2) A(1) or A A A B only if the origin comes off while 2 is still on
+    (it may: it is one level below the top and touches the removed 3). Best: one change."""
+    rows = mini_rows()
+    set_cell(rows, "1", "connections", "2;3")
+    set_cell(rows, "2", "connections", "1")
+    set_cell(rows, "3", "connections", "1;4")
+    set_cell(rows, "4", "connections", "3")
+    for rid, tool in (("1", "A"), ("2", "B"), ("3", "A"), ("4", "A")):
+        set_cell(rows, rid, "tool", tool)
+        set_cell(rows, rid, "cobot_feasibility", "0")      # the person does everything
+    cell = Cell(parse_product(csv_bytes(rows)))
+    result, _ = assert_matches(cell, infeasible=True)
+    assert result.plan.kpis["tool_changes"] == 1
+    person = [cell.task_id(i) for i in optimal_lists(result)[HUMAN]]
+    assert person.index("1") < person.index("2")
+
+
+def test_a_product_the_person_cannot_touch():
+    rows = mini_rows()
+    for rid in ("1", "2", "3", "4"):
+        set_cell(rows, rid, "human_feasibility", "0")
+        set_cell(rows, rid, "cobot_feasibility", "10")
+    cell = Cell(parse_product(csv_bytes(rows)))
+    result, _ = assert_matches(cell)
+    assert optimal_lists(result)[HUMAN] == []
+    assert result.plan.kpis["tool_changes"] == 0
+
+
+# ---------------------------------------------------------------- case studies, API, limits
+@pytest.mark.parametrize("name", ["hard_disk_drive", "electric_meter"])
+def test_case_studies_are_proven_optimal(name):
+    cell = Cell(load_product(DATA / f"{name}.csv"))
+    result = solve(cell, time_limit=20)
+    check(result, cell)
+    assert result.status == "OPTIMAL"
+    assert result.gap == 0
+    assert result.makespan_bound == pytest.approx(result.makespan)
+    greedy = cell.run(make_policy("greedy", cell)).total_reward
+    assert result.reward >= greedy - TOL
+    assert result.wall_seconds < 20
+
+
+def test_optimal_lists_are_the_operators_sequences():
+    cell = Cell(generate_product(20, 4))
+    result = solve(cell, time_limit=10)
+    check(result, cell)
+    lists = optimal_lists(result)
+    assert set(lists) == {HUMAN, COBOT}
+    assert sorted(lists[HUMAN] + lists[COBOT]) == list(range(cell.n))
+    for op, tasks in lists.items():
+        starts = [next(a.start for a in result.attempts if a.task == i) for i in tasks]
+        assert starts == sorted(starts)
+        assert all(next(a.operator for a in result.attempts if a.task == i) == op for i in tasks)
+
+
+@pytest.mark.parametrize("change,words", [({"outcome_model": "fuzzy"}, "fuzzy"),
+                                          ({"variable_times": True}, "variable times"),
+                                          ({"failures": True}, "failures")])
+def test_refuses_uncertain_settings(change, words):
+    cell = Cell(generate_product(6, 0), CellSettings(**change))
+    with pytest.raises(ValueError, match=words):
+        solve(cell)
+
+
+def test_refuses_a_negative_tool_cost():
+    cell = Cell(generate_product(6, 0), CellSettings(alphas_override=Alphas(tool=-1.0)))
+    with pytest.raises(ValueError, match="alpha_tool"):
+        solve(cell)
+
+
+@pytest.mark.parametrize("limit", [0.0, 0.02])
+def test_a_tiny_time_limit_still_returns_a_valid_plan(limit):
+    cell = Cell(load_product(DATA / "electric_meter.csv"))
+    result = solve(cell, time_limit=limit)
+    check(result, cell)
+    assert result.wall_seconds < 3
+    greedy = cell.run(make_policy("greedy", cell)).total_reward
+    assert result.reward >= greedy - TOL
+
+
+def test_one_worker_and_seeds():
+    cell = Cell(generate_product(15, 7))
+    a = solve(cell, time_limit=10, workers=1, seed=3)
+    b = solve(cell, time_limit=10, workers=2, seed=0)
+    for r in (a, b):
+        check(r, cell)
+        assert r.status == "OPTIMAL"
+    assert a.reward == pytest.approx(b.reward)
+    assert a.makespan == pytest.approx(b.makespan)
+    assert a.plan.settings["workers"] == 1 and a.plan.settings["seed"] == 3
