@@ -140,6 +140,10 @@ class DQNConfig:
     (as ``torch.nn.utils.clip_grad_norm_``); ``None`` for no clipping. A
     guard against a rare large step: with the Huber loss it did not bind in
     the quality benchmark, and it costs about 2 us."""
+    zero_output: bool = False
+    """Start the output layer at zero, so that the network's Q-values start at 0
+    everywhere. With an action prior (see :meth:`DQNAgent.act`) the agent then
+    starts as the prior's greedy policy and learns only what the prior misses."""
 
     def __post_init__(self) -> None:
         def fail(field: str, expected: str) -> None:
@@ -400,6 +404,10 @@ class DQNAgent:
             wt = torch.empty(w.shape[1], w.shape[0]).uniform_(-bound, bound, generator=gen)
             w[...] = wt.numpy().T
             b[...] = torch.empty(b.shape[0]).uniform_(-bound, bound, generator=gen).numpy()
+        if self.config.zero_output:
+            w, b = self._params[-1]
+            w[...] = 0.0
+            b[...] = 0.0
         np.copyto(self._theta_target, self._theta)
 
     def n_parameters(self) -> int:

@@ -61,10 +61,11 @@ class TrainingSettings:
     """Give each agent one more action, *wait*: leave the open tasks for now and
     decide again at the next event (only while the other operator is working, so
     the cell never stalls). Off in ``thesis``, whose actions are components only."""
-    human: DQNConfig = field(default_factory=DQNConfig)
-    """The person's agent."""
-    cobot: DQNConfig = field(default_factory=DQNConfig)
-    """The cobot's agent."""
+    human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True))
+    """The person's agent. γ = 0 and a zero-initialised output (so the agent starts as
+    the reward prior's greedy policy) planned best in ``benchmarks/train.py`` (docs/training.md)."""
+    cobot: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True))
+    """The cobot's agent (as the person's)."""
 
     def __post_init__(self):
         if not (isinstance(self.episodes, int) and 1 <= self.episodes <= 100_000):
