@@ -111,6 +111,13 @@ def write_text(path: str, text: str) -> None:
         raise BadInput(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
+def write_plan(args, plan, product) -> None:
+    """The plan to ``--out`` (JSON) and, when asked, to ``--csv``."""
+    write_text(args.out, plan.to_json())
+    if args.csv:
+        write_text(args.csv, plan.to_csv(product))
+
+
 def cmd_validate(args) -> int:
     product = load_product(args.product)
     cell = Cell(product)
@@ -131,9 +138,7 @@ def cmd_simulate(args) -> int:
     print(f"simulating {product.name} with the {args.policy} policy...", file=sys.stderr)
     ep = cell.run(policy, seed=args.seed)
     plan = episode_plan(ep, {"policy": args.policy, "exploration": "none", "episodes": 0, "seed": args.seed})
-    write_text(args.out, plan.to_json())
-    if args.csv:
-        write_text(args.csv, plan.to_csv(product))
+    write_plan(args, plan, product)
     k = plan.kpis
     print(f"episode reward {k['episode_reward']:.2f}, makespan {k['makespan']:g}, "
           f"{len(plan.attempts)} attempts, {k['cobot_tasks']} by the cobot -> {args.out}")
@@ -164,9 +169,7 @@ def cmd_plan(args) -> int:
           file=sys.stderr)
     trained, result = train(cell, training, progress)
     plan = trained_plan(trained, result)
-    write_text(args.out, plan.to_json())
-    if args.csv:
-        write_text(args.csv, plan.to_csv(product))
+    write_plan(args, plan, product)
     if args.save_agents:
         try:
             trained.save(args.save_agents)
@@ -190,9 +193,7 @@ def cmd_optimal(args) -> int:
     if res.plan is None:
         print(f"no plan found ({res.status}) within {args.time_limit:g} s", file=sys.stderr)
         return EXIT_INTERNAL
-    write_text(args.out, res.plan.to_json())
-    if args.csv:
-        write_text(args.csv, res.plan.to_csv(product))
+    write_plan(args, res.plan, product)
     print(f"{res.status}: episode reward {res.reward:.2f} (bound {res.bound:.2f}, gap {100 * res.gap:.2f} %), "
           f"makespan {res.makespan:g}, {res.wall_seconds:.1f} s -> {args.out}")
     return EXIT_OK

@@ -98,3 +98,19 @@ def test_ergonomics_bad_input_names_row_and_column(tmp_path, capsys):
     code, _, err = run(["ergonomics", DATA / "standing_fan_angles.csv", "--cycle-time", "-1",
                         "--out", tmp_path / "r.csv"], capsys)
     assert code == 2
+
+
+def test_optimal_command_writes_a_valid_optimal_plan(tmp_path, capsys):
+    out = tmp_path / "opt.json"
+    code, stdout, err = run(["optimal", DATA / "hard_disk_drive.csv", "--out", out, "--time-limit", "10",
+                             "--csv", tmp_path / "opt.csv"], capsys)
+    assert code == 0, err
+    plan = Plan.from_json(out.read_text())
+    assert validate_plan(plan, load_product(DATA / "hard_disk_drive.csv")) == []
+    assert {a.decided_by for a in plan.attempts} == {"optimal"} and "OPTIMAL" in stdout
+
+
+def test_optimal_bad_time_limit(tmp_path, capsys):
+    code, _, err = run(["optimal", DATA / "hard_disk_drive.csv", "--out", tmp_path / "o.json", "--time-limit", "0"],
+                       capsys)
+    assert code == 2 and "time-limit" in err
