@@ -141,26 +141,30 @@ class ReferenceAgent:
         self.updates = 0
         del g
 
-    def act(self, state, mask):
+    def act(self, state, mask, prior=None):
         q = self.net(torch.as_tensor(state)).detach().numpy()
+        if prior is not None:
+            q = q + prior
         return int(np.argmax(np.where(mask, q, -np.inf)))
 
-    def remember(self, s, a, r, s2, m2, done):
-        self.memory.append((s, a, r, s2, m2, done))
+    def remember(self, s, a, r, s2, m2, done, next_prior=None):
+        p2 = np.zeros(len(m2), np.float32) if next_prior is None else next_prior
+        self.memory.append((s, a, r, s2, m2, done, p2))
         self.memory = self.memory[-self.c.memory_size:]
 
     def maybe_update(self):
         if len(self.memory) < self.c.batch_size:
             return False
         idx = self.rng.integers(0, len(self.memory), self.c.batch_size)
-        s, a, r, s2, m2, d = zip(*(self.memory[i] for i in idx))
+        s, a, r, s2, m2, d, p2 = zip(*(self.memory[i] for i in idx))
+        p2 = torch.as_tensor(np.stack(p2))
         s, s2 = torch.as_tensor(np.stack(s)), torch.as_tensor(np.stack(s2))
         a = torch.as_tensor(a)
         r = torch.as_tensor(r, dtype=torch.float32)
         d = torch.as_tensor(d, dtype=torch.float32)
         m2 = torch.as_tensor(np.stack(m2))
         with torch.no_grad():
-            qn = self.target(s2).masked_fill(~m2, -1e9).max(1).values
+            qn = (self.target(s2) + p2).masked_fill(~m2, -1e9).max(1).values
             qn = torch.where(m2.any(1), qn, torch.zeros_like(qn))
             y = r + self.c.gamma * (1 - d) * qn
         q = self.net(s).gather(1, a[:, None]).squeeze(1)

@@ -235,7 +235,8 @@ def reasons_rows(d: Dispatcher, operator: str) -> list[dict]:
     names = {c.id: c.name for c in d.product.components}
     return [{"task": r.task, "name": names.get(r.task, ""),
              "Q-value": None if r.q_value is None else round(r.q_value, 3),
-             "copilot effectiveness": round(r.effectiveness, 3)} for r in d.reasons.get(operator, [])]
+             "copilot effectiveness": None if r.effectiveness is None else round(r.effectiveness, 3)}
+            for r in d.reasons.get(operator, [])]
 
 
 def override_options(d: Dispatcher, operator: str) -> list[str]:

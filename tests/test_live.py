@@ -175,12 +175,14 @@ def test_helpers_for_the_page(url, meter, clock, agents_bytes):
     s = live.start_live(store, meter, METER_BYTES, agents_bytes=agents_bytes, run_id=7)
     assert s.source == "the trained agents of run #7"
     d = s.dispatcher
-    info = live.task_details(d, "human")
+    worker = next(o for o in ("human", "cobot") if d.assignments()[o])   # the other may wait
+    info = live.task_details(d, worker)
     c = meter.components[meter.index(info["task"])]
+    feas = c.human_feasibility if worker == "human" else c.cobot_feasibility
     assert info["name"] == c.name and info["tool"] == c.tool and info["hazardous"] == bool(c.hazardous)
-    assert info["difficulty_class"] in ("Low", "Medium", "High") and info["feasibility"] == c.human_feasibility
+    assert info["difficulty_class"] in ("Low", "Medium", "High") and info["feasibility"] == feas
     assert info["ergonomic_risk"] == c.ergonomic_label and info["decided_by"] == "rl"
-    rows = live.reasons_rows(d, "human")
+    rows = live.reasons_rows(d, worker)
     assert 1 <= len(rows) <= 3 and rows[0]["task"] == info["task"]
     assert all(r["Q-value"] is not None and r["copilot effectiveness"] >= 0 for r in rows)
     for op in ("human", "cobot"):                                 # exactly what Dispatcher.override accepts
@@ -195,7 +197,7 @@ def test_helpers_for_the_page(url, meter, clock, agents_bytes):
                 accepted = False
             assert accepted == (task in options), (op, task)
     clock.tick(3)
-    s.report(store, "human", info["task"], "done")
+    s.report(store, worker, info["task"], "done")
     fig = live.live_gantt(s)
     names = [t.name for t in fig.data]
     assert names[0] == "done" and names[-1] == "in progress"
