@@ -7,6 +7,9 @@ through ``Cell.run``) and its reward compared with the plan's.
 
 Run: python benchmarks/exact.py [--sizes 12 20 35 50 75 100] [--seeds 0 1] [--workers 2]
      [--limit S] [--skill medium] [--precedence] [--nominal-times] [--no-case-studies]
+
+The default run takes about 10-20 s; ``--sizes 150 200 300 --no-case-studies`` shows where
+it stops proving (several minutes).
 """
 from __future__ import annotations
 

@@ -62,7 +62,7 @@ precedence as key (stage 1) and start/end (stage 2) constraints.
 
 Rewards and durations are made integers by the smallest factor of the form
 ``a·10^k`` that makes them exact; when none up to 10^6 does (α values from
-arbitrary pillar weights), they are rounded at 10^-6 and the reported bound
+unequal pillar weights, nominal times), they are rounded at 10^-6 and the reported bound
 includes the rounding slack.
 """
 from __future__ import annotations
@@ -111,9 +111,10 @@ class ExactResult:
 
 # ---------------------------------------------------------------- the problem
 def _integer_scale(values) -> tuple[int, bool]:
-    """The smallest factor a·10^k (a in 1, 2, 4, 5, 8) making every value an integer."""
+    """The smallest factor a·10^k (a in 1, 2, 4, 5, 8; k <= 6) making every value an integer
+    (up to float noise), and True; else 10^6 and False (the values are then rounded)."""
     for s in sorted({a * 10 ** k for a in (1, 2, 4, 5, 8) for k in range(7)}):
-        if all(abs(v * s - round(v * s)) <= 1e-7 * max(1.0, abs(v * s)) for v in values):
+        if all(abs(v * s - round(v * s)) <= 1e-6 + 1e-13 * abs(v * s) for v in values):
             return s, True
     return 10 ** 6, False
 
@@ -756,9 +757,15 @@ def _replay(cell: Cell, seq, start: dict, dur) -> list[Attempt]:
 
 
 def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0) -> ExactResult:
-    """The best plan of ``cell`` (reward, then makespan) within ``time_limit`` seconds.
+    """The plan of highest episode reward and, among those, of least makespan.
 
-    Raises ValueError for settings other than the deterministic crisp model.
+    ``time_limit`` (seconds) is for the whole call: stage 1 (the reward) may use half of it,
+    stage 2 (the makespan at that reward) the rest. ``workers`` and ``seed`` go to CP-SAT.
+    The plan is replayed through the simulator and checked with ``validate_plan``; when a
+    stage finds nothing in time the best plan known so far (at worst the greedy policy's,
+    completed attempts only) is returned as FEASIBLE. Raises ValueError for settings other
+    than the deterministic crisp model (fuzzy outcomes, variable times, failures) and for
+    a negative ``α_tool``.
     """
     t0 = time.perf_counter()
     _check(cell)
@@ -789,6 +796,9 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
         _phases(P, seq)
         best = _scaled_reward(P, seq)
         bound_scaled = solver.BestObjectiveBound()
+        if st == cp_model.OPTIMAL and best != round(solver.ObjectiveValue()):
+            # the model is exact: at its optimum its objective is the plan's reward
+            raise AssertionError(f"stage 1 claims {solver.ObjectiveValue()}, its plan earns {best}")
     else:
         seq, best, bound_scaled = greedy_seq, g_scaled, P.best_free_i
     bound_scaled = max(best, min(bound_scaled, P.best_free_i))
@@ -826,17 +836,17 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
         raise AssertionError(f"the exact planner built an invalid plan: {problems[:5]}")
     reward = plan.kpis["episode_reward"]
     makespan = plan.kpis["makespan"]
+    if makespan_bound is not None and makespan < makespan_bound - 1e-6 * max(1.0, makespan):
+        raise AssertionError(f"stage 2 claims a least makespan of {makespan_bound}, its plan takes {makespan}")
     r_ok = reward_status == "OPTIMAL"
-    if r_ok and P.exact:
-        bound = reward
-    else:
-        slack = 0.0 if P.exact else P.err_tasks + P.err_tool * _runs_cap(P, best)
-        bound = max(reward, bound_scaled / P.S + slack)
+    slack = 0.0 if P.exact else P.err_tasks + P.err_tool * _runs_cap(P, best)
+    bound = max(reward, bound_scaled / P.S + slack)
     if bound:
         gap = max(0.0, (bound - reward) / abs(bound))
     else:
         gap = 0.0 if reward >= bound else math.inf
-    m_ok = makespan_status == "OPTIMAL" and makespan_bound is not None and makespan <= makespan_bound + 1e-9
+    m_ok = (makespan_status == "OPTIMAL" and makespan_bound is not None
+            and makespan <= makespan_bound + 1e-6 * max(1.0, makespan))
     if makespan_status == "OPTIMAL" and not m_ok:
         makespan_status = "FEASIBLE"
     status = "OPTIMAL" if (r_ok and m_ok) else "FEASIBLE"

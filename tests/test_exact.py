@@ -5,6 +5,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import pytest
+from hypothesis import HealthCheck, given, settings as hsettings, strategies as st
 
 from conftest import DATA, csv_bytes, mini_rows, set_cell
 from hrc_core.cell import COBOT, HUMAN, INF, Cell
@@ -161,6 +162,23 @@ def test_matches_brute_force_on_dense_graphs_and_two_tools(seed):
     assert_matches(Cell(generate_product(9, seed + 10, tools=4), CellSettings(weights=ECONOMIC)))
 
 
+@pytest.mark.parametrize("n", [9, 10, 11])
+@pytest.mark.parametrize("seed", [4, 5, 6])
+def test_matches_brute_force_on_larger_tiny_products(n, seed):
+    options = [{}, {"precedence": True}, {"nominal_times": True}][seed % 3]
+    assert_matches(Cell(generate_product(n, seed, **options)))
+
+
+@hsettings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(1, 7), seed=st.integers(0, 10_000), skill=st.sampled_from(["acceptable", "medium", "high"]),
+       economic=st.sampled_from([0, 50, 100]), social=st.sampled_from([0, 50, 100]),
+       precedence=st.booleans(), nominal_times=st.booleans())
+def test_matches_brute_force_property(n, seed, skill, economic, social, precedence, nominal_times):
+    product = generate_product(n, seed, precedence=precedence, nominal_times=nominal_times)
+    weights = PillarWeights(economic=economic, social=social, environmental=50)
+    assert_matches(Cell(product, CellSettings(weights=weights, skill=skill)))
+
+
 def test_without_a_tool_cost():
     cell = Cell(generate_product(8, 3), CellSettings(alphas_override=Alphas(tool=0.0)))
     assert_matches(cell)
@@ -212,6 +230,26 @@ def test_taking_the_origin_early_saves_a_tool_change():
     assert result.plan.kpis["tool_changes"] == 1
     person = [cell.task_id(i) for i in optimal_lists(result)[HUMAN]]
     assert person.index("1") < person.index("2")
+
+
+def test_a_phase_without_person_tasks_passes_the_tool_on():
+    """1 (origin, B) holds 2 (B, person only) and 3 (cobot only), 3 holds 4 (cobot only), 4 holds
+    5 (A, person only). No person task can fall in phase 3, so the person's tools are A, then B B:
+    one change, which the count through the empty phase must not turn into none."""
+    rows = mini_rows()[:1] + [list(r) for r in mini_rows()[1:4]] + [list(mini_rows()[1])]
+    rows[4][0], rows[4][1] = "5", "part 5"
+    spec = {"1": ("B", "10", "0", "2;3"), "2": ("B", "10", "0", "1"), "3": ("A", "0", "10", "1;4"),
+            "4": ("A", "0", "10", "3;5"), "5": ("A", "10", "0", "4")}
+    for rid, (tool, human, cobot, conn) in spec.items():
+        set_cell(rows, rid, "tool", tool)
+        set_cell(rows, rid, "human_feasibility", human)
+        set_cell(rows, rid, "cobot_feasibility", cobot)
+        set_cell(rows, rid, "connections", conn)
+    product = parse_product(csv_bytes(rows))
+    assert product.levels == (1, 2, 2, 3, 4)
+    cell = Cell(product)
+    result, _ = assert_matches(cell, infeasible=True)
+    assert result.plan.kpis["tool_changes"] == 1
 
 
 def test_a_product_the_person_cannot_touch():
