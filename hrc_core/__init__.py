@@ -4,6 +4,7 @@ The small API other tools rely on (SPEC §7) is re-exported here; the rest of
 the package is reached through its modules.
 """
 from .cell import COBOT, HUMAN, Attempt, Cell, CellStuck, Episode
+from .dispatch import Dispatcher, DispatchError
 from .errors import InputError, Problem
 from .generate import generate_product
 from .plan import Plan, PlanAttempt, PlanError, compute_kpis, episode_plan, make_plan, validate_plan
@@ -19,5 +20,5 @@ __all__ = [
     "Cell", "Episode", "Attempt", "CellStuck", "HUMAN", "COBOT",
     "RandomPolicy", "GreedyPolicy", "Copilot", "make_policy",
     "Plan", "PlanAttempt", "PlanError", "make_plan", "episode_plan", "validate_plan", "compute_kpis",
-    "generate_product",
+    "generate_product", "Dispatcher", "DispatchError",
 ]

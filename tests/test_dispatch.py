@@ -157,3 +157,15 @@ def test_resume_gives_the_same_session(meter):
     assert again.state() == d.state() and again.assignments() == d.assignments()
     with pytest.raises(DispatchError, match="another product"):
         Dispatcher.resume(load_product(DATA / "hard_disk_drive.csv"), saved)
+
+
+def test_the_spec_api_example(meter):
+    import hrc_core
+    d = hrc_core.Dispatcher(meter)
+    first = d.start()
+    after_fail = d.report("cobot", first["cobot"], "failed")
+    assert set(after_fail) == {"human", "cobot"} and after_fail["cobot"] != first["cobot"]
+    d.report("human", first["human"], "done")
+    st = d.state()
+    assert set(st) >= {"done", "in_progress", "eligible", "log"}
+    assert st["done"] == [first["human"]] and len(st["log"]) == 2
