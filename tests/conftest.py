@@ -45,3 +45,13 @@ def set_cell(rows, row_id, column, value, header=None):
 @pytest.fixture
 def mini_bytes() -> bytes:
     return csv_bytes(MINI_ROWS)
+
+
+# Property tests draw the same examples on every run, so CI is repeatable;
+# HYPOTHESIS_PROFILE=explore draws new ones.
+from hypothesis import settings as _hsettings  # noqa: E402
+import os as _os  # noqa: E402
+
+_hsettings.register_profile("repeatable", derandomize=True)
+_hsettings.register_profile("explore", derandomize=False)
+_hsettings.load_profile(_os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))

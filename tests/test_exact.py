@@ -18,6 +18,7 @@ from hrc_core.rewards import Alphas, PillarWeights
 from hrc_core.settings import CellSettings
 
 TOL = 1e-6
+BOUND_SLACK = 1e-6
 
 
 # ---------------------------------------------------------------- the brute force
@@ -115,7 +116,8 @@ def assert_matches(cell: Cell, infeasible: bool = False):
     check(result, cell)
     assert result.status == "OPTIMAL"
     assert result.reward == pytest.approx(reward, rel=TOL, abs=TOL)
-    assert result.bound == pytest.approx(reward, rel=TOL, abs=TOL)
+    # the bound carries the rewards' integer rounding (docs/exact.md), at most ~1e-6 per task
+    assert result.bound == pytest.approx(reward, rel=TOL, abs=BOUND_SLACK * max(1, cell.n))
     assert result.makespan == pytest.approx(makespan, rel=TOL)
     assert result.makespan_bound == pytest.approx(makespan, rel=TOL)
     return result, reward
