@@ -111,6 +111,13 @@ def write_text(path: str, text: str) -> None:
         raise BadInput(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
+def check_writable(*paths: str | None) -> None:
+    """Refuse an output whose folder does not exist before any long work starts."""
+    for path in paths:
+        if path and not Path(path).resolve().parent.is_dir():
+            raise BadInput(f"cannot write {path}: its folder does not exist")
+
+
 def write_plan(args, plan, product) -> None:
     """The plan to ``--out`` (JSON) and, when asked, to ``--csv``."""
     write_text(args.out, plan.to_json())
@@ -146,6 +153,7 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_plan(args) -> int:
+    check_writable(args.out, args.csv, args.save_agents)
     product = load_product(args.product)
     settings = settings_from_args(args)
     cell = Cell(product, settings)
@@ -184,6 +192,7 @@ def cmd_plan(args) -> int:
 
 def cmd_optimal(args) -> int:
     from .exact import solve
+    check_writable(args.out, args.csv)
     product = load_product(args.product)
     cell = Cell(product, settings_from_args(args))
     if not (args.time_limit > 0 and args.workers >= 1):

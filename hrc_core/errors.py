@@ -20,7 +20,8 @@ class Problem(NamedTuple):
     def __str__(self) -> str:
         where = []
         if self.id:
-            where.append(f"row {self.id}" if not self.id.startswith("row ") else self.id)
+            plain = self.id.startswith(("row ", "attempt "))
+            where.append(self.id if plain else f"row id {self.id!r}")
         if self.column:
             where.append(f"column {self.column!r}")
         return (", ".join(where) + ": " if where else "") + self.message

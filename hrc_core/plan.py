@@ -258,15 +258,18 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
     ep = cell.episode()
     events = []
     for k, a, i, op in records:
-        events.append((a.start, 1, op, k, a, i))
-        events.append((a.end, 0, op, k, a, i))
+        events.append(((a.start, 1, op, k, 0), True, op, k, a, i))
+        # a zero-length attempt (possible in a measured log) finishes right after its own start
+        finish_key = (a.end, 1, op, k, 1) if a.end == a.start else (a.end, 0, op, k, 0)
+        events.append((finish_key, False, op, k, a, i))
     # at equal times, finishes come before starts, the person first
-    events.sort(key=lambda e: (e[0], e[1], e[2], e[3]))
+    events.sort(key=lambda e: e[0])
     expected: dict[int, Attempt] = {}
-    for time, kind, op, k, a, i in events:
+    for key, is_start, op, k, a, i in events:
         where = f"attempt {k}"
+        time = key[0]
         ep.time = time
-        if kind == 1:
+        if is_start:
             if k in expected:
                 continue
             if ep.current[op] is not None:
@@ -288,7 +291,7 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
                 problems.append(Problem(where, "reward", f"is {a.reward:g}, the model gives {exp.reward:g}"))
             ep.begin(exp)
             expected[k] = exp
-        elif k in expected:
+        elif k in expected and ep.current[op] is expected[k]:
             ep.finish(op, expected[k])
     if problems:
         return problems

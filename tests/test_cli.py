@@ -30,7 +30,7 @@ def test_validate_bad_file_names_row_and_column(tmp_path, capsys):
     bad.write_bytes(csv_bytes(set_cell(set_cell(mini_rows(), "3", "weight", "heavy"), "2", "origin", "7")))
     code, out, err = run(["validate", bad], capsys)
     assert code == 2
-    assert "row 3, column 'weight'" in err and "row 2, column 'origin'" in err
+    assert "row id '3', column 'weight'" in err and "row id '2', column 'origin'" in err
     assert "Traceback" not in err
 
 
@@ -114,3 +114,8 @@ def test_optimal_bad_time_limit(tmp_path, capsys):
     code, _, err = run(["optimal", DATA / "hard_disk_drive.csv", "--out", tmp_path / "o.json", "--time-limit", "0"],
                        capsys)
     assert code == 2 and "time-limit" in err
+
+
+def test_plan_refuses_a_missing_output_folder_before_training(tmp_path, capsys):
+    code, _, err = run(["plan", DATA / "hard_disk_drive.csv", "--out", tmp_path / "none" / "p.json"], capsys)
+    assert code == 2 and "folder does not exist" in err and "training" not in err

@@ -199,3 +199,15 @@ def test_kpis_count_tool_changes_in_sequence(product):
     cell = Cell(product)
     plan = episode_plan(cell.run(make_policy("random", cell, 3), seed=3))
     assert compute_kpis(product, plan.attempts)["tool_changes"] == sum(a.tool_change for a in plan.attempts)
+
+
+def test_zero_length_attempts_of_a_measured_log_validate(product):
+    from hrc_core.dispatch import Dispatcher
+    d = Dispatcher(product)
+    first = d.start()
+    d.report("human", first["human"], "done", 0.0)        # reported at once
+    while not d.finished:
+        end, op = min((a.end, op) for op, a in enumerate(d.ep.current) if a is not None)
+        a = d.ep.current[op]
+        d.report(("human", "cobot")[op], d.cell.task_id(a.task), "done" if a.completed else "failed", end)
+    assert validate_plan(d.to_plan(), product) == []
