@@ -203,6 +203,15 @@ class StateEncoder:
         self.cobot_base = np.stack([scaled(d), scaled(cf)]).astype(np.float32)              # 2 x n
         self.n_tools = (max(cell.tool) + 1) if tool_state else 0
         self.dims = (4 * n + self.n_tools, 2 * n)
+        # What completing each task is worth at best, by whichever operator completes it best
+        # (nominal, no tool change). Every component is completed exactly once, so taking it off
+        # every completion's reward shifts each episode's return by the same constant: the best
+        # plans stay the best, and a task's shaped reward says how much worse than the best
+        # operator this one does it -- so "wait" (worth 0) means "leave it to the one who does it
+        # better", and an attempt that completes nothing is never worth more than one that does.
+        al = cell.alphas
+        self.baseline = [max(cell.base_reward[o][i] - al.t * cell.scale[o][i] * cell.units[o][i] / cell.time_unit
+                             for o in (HUMAN, COBOT) if cell.completes[o][i]) for i in range(n)]
         self._nbytes = (n + 7) // 8
 
     def alive(self, ep: Episode) -> np.ndarray:
@@ -240,12 +249,16 @@ class StateEncoder:
         return m
 
     def prior(self, ep: Episode, op: int, cands: list[int]) -> np.ndarray:
-        """The expected immediate reward of each candidate (0 elsewhere, and for waiting)."""
+        """The expected immediate shaped reward of each candidate (0 elsewhere, and for waiting)."""
         p = np.zeros(self.n_actions, np.float32)
-        expected = ep.cell.expected_reward
+        cell = ep.cell
         for i in cands:
-            p[i] = expected(ep, op, i)
+            p[i] = cell.expected_reward(ep, op, i) - (self.baseline[i] if cell.completes[op][i] else 0.0)
         return p
+
+    def shaped(self, attempt) -> float:
+        """An attempt's reward less its task's baseline when it completed the task."""
+        return attempt.reward - (self.baseline[attempt.task] if attempt.completed else 0.0)
 
 
 # ---------------------------------------------------------------- the agents together
@@ -350,7 +363,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             prior = encoder.prior(ep, op, cands) if use_prior else None
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
-                r = 0.0 if pa == encoder.wait else ep.last[op].reward
+                r = 0.0 if pa == encoder.wait else (encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward)
                 agents[op].remember(ps, pa, r - pp, state, mask, False, prior)
                 agents[op].maybe_update()
             counts[0] += 1
@@ -370,7 +383,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
                 final = encoder.state(ep, op)
-                r = 0.0 if pa == encoder.wait else ep.last[op].reward
+                r = 0.0 if pa == encoder.wait else (encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward)
                 agents[op].remember(ps, pa, r - pp, final, np.zeros(encoder.n_actions, bool), True)
                 agents[op].maybe_update()
         rh, rc = ep.rewards_by_operator()
