@@ -208,7 +208,8 @@ class StateEncoder:
         # every completion's reward shifts each episode's return by the same constant: the best
         # plans stay the best, and a task's shaped reward says how much worse than the best
         # operator this one does it -- so "wait" (worth 0) means "leave it to the one who does it
-        # better", and an attempt that completes nothing is never worth more than one that does.
+        # better", and waiting always beats an attempt that completes nothing (its fixed reward
+        # is negative and carries no baseline).
         al = cell.alphas
         self.baseline = [max(cell.base_reward[o][i] - al.t * cell.scale[o][i] * cell.units[o][i] / cell.time_unit
                              for o in (HUMAN, COBOT) if cell.completes[o][i]) for i in range(n)]

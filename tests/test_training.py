@@ -156,3 +156,34 @@ def test_cli_plan(tmp_path, capsys):
 def test_cli_plan_bad_episodes(tmp_path, capsys):
     code = main(["plan", str(DATA / "hard_disk_drive.csv"), "--out", str(tmp_path / "p.json"), "--episodes", "0"])
     assert code == 2 and "episodes" in capsys.readouterr().err
+
+
+def test_shaped_prior_puts_the_best_operator_at_zero_and_wasted_attempts_below_waiting():
+    from hrc_core import PillarWeights
+    from hrc_core.training import StateEncoder
+    p = load_product(DATA / "electric_meter.csv")
+    for weights in ((50, 50, 50), (100, 0, 60), (0, 100, 0)):
+        cell = Cell(p, CellSettings(weights=PillarWeights(*weights)))
+        enc = StateEncoder(cell, True, True)
+        ep = cell.episode()
+        for op in (0, 1):
+            prior = enc.prior(ep, op, list(range(p.n)))
+            done = [prior[i] for i in range(p.n) if cell.completes[op][i]]
+            failed = [prior[i] for i in range(p.n) if not cell.completes[op][i]]
+            assert max(done) <= 1e-4                     # nobody beats the best operator
+            assert all(f < 0 for f in failed)            # so waiting (0) beats completing nothing
+        # the best operator of each task gets exactly 0 (ties: either)
+        for i in range(p.n):
+            best = max(enc.prior(ep, op, [i])[i] for op in (0, 1) if cell.completes[op][i])
+            assert best == pytest.approx(0.0, abs=1e-4)
+
+
+def test_high_economic_weight_wastes_no_attempts_and_reaches_the_optimum():
+    from hrc_core import PillarWeights
+    from hrc_core.exact import solve
+    p = load_product(DATA / "hard_disk_drive.csv")
+    cell = Cell(p, CellSettings(weights=PillarWeights(100, 0, 60)))
+    trained, res = train(cell, TrainingSettings(episodes=20))
+    plan = trained_plan(trained, res)
+    assert all(a.outcome == "done" for a in plan.attempts)
+    assert plan.kpis["episode_reward"] == pytest.approx(solve(cell, time_limit=10).reward)
