@@ -18,7 +18,6 @@ from __future__ import annotations
 import random
 from typing import Callable, NamedTuple
 
-from .errors import Problem
 from .outcomes import COBOT, HUMAN, OPERATORS, outcome_tables
 from .product import LOW, Eligibility, Product, ProductError, bits, classify, completion_problems
 from .rewards import NOT_COMPLETED_REWARD
@@ -278,8 +277,3 @@ class Episode:
     def rewards_by_operator(self) -> tuple[float, float]:
         h = sum(a.reward for a in self.attempts if a.operator == HUMAN)
         return h, sum(a.reward for a in self.attempts) - h
-
-
-def check_settings(product: Product, settings: CellSettings) -> list[Problem]:
-    """Problems that stop ``product`` from being run under ``settings`` (empty if none)."""
-    return completion_problems(product, settings.difficulty_weights, settings.thresholds)
