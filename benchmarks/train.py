@@ -54,7 +54,7 @@ def reward_bound(cell: Cell) -> float:
     def r(op, i):
         if not cell.completes[op][i]:
             return None
-        return cell.base_reward[op][i] - al.t * cell.scale[op][i] * cell.units[op][i] / cell.time_unit
+        return cell.completed_reward(op, i, cell.nominal_duration(op, i))
 
     tools = sorted(set(cell.tool))
     best = -float("inf")
@@ -124,7 +124,6 @@ class ReferenceAgent:
     """A straightforward torch DQN: one unbatched forward pass per decision, one Adam step per transition."""
 
     def __init__(self, state_dim, n_actions, config: DQNConfig, seed: int):
-        g = torch.Generator().manual_seed(seed)
         torch.manual_seed(seed)
         sizes = (state_dim, *config.hidden, n_actions)
         layers = []
@@ -139,7 +138,6 @@ class ReferenceAgent:
         self.memory = []
         self.rng = np.random.default_rng(seed)
         self.updates = 0
-        del g
 
     def act(self, state, mask, prior=None):
         q = self.net(torch.as_tensor(state)).detach().numpy()

@@ -113,12 +113,18 @@ class Cell:
             ep.offer(policy)
         return ep
 
+    def nominal_duration(self, op: int, i: int) -> float:
+        return self.scale[op][i] * self.units[op][i]
+
+    def completed_reward(self, op: int, i: int, duration: float) -> float:
+        """The reward of ``op`` completing ``i`` in ``duration``, before any tool change (eq. 7.10/7.11)."""
+        return self.base_reward[op][i] - self.alphas.t * duration / self.time_unit
+
     def expected_reward(self, ep: "Episode", op: int, i: int) -> float:
         """The reward an attempt of ``op`` at ``i`` earns now at nominal time, without failures."""
         if not self.completes[op][i]:
             return self.fixed_reward[op][i]
-        t = self.scale[op][i] * self.units[op][i] / self.time_unit
-        r = self.base_reward[op][i] - self.alphas.t * t
+        r = self.completed_reward(op, i, self.nominal_duration(op, i))
         if op == HUMAN and ep.last_tool is not None and self.tool[i] != ep.last_tool:
             r -= self.alphas.tool
         return r
@@ -219,7 +225,7 @@ class Episode:
         """The attempt record, its reward and tool change worked out (SPEC §2.4)."""
         c = self.cell
         if completed:
-            reward = c.base_reward[op][i] - c.alphas.t * (end - start) / c.time_unit
+            reward = c.completed_reward(op, i, end - start)
             tc = op == HUMAN and self.last_tool is not None and c.tool[i] != self.last_tool
             if tc:
                 reward -= c.alphas.tool

@@ -133,10 +133,10 @@ class _Problem:
         self.top = max(self.level)
         self.can = [[bool(cell.completes[op][i]) for i in range(n)] for op in (HUMAN, COBOT)]
         self.both = [self.can[0][i] and self.can[1][i] for i in range(n)]
-        self.dur = [[cell.scale[op][i] * cell.units[op][i] for i in range(n)] for op in (HUMAN, COBOT)]
+        self.dur = [[cell.nominal_duration(op, i) for i in range(n)] for op in (HUMAN, COBOT)]
         # a completed attempt's reward less the tool-change term (as Episode.resolve computes it)
-        self.r = [[(cell.base_reward[op][i] - cell.alphas.t * self.dur[op][i] / cell.time_unit)
-                   if self.can[op][i] else None for i in range(n)] for op in (HUMAN, COBOT)]
+        self.r = [[cell.completed_reward(op, i, self.dur[op][i]) if self.can[op][i] else None
+                   for i in range(n)] for op in (HUMAN, COBOT)]
         self.tool = list(cell.tool)
         self.ntools = max(self.tool) + 1
         self.alpha_tool = cell.alphas.tool

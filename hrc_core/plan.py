@@ -270,8 +270,6 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
         time = key[0]
         ep.time = time
         if is_start:
-            if k in expected:
-                continue
             if ep.current[op] is not None:
                 problems.append(Problem(where, "start", f"the {a.operator} is still busy with task "
                                         f"{cell.task_id(ep.current[op].task)} at {time:g}"))

@@ -210,8 +210,7 @@ class StateEncoder:
         # operator this one does it -- so "wait" (worth 0) means "leave it to the one who does it
         # better", and waiting always beats an attempt that completes nothing (its fixed reward
         # is negative and carries no baseline).
-        al = cell.alphas
-        self.baseline = [max(cell.base_reward[o][i] - al.t * cell.scale[o][i] * cell.units[o][i] / cell.time_unit
+        self.baseline = [max(cell.completed_reward(o, i, cell.nominal_duration(o, i))
                              for o in (HUMAN, COBOT) if cell.completes[o][i]) for i in range(n)]
         self._nbytes = (n + 7) // 8
 
