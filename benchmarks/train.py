@@ -21,6 +21,7 @@ Run: python benchmarks/train.py [--only quality,speed] [--seeds 3]
 from __future__ import annotations
 
 import argparse
+import copy
 import statistics
 import sys
 import time
@@ -148,7 +149,15 @@ class ReferenceAgent:
     def remember(self, s, a, r, s2, m2, done, next_prior=None):
         p2 = np.zeros(len(m2), np.float32) if next_prior is None else next_prior
         self.memory.append((s, a, r, s2, m2, done, p2))
-        self.memory = self.memory[-self.c.memory_size:]
+        if len(self.memory) > self.c.memory_size:
+            del self.memory[0]
+
+    def snapshot(self):
+        return copy.deepcopy(self.net.state_dict()), copy.deepcopy(self.target.state_dict())
+
+    def restore(self, snap):
+        self.net.load_state_dict(snap[0])
+        self.target.load_state_dict(snap[1])
 
     def maybe_update(self):
         if len(self.memory) < self.c.batch_size:

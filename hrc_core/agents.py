@@ -568,6 +568,18 @@ class DQNAgent:
         if self.n_updates % self.config.target_sync == 0:
             self.sync_target()
 
+    def snapshot(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the prediction and target weights, for :meth:`restore`."""
+        return self._theta.copy(), self._theta_target.copy()
+
+    def restore(self, snapshot: tuple[np.ndarray, np.ndarray]) -> None:
+        """Put back the weights of a :meth:`snapshot` (memory, Adam and counters stay)."""
+        theta, target = snapshot
+        if theta.shape != self._theta.shape or target.shape != self._theta_target.shape:
+            raise ValueError(f"snapshot: expected {self._theta.shape[0]} weights, got {theta.shape[0]}")
+        np.copyto(self._theta, theta)
+        np.copyto(self._theta_target, target)
+
     def sync_target(self) -> None:
         """Copy the prediction network into the target network."""
         np.copyto(self._theta_target, self._theta)

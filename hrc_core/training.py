@@ -61,10 +61,25 @@ class TrainingSettings:
     """Give each agent one more action, *wait*: leave the open tasks for now and
     decide again at the next event (only while the other operator is working, so
     the cell never stalls). Off in ``thesis``, whose actions are components only."""
-    human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True))
-    """The person's agent. γ = 0 and a zero-initialised output (so the agent starts as
-    the reward prior's greedy policy) planned best in ``benchmarks/train.py`` (docs/training.md)."""
-    cobot: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True))
+    lookahead: int = 8
+    """Decisions of look-ahead in each learning target. With ``lookahead = h > 0`` the
+    target of a decision is the sum of the (shaped) rewards that the next ``h`` decisions of
+    both operators earn, this one first, less the prior: each agent learns what a choice costs
+    the team a few moves later (a tool change it forces on the person, a task it takes from
+    the operator who does it better). 0 gives the thesis's one-step target
+    ``r + γ max Q(s')``, with each agent's γ. 8 planned best in ``benchmarks/train.py``
+    (docs/training.md)."""
+    keep_best: bool = True
+    """In a cell without uncertainty, play the plan's greedy episode after every training
+    episode and keep the agents whose plan earned most, the untrained ones included, so that
+    training never leaves a worse plan than it started from. With variable times or failures
+    one episode says little, and the last agents are kept."""
+    human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=1000))
+    """The person's agent: a zero-initialised output (so the agent starts as the reward prior's
+    greedy policy) and a memory of 1000 transitions (about 25 episodes of the electric meter)
+    planned best in ``benchmarks/train.py`` (docs/training.md). γ is used only with
+    ``lookahead = 0``."""
+    cobot: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=1000))
     """The cobot's agent (as the person's)."""
 
     def __post_init__(self):
@@ -78,6 +93,9 @@ class TrainingSettings:
             raise ValueError(f"epsilon_decay must be in (0, 1], got {self.epsilon_decay!r}")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not (isinstance(self.lookahead, int) and not isinstance(self.lookahead, bool)
+                and 0 <= self.lookahead <= 10_000):
+            raise ValueError(f"lookahead must be an integer from 0 to 10000, got {self.lookahead!r}")
 
     def replace(self, **changes) -> "TrainingSettings":
         return replace(self, **changes)
@@ -91,7 +109,10 @@ class TrainingSettings:
     @classmethod
     def from_dict(cls, d: dict) -> "TrainingSettings":
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
-                                "reward_prior", "wait_action") if k in d}
+                                "reward_prior", "wait_action", "lookahead", "keep_best") if k in d}
+        # saved before these settings existed: the one-step target, the last agents kept
+        kw.setdefault("lookahead", 0)
+        kw.setdefault("keep_best", False)
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -108,8 +129,8 @@ def _config_dict(c: DQNConfig) -> dict:
 
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
-    "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, human=DQNConfig.thesis(),
-                               cobot=DQNConfig.thesis()),
+    "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, lookahead=0, keep_best=False,
+                               human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
 }
 
 
@@ -143,13 +164,19 @@ class TrainingResult:
     decisions: int = 0
     stopped: bool = False
     """True when ``on_progress`` stopped the run early."""
+    plan_rewards: list[float] = field(default_factory=list)
+    """With ``keep_best``: the plan's episode reward before training, then after each
+    episode (else empty)."""
+    kept_episode: int | None = None
+    """With ``keep_best``: the episode after which the kept agents were saved (0: untrained)."""
 
     def to_dict(self) -> dict:
         """The plan file's ``training`` object (SPEC §5 keys first)."""
         return {"episode_rewards": self.rewards_total, "converged_episode": self.converged_episode,
                 "wall_seconds": self.wall_seconds, "rewards_human": self.rewards_human,
                 "rewards_cobot": self.rewards_cobot, "epsilons": self.epsilons,
-                "copilot_share": self.copilot_share, "decisions": self.decisions, "stopped": self.stopped}
+                "copilot_share": self.copilot_share, "decisions": self.decisions, "stopped": self.stopped,
+                "plan_rewards": self.plan_rewards, "kept_episode": self.kept_episode}
 
 
 CONVERGENCE_WINDOW = 10
@@ -347,14 +374,29 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     episode_seed = (s * 1_000_003) % (2**31)
     # ----
     agents = (human, cobot)
+    trained = TrainedAgents(cell, settings, human, cobot)
     copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
     use_prior = settings.reward_prior
+    lookahead = settings.lookahead
+    cs = cell.settings
+    keep_best = settings.keep_best and not (cs.variable_times or cs.failures)
     result = TrainingResult()
     eps = settings.epsilon if settings.exploration != "none" else 0.0
     t0 = time.perf_counter()
+    if keep_best:
+        best = cell.run(trained.policy, seed=s).total_reward
+        kept = [a.snapshot() for a in agents]
+        result.kept_episode = 0
+        result.plan_rewards.append(best)
+
+    def reward_of(op: int, action: int, ep: Episode) -> float:
+        if action == encoder.wait:
+            return 0.0
+        return encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward
 
     for k in range(settings.episodes):
-        pending: list = [None, None]          # (state, action) awaiting its reward, per operator
+        pending: list = [None, None]          # one-step: (state, action, prior) awaiting its reward
+        decisions: list[list] = []            # look-ahead: [op, state, action, prior, reward] in order
         counts = [0, 0]                       # decisions, explorer decisions
 
         def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
@@ -363,9 +405,11 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             prior = encoder.prior(ep, op, cands) if use_prior else None
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
-                r = 0.0 if pa == encoder.wait else (encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward)
-                agents[op].remember(ps, pa, r - pp, state, mask, False, prior)
-                agents[op].maybe_update()
+                if lookahead:                 # pp is the decision's index
+                    decisions[pp][4] = reward_of(op, pa, ep)
+                else:
+                    agents[op].remember(ps, pa, reward_of(op, pa, ep) - pp, state, mask, False, prior)
+                    agents[op].maybe_update()
             counts[0] += 1
             if eps > module_rng.random():
                 counts[1] += 1
@@ -375,16 +419,30 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
                     task, who = cands[explorer_rng.randrange(len(cands))], "random"
             else:
                 task, who = agents[op].act(state, mask, prior), "rl"
-            pending[op] = (state, task, float(prior[task]) if use_prior else 0.0)
+            p_task = float(prior[task]) if use_prior else 0.0
+            if lookahead:
+                decisions.append([op, state, task, p_task, 0.0])
+                pending[op] = (state, task, len(decisions) - 1)
+            else:
+                pending[op] = (state, task, p_task)
             return None if task == encoder.wait else (task, who)
 
         ep = cell.run(policy, seed=episode_seed + k)
+        no_action = np.zeros(encoder.n_actions, bool)
         for op in (HUMAN, COBOT):
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
-                final = encoder.state(ep, op)
-                r = 0.0 if pa == encoder.wait else (encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward)
-                agents[op].remember(ps, pa, r - pp, final, np.zeros(encoder.n_actions, bool), True)
+                if lookahead:
+                    decisions[pp][4] = reward_of(op, pa, ep)
+                else:
+                    agents[op].remember(ps, pa, reward_of(op, pa, ep) - pp, encoder.state(ep, op), no_action, True)
+                    agents[op].maybe_update()
+        if lookahead:
+            # each decision's target: the team's rewards over the next `lookahead` decisions, less its prior
+            sums = np.concatenate([[0.0], np.cumsum([d[4] for d in decisions])])
+            ends = np.minimum(np.arange(len(decisions)) + lookahead, len(decisions))
+            for j, (op, state, task, p_task, _) in enumerate(decisions):
+                agents[op].remember(state, task, float(sums[ends[j]] - sums[j]) - p_task, state, no_action, True)
                 agents[op].maybe_update()
         rh, rc = ep.rewards_by_operator()
         result.rewards_human.append(rh)
@@ -394,15 +452,23 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
         result.copilot_share.append(counts[1] / counts[0] if counts[0] else 0.0)
         result.decisions += counts[0]
         eps *= settings.epsilon_decay
+        if keep_best:
+            r = cell.run(trained.policy, seed=s).total_reward
+            result.plan_rewards.append(r)
+            if r > best:
+                best, kept, result.kept_episode = r, [a.snapshot() for a in agents], k + 1
         if on_progress is not None:
             info = EpisodeInfo(k + 1, settings.episodes, rh, rc, rh + rc, result.epsilons[-1],
                                result.copilot_share[-1], time.perf_counter() - t0)
             if on_progress(info) is False:
                 result.stopped = True
                 break
+    if keep_best:
+        for agent, snap in zip(agents, kept):
+            agent.restore(snap)
     result.wall_seconds = time.perf_counter() - t0
     result.converged_episode = convergence_episode(result.rewards_total)
-    return TrainedAgents(cell, settings, human, cobot), result
+    return trained, result
 
 
 def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, seed: int | None = None) -> Plan:
@@ -412,5 +478,6 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
     ep = trained.cell.run(trained.policy, seed=seed)
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
-           "reward_prior": st.reward_prior, "wait_action": st.wait_action, "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
+           "reward_prior": st.reward_prior, "wait_action": st.wait_action, "lookahead": st.lookahead,
+           "keep_best": st.keep_best, "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

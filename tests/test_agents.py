@@ -499,3 +499,22 @@ def test_prior_is_added_when_acting_and_in_the_target_max():
     batch = memory.sample(2, np.random.default_rng(0))
     y = sorted(agent.targets(batch).tolist())
     assert y == pytest.approx([1.0 + 0.5 * 3.0, 1.0 + 0.5 * 6.0])   # max(Q) = 3; max(Q + prior) = 6
+
+
+def test_snapshot_and_restore_put_the_weights_back():
+    agent = DQNAgent(6, 3, DQNConfig(batch_size=4, memory_size=8, learning_starts=4), seed=3)
+    x = np.ones(6, np.float32)
+    before = agent.q_values(x).copy()
+    before_target = agent.q_values(x, "target").copy()
+    snap = agent.snapshot()
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        s = rng.random(6).astype(np.float32)
+        agent.remember(s, 1, 5.0, s, np.ones(3, bool), True)
+        agent.maybe_update()
+    assert not np.allclose(agent.q_values(x), before)
+    agent.restore(snap)
+    assert np.array_equal(agent.q_values(x), before)
+    assert np.array_equal(agent.q_values(x, "target"), before_target)
+    with pytest.raises(ValueError, match="snapshot"):
+        agent.restore((np.zeros(2, np.float32), np.zeros(2, np.float32)))

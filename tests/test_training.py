@@ -187,3 +187,90 @@ def test_high_economic_weight_wastes_no_attempts_and_reaches_the_optimum():
     plan = trained_plan(trained, res)
     assert all(a.outcome == "done" for a in plan.attempts)
     assert plan.kpis["episode_reward"] == pytest.approx(solve(cell, time_limit=10).reward)
+
+
+class _Recorder:
+    """An agent that picks the first allowed action and records its priors and what it must remember."""
+
+    acted: list = []
+    remembered: list = []
+
+    def __init__(self, state_dim, n_actions, config, seed):
+        pass
+
+    def act(self, state, mask, prior=None):
+        a = int(np.flatnonzero(mask)[0])
+        _Recorder.acted.append(float(prior[a]))
+        return a
+
+    def remember(self, s, a, r, s2, m2, done, next_prior=None):
+        _Recorder.remembered.append(r)
+
+    def maybe_update(self):
+        return False
+
+
+def _targets(cell, lookahead):
+    _Recorder.acted, _Recorder.remembered = [], []
+    _, res = train(cell, TrainingSettings(episodes=1, exploration="none", lookahead=lookahead, keep_best=False),
+                   make_agent=_Recorder)
+    return list(_Recorder.remembered), list(_Recorder.acted), res.rewards_total[0]
+
+
+def test_lookahead_target_sums_the_teams_next_decisions():
+    from hrc_core.training import StateEncoder
+    cell = Cell(load_product(DATA / "electric_meter.csv"))
+    one, priors, total = _targets(cell, 1)
+    n = len(one)
+    assert n > 10
+    # in the deterministic crisp model the prior is the exact shaped reward: r_j - prior_j = 0
+    assert one == pytest.approx([0.0] * n, abs=1e-4)
+    # so a look-ahead target is the sum of the next decisions' rewards: whole[j] = r_{j+1} + ... + r_last
+    whole, _, _ = _targets(cell, 10_000)
+    rewards = priors                                   # r_j = prior_j here
+    for j in range(n):
+        assert whole[j] == pytest.approx(sum(rewards[j + 1:]), abs=1e-3)
+    # the episode's shaped return: its reward less each component's best completion
+    assert whole[0] + priors[0] == pytest.approx(total - sum(StateEncoder(cell, True, True).baseline), abs=1e-3)
+    three, _, _ = _targets(cell, 3)
+    assert three == pytest.approx([sum(rewards[j + 1:j + 3]) for j in range(n)], abs=1e-3)
+    assert any(abs(t) > 0.5 for t in three)            # the windows are not all zero: the test can fail
+
+
+def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
+    cell = Cell(generate_product(15, seed=0), CellSettings(skill="medium"))
+    trained, res = train(cell, TrainingSettings(episodes=40))
+    assert len(res.plan_rewards) == 41                 # before training, then after each episode
+    plan = trained_plan(trained, res)
+    assert plan.kpis["episode_reward"] == pytest.approx(max(res.plan_rewards))
+    assert res.kept_episode == int(np.argmax(res.plan_rewards))
+    assert res.kept_episode > 0                        # it learned something here
+    _, off = train(cell, TrainingSettings(episodes=5, keep_best=False))
+    assert off.plan_rewards == [] and off.kept_episode is None
+    _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=5))
+    assert noisy.plan_rewards == [] and noisy.kept_episode is None
+
+
+def test_learned_tool_grouping_beats_greedy_and_reaches_the_optimum():
+    """Generated 15 at medium skill: the one-step policy (the untrained agents) is below greedy
+    here; the look-ahead target learns to group the person's tools and reaches the optimum."""
+    from hrc_core.exact import solve
+    from hrc_core.policies import make_policy
+    cell = Cell(generate_product(15, seed=0), CellSettings(skill="medium"))
+    greedy = cell.run(make_policy("greedy", cell)).total_reward
+    trained, res = train(cell, TrainingSettings())
+    learned = trained_plan(trained, res).kpis["episode_reward"]
+    assert res.plan_rewards[0] < greedy                # untrained: below greedy
+    assert learned > greedy
+    assert learned == pytest.approx(solve(cell, time_limit=10).reward)
+    one_step, res1 = train(cell, TrainingSettings(lookahead=0))
+    assert trained_plan(one_step, res1).kpis["episode_reward"] < learned
+
+
+def test_settings_saved_before_lookahead_load_as_one_step():
+    d = TrainingSettings().to_dict()
+    del d["lookahead"], d["keep_best"]
+    old = TrainingSettings.from_dict(d)
+    assert old.lookahead == 0 and old.keep_best is False
+    with pytest.raises(ValueError, match="lookahead"):
+        TrainingSettings(lookahead=-1)
