@@ -1,7 +1,7 @@
 """The benchmark a user can trust: every planner on the same products, and robustness under uncertainty.
 
 Part 1, comparison (deterministic crisp model): for both case studies and
-generated products of 15, 35, 50, 100 and 200 components, for each skill
+generated products of 15, 20, 35, 50, 100 and 200 components, for each skill
 level: episode reward, gap to the exact optimum (or to its bound when only
 FEASIBLE), makespan, the other KPIs and wall time, for the exact planner, the
 fuzzy-guided DQN, the DQN with random exploration, the DQN with none, the
@@ -137,7 +137,7 @@ def write(rows, stem):
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--sizes", default="15,35,50,100,200")
+    ap.add_argument("--sizes", default="15,20,35,50,100,200")
     ap.add_argument("--skills", default="acceptable,medium,high")
     ap.add_argument("--episodes", type=int, default=300)
     ap.add_argument("--robust", type=int, default=200, help="episodes of the robustness study (0: skip)")

@@ -286,7 +286,7 @@ class ReplayMemory:
         if not 1 <= batch_size <= self._size:
             raise ValueError(
                 f"batch_size: expected 1 to {self._size} (transitions stored), got {batch_size!r}")
-        return rng.permutation(self._size)[:batch_size]
+        return rng.choice(self._size, batch_size, replace=False)
 
     def sample_arrays(self, batch_size: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
         """As :meth:`sample`, as numpy arrays (copies), in :class:`Batch` order."""
@@ -488,6 +488,8 @@ class DQNAgent:
         return True
 
     def _targets(self, rewards, next_states, next_masks, dones, next_priors=None) -> np.ndarray:
+        if dones.all():                      # every transition terminal: y = r, no forward pass needed
+            return rewards.astype(np.float32, copy=True)
         q_next = self._forward(self._params_target, next_states)
         if next_priors is not None:
             q_next += next_priors

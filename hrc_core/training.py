@@ -8,7 +8,11 @@ agent's DQN does; ``ε`` is multiplied by its decay at the end of each
 episode. A transition is stored when its operator next decides (or at the
 end of the episode): ``(s, a, r, s', mask(s'), done)``, where ``r`` is the
 reward of the attempt ``a`` and ``s'`` the state the operator then sees,
-changed by the other operator's work meanwhile.
+changed by the other operator's work meanwhile. With a look-ahead (the
+project's default in a cell without uncertainty) ``r`` is instead the sum of
+the shaped rewards of the team's next ``lookahead`` decisions, and the
+transitions are stored when the episode ends; with ``keep_best`` the agents
+whose greedy plan earned most during training are the ones returned.
 
 States (Fig. 7.4): the person sees ``[D_i, TF^h_i, H_i, E_i]`` and the cobot
 ``[D_i, TF^c_i]`` for every component, 0 once removed; D and TF are divided
@@ -35,6 +39,8 @@ from .plan import Plan, episode_plan
 from .policies import Copilot
 
 EXPLORATIONS = ("fuzzy", "random", "none")
+DETERMINISTIC_LOOKAHEAD = 8
+"""The look-ahead of ``TrainingSettings(lookahead=None)`` in a cell without uncertainty."""
 AGENTS_FORMAT = "hrc-agents/1"
 
 
@@ -61,25 +67,26 @@ class TrainingSettings:
     """Give each agent one more action, *wait*: leave the open tasks for now and
     decide again at the next event (only while the other operator is working, so
     the cell never stalls). Off in ``thesis``, whose actions are components only."""
-    lookahead: int = 8
+    lookahead: int | None = None
     """Decisions of look-ahead in each learning target. With ``lookahead = h > 0`` the
     target of a decision is the sum of the (shaped) rewards that the next ``h`` decisions of
     both operators earn, this one first, less the prior: each agent learns what a choice costs
     the team a few moves later (a tool change it forces on the person, a task it takes from
     the operator who does it better). 0 gives the thesis's one-step target
-    ``r + γ max Q(s')``, with each agent's γ. 8 planned best in ``benchmarks/train.py``
-    (docs/training.md)."""
+    ``r + γ max Q(s')``, with each agent's γ. ``None`` (the default) is 8 in a cell without
+    uncertainty and 0 with variable times or failures: each planned best there in
+    ``benchmarks/train.py`` and ``benchmarks/compare.py`` (docs/training.md)."""
     keep_best: bool = True
     """In a cell without uncertainty, play the plan's greedy episode after every training
     episode and keep the agents whose plan earned most, the untrained ones included, so that
     training never leaves a worse plan than it started from. With variable times or failures
     one episode says little, and the last agents are kept."""
-    human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=1000))
+    human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
     """The person's agent: a zero-initialised output (so the agent starts as the reward prior's
-    greedy policy) and a memory of 1000 transitions (about 25 episodes of the electric meter)
+    greedy policy) and a memory of 500 transitions (about nine episodes of the electric meter)
     planned best in ``benchmarks/train.py`` (docs/training.md). γ is used only with
     ``lookahead = 0``."""
-    cobot: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=1000))
+    cobot: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
     """The cobot's agent (as the person's)."""
 
     def __post_init__(self):
@@ -93,9 +100,16 @@ class TrainingSettings:
             raise ValueError(f"epsilon_decay must be in (0, 1], got {self.epsilon_decay!r}")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
-        if not (isinstance(self.lookahead, int) and not isinstance(self.lookahead, bool)
-                and 0 <= self.lookahead <= 10_000):
-            raise ValueError(f"lookahead must be an integer from 0 to 10000, got {self.lookahead!r}")
+        if self.lookahead is not None and not (isinstance(self.lookahead, int) and not isinstance(self.lookahead, bool)
+                                               and 0 <= self.lookahead <= 10_000):
+            raise ValueError(f"lookahead must be None or an integer from 0 to 10000, got {self.lookahead!r}")
+
+    def lookahead_for(self, cell_settings) -> int:
+        """The look-ahead used on a cell with these settings (resolves ``None``)."""
+        if self.lookahead is not None:
+            return self.lookahead
+        uncertain = cell_settings.variable_times or cell_settings.failures
+        return 0 if uncertain else DETERMINISTIC_LOOKAHEAD
 
     def replace(self, **changes) -> "TrainingSettings":
         return replace(self, **changes)
@@ -377,8 +391,8 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     trained = TrainedAgents(cell, settings, human, cobot)
     copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
     use_prior = settings.reward_prior
-    lookahead = settings.lookahead
     cs = cell.settings
+    lookahead = settings.lookahead_for(cs)
     keep_best = settings.keep_best and not (cs.variable_times or cs.failures)
     result = TrainingResult()
     eps = settings.epsilon if settings.exploration != "none" else 0.0
@@ -478,6 +492,6 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
     ep = trained.cell.run(trained.policy, seed=seed)
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
-           "reward_prior": st.reward_prior, "wait_action": st.wait_action, "lookahead": st.lookahead,
-           "keep_best": st.keep_best, "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
+           "reward_prior": st.reward_prior, "wait_action": st.wait_action,
+           "lookahead": st.lookahead_for(trained.cell.settings), "keep_best": st.keep_best, "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

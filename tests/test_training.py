@@ -274,3 +274,13 @@ def test_settings_saved_before_lookahead_load_as_one_step():
     assert old.lookahead == 0 and old.keep_best is False
     with pytest.raises(ValueError, match="lookahead"):
         TrainingSettings(lookahead=-1)
+
+
+def test_default_lookahead_is_eight_without_uncertainty_and_one_step_with_it():
+    st = TrainingSettings()
+    assert st.lookahead is None
+    assert st.lookahead_for(CellSettings()) == 8
+    assert st.lookahead_for(CellSettings(failures=True)) == 0
+    assert st.lookahead_for(CellSettings(variable_times=True)) == 0
+    assert st.replace(lookahead=3).lookahead_for(CellSettings(failures=True)) == 3
+    assert PRESETS["thesis"].lookahead_for(CellSettings()) == 0
