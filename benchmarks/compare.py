@@ -126,6 +126,24 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def summary(rows: list[dict]) -> str:
+    """One line per product and skill: the optimum, then each method's gap in % (the README's table)."""
+    methods = ["DQN fuzzy", "DQN random", "DQN none", "copilot alone", "greedy", "random"]
+    cols = (["product", "skill", "optimum (exact)", "exact s"] + [f"{m} gap %" for m in methods]
+            + ["DQN fuzzy above greedy", "DQN fuzzy s"])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    cases: dict = {}
+    for r in rows:
+        cases.setdefault((r["product"], r["skill"]), {})[r["method"]] = r
+    for (product, skill), by in cases.items():
+        ex, dqn, greedy = by["exact"], by["DQN fuzzy"], by["greedy"]
+        above = float(dqn["reward"]) - float(greedy["reward"])
+        lines.append("| " + " | ".join([product, skill, f"{ex['reward']} ({ex['status']})", str(ex["wall_s"])]
+                                       + [str(by[m]["gap_%"]) for m in methods]
+                                       + [f"{above:+g}", str(dqn["wall_s"])]) + " |")
+    return "\n".join(lines)
+
+
 def write(rows, stem):
     OUT.mkdir(parents=True, exist_ok=True)
     with open(OUT / f"{stem}.csv", "w", newline="") as f:
@@ -143,12 +161,21 @@ def main() -> None:
     ap.add_argument("--robust", type=int, default=200, help="episodes of the robustness study (0: skip)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-compare", action="store_true")
+    ap.add_argument("--summary-only", action="store_true",
+                    help="print the summary table of the last run (benchmarks/out/compare.csv) and stop")
     args = ap.parse_args()
+    if args.summary_only:
+        with open(OUT / "compare.csv", newline="") as f:
+            print(summary(list(csv.DictReader(f))))
+        return
     if not args.skip_compare:
         rows = compare([int(x) for x in args.sizes.split(",") if x], args.skills.split(","), args.episodes, args.seed)
         write(rows, "compare")
+        (OUT / "summary.md").write_text(summary(rows) + "\n")
         print("## Comparison (deterministic crisp model; gap to the exact optimum, or to its bound)\n")
         print(markdown(rows))
+        print("\n## Summary\n")
+        print(summary(rows))
     if args.robust:
         rows = robustness(args.episodes, args.robust, args.seed)
         write(rows, "robustness")

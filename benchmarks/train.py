@@ -14,7 +14,7 @@ Sections (each can be chosen with --only):
                also at 100 and 200 components
   finding      does fuzzy exploration give steadier late-training rewards than random
                (Table 7.6, configurations 18 and 12)? Spread of the last 50 episodes'
-               rewards over 5 seeds
+               rewards over 5 seeds (--finding-seeds for more)
 
 Run: python benchmarks/train.py [--only quality,speed] [--seeds 3]
 """
@@ -225,7 +225,7 @@ def section_finding(seeds: int) -> None:
     for fail in (False, True):
         cell = Cell(load_product(DATA / "electric_meter.csv"), CellSettings(failures=fail, variable_times=fail))
         print(f"\nuncertainty {'on (variable times, failures)' if fail else 'off'}; {seeds} seeds, 300 episodes")
-        print("| configuration | mean std of last 50 | per-seed std | mean of last 50 |")
+        print("| configuration | mean std of last 50 ± standard error | per-seed std | mean of last 50 |")
         print("|---|---|---|---|")
         for label, st in configs.items():
             stds, means = [], []
@@ -234,14 +234,16 @@ def section_finding(seeds: int) -> None:
                 last = res.rewards_total[-50:]
                 stds.append(statistics.pstdev(last))
                 means.append(statistics.mean(last))
-            print(f"| {label} | {statistics.mean(stds):.2f} | {', '.join(f'{x:.1f}' for x in stds)} | "
+            se = statistics.stdev(stds) / len(stds) ** 0.5
+            print(f"| {label} | {statistics.mean(stds):.2f} ± {se:.2f} | {', '.join(f'{x:.1f}' for x in stds)} | "
                   f"{statistics.mean(means):.1f} |", flush=True)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", default="quality,convergence,speed,finding")
-    ap.add_argument("--seeds", type=int, default=3, help="seeds for quality and convergence (finding uses 5)")
+    ap.add_argument("--seeds", type=int, default=3, help="seeds for quality and convergence")
+    ap.add_argument("--finding-seeds", type=int, default=5, help="seeds for the finding (at least 5)")
     args = ap.parse_args()
     parts = args.only.split(",")
     if "quality" in parts:
@@ -251,7 +253,7 @@ def main() -> None:
     if "speed" in parts:
         section_speed()
     if "finding" in parts:
-        section_finding(5)
+        section_finding(max(args.finding_seeds, 5))
 
 
 if __name__ == "__main__":
