@@ -219,6 +219,14 @@ def convergence_episode(rewards: list[float], window: int = CONVERGENCE_WINDOW,
     return start + 1
 
 
+def window_sums(rewards, h: int) -> np.ndarray:
+    """``out[j] = rewards[j] + ... + rewards[j + h - 1]`` (fewer at the end): the look-ahead returns."""
+    r = np.asarray(rewards, float)
+    sums = np.concatenate([[0.0], np.cumsum(r)])
+    ends = np.minimum(np.arange(len(r)) + h, len(r))
+    return sums[ends] - sums[:-1]
+
+
 # ---------------------------------------------------------------- states
 class StateEncoder:
     """Turns an episode into each agent's state vector and action mask."""
@@ -453,10 +461,9 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
                     agents[op].maybe_update()
         if lookahead:
             # each decision's target: the team's rewards over the next `lookahead` decisions, less its prior
-            sums = np.concatenate([[0.0], np.cumsum([d[4] for d in decisions])])
-            ends = np.minimum(np.arange(len(decisions)) + lookahead, len(decisions))
-            for j, (op, state, task, p_task, _) in enumerate(decisions):
-                agents[op].remember(state, task, float(sums[ends[j]] - sums[j]) - p_task, state, no_action, True)
+            returns = window_sums([d[4] for d in decisions], lookahead)
+            for (op, state, task, p_task, _), g in zip(decisions, returns):
+                agents[op].remember(state, task, float(g) - p_task, state, no_action, True)
                 agents[op].maybe_update()
         rh, rc = ep.rewards_by_operator()
         result.rewards_human.append(rh)

@@ -267,6 +267,15 @@ def test_learned_tool_grouping_beats_greedy_and_reaches_the_optimum():
     assert trained_plan(one_step, res1).kpis["episode_reward"] < learned
 
 
+def test_window_sums():
+    from hrc_core.training import window_sums
+    r = [1.0, -2.0, 4.0, 0.5]
+    assert window_sums(r, 1).tolist() == r
+    assert window_sums(r, 2).tolist() == [-1.0, 2.0, 4.5, 0.5]
+    assert window_sums(r, 10).tolist() == [3.5, 2.5, 4.5, 0.5]
+    assert window_sums([], 3).tolist() == []
+
+
 def test_settings_saved_before_lookahead_load_as_one_step():
     d = TrainingSettings().to_dict()
     del d["lookahead"], d["keep_best"]
