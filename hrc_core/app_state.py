@@ -305,6 +305,24 @@ def settings_from_inputs(inputs: dict) -> tuple[CellSettings, TrainingSettings]:
     return cell, training
 
 
+def training_caption(product_name: str, training: dict | None, stopped: bool = False,
+                     run_id: int | None = None) -> str:
+    """The one line under the Plan page's *Result*: how the plan's agents were trained."""
+    tr = training or {}
+    line = (f"{product_name}: trained for {len(tr.get('episode_rewards', []))} episodes in "
+            f"{float(tr.get('wall_seconds', 0)):.1f} s")
+    kept = tr.get("kept_episode")
+    if kept == 0:
+        line += "; no training episode improved on the untrained agents' plan, so that plan is kept"
+    elif kept is not None:
+        line += f"; the plan comes from the agents after episode {kept}, the best plan seen in training"
+    if stopped:
+        line += " (stopped early: the plan uses the agents trained so far)"
+    if run_id is not None:
+        line += f"; kept in the history as run #{run_id}"
+    return line + "."
+
+
 # ---------------------------------------------------------------- KPIs for people
 @dataclass(frozen=True)
 class KpiCard:

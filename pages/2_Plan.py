@@ -2,7 +2,8 @@
 import streamlit as st
 
 from hrc_core import plots
-from hrc_core.app_state import AppState, field_doc, kpi_cards, kpi_table, settings_from_inputs, weights_from_inputs
+from hrc_core.app_state import (AppState, field_doc, kpi_cards, kpi_table, settings_from_inputs, training_caption,
+                                weights_from_inputs)
 from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob
 from hrc_core.report import html_report
 from hrc_core.settings import OUTCOME_MODELS, SKILLS, CellSettings
@@ -138,14 +139,7 @@ if outcome is None:
 
 st.divider()
 st.header("Result")
-tr = outcome.plan.training or {}
-line = (f"{outcome.product.name}: trained for {len(tr.get('episode_rewards', []))} episodes in "
-        f"{float(tr.get('wall_seconds', 0)):.1f} s")
-if outcome.stopped:
-    line += " (stopped early: the plan uses the agents trained so far)"
-if outcome.run_id is not None:
-    line += f"; kept in the history as run #{outcome.run_id}"
-st.caption(line + ".")
+st.caption(training_caption(outcome.product.name, outcome.plan.training, outcome.stopped, outcome.run_id))
 if outcome.store_error:
     st.warning(outcome.store_error)
 if outcome.plan_problems:

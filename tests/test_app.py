@@ -113,6 +113,18 @@ def test_settings_from_the_default_inputs_are_the_documented_defaults():
         settings_from_inputs(dict(default_inputs(), economic=0, social=0, environmental=0))
 
 
+def test_training_caption_says_which_agents_made_the_plan():
+    from hrc_core.app_state import training_caption
+    tr = {"episode_rewards": [1.0] * 30, "wall_seconds": 2.04, "kept_episode": 12}
+    line = training_caption("meter", tr, run_id=4)
+    assert line.startswith("meter: trained for 30 episodes in 2.0 s")
+    assert "after episode 12" in line and "run #4" in line
+    assert "untrained" in training_caption("meter", {**tr, "kept_episode": 0})
+    plain = training_caption("meter", {**tr, "kept_episode": None}, stopped=True)
+    assert "episode 12" not in plain and "untrained" not in plain and "stopped early" in plain
+    assert training_caption("meter", None) == "meter: trained for 0 episodes in 0.0 s."
+
+
 def test_kpi_cards_and_table():
     cards = kpi_cards({"makespan": 40.0, "quality": 200.0}, {"makespan": 50.0, "quality": 190.0})
     assert [(c.label, c.value, c.delta, c.delta_color) for c in cards] == [
