@@ -140,7 +140,7 @@ def torch_tuned_loop(dim: int, hidden, n: int, warmup: int, cfg: DQNConfig) -> f
         pos = (pos + 1) % cap
         size = min(size + 1, cap)
         if size >= cfg.learning_starts:
-            idx = torch.from_numpy(rng.permutation(size)[:cfg.batch_size])
+            idx = torch.from_numpy(rng.choice(size, cfg.batch_size, replace=False))
             with torch.no_grad():
                 q_next = target(S2[idx]).masked_fill(~M2[idx], -1e9).amax(1)
                 y = R[idx] + cfg.gamma * (1 - D[idx]) * q_next

@@ -317,7 +317,8 @@ def training_caption(product_name: str, training: dict | None, stopped: bool = F
     elif kept is not None:
         line += f"; the plan comes from the agents after episode {kept}, the best plan seen in training"
     if stopped:
-        line += " (stopped early: the plan uses the agents trained so far)"
+        line += (" (stopped early: the plan uses the best agents so far)" if kept is not None
+                 else " (stopped early: the plan uses the agents trained so far)")
     if run_id is not None:
         line += f"; kept in the history as run #{run_id}"
     return line + "."

@@ -83,7 +83,8 @@ class TrainingSettings:
     one episode says little, and the last agents are kept."""
     human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
     """The person's agent: a zero-initialised output (so the agent starts as the reward prior's
-    greedy policy) and a memory of 500 transitions (about nine episodes of the electric meter)
+    greedy policy) and a memory of 500 transitions (about 17 episodes of the electric meter: each agent
+    stores only its own decisions, about 30 an episode)
     planned best in ``benchmarks/train.py`` (docs/training.md). γ is used only with
     ``lookahead = 0``."""
     cobot: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
@@ -104,6 +105,10 @@ class TrainingSettings:
                                                and 0 <= self.lookahead <= 10_000):
             raise ValueError(f"lookahead must be None or an integer from 0 to 10000, got {self.lookahead!r}")
 
+    def keep_best_for(self, cell_settings) -> bool:
+        """Whether the best plan's agents are kept on a cell with these settings."""
+        return self.keep_best and not (cell_settings.variable_times or cell_settings.failures)
+
     def lookahead_for(self, cell_settings) -> int:
         """The look-ahead used on a cell with these settings (resolves ``None``)."""
         if self.lookahead is not None:
@@ -122,6 +127,9 @@ class TrainingSettings:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainingSettings":
+        """Settings from :meth:`to_dict` (saved agents). A dict saved before ``lookahead`` and
+        ``keep_best`` existed gets 0 and False, what those agents were trained with; this is
+        not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
                                 "reward_prior", "wait_action", "lookahead", "keep_best") if k in d}
         # saved before these settings existed: the one-step target, the last agents kept
@@ -383,7 +391,9 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     ``on_progress`` is called after every episode with an :class:`EpisodeInfo`;
     returning ``False`` stops the run (the agents trained so far are kept).
     ``make_agent(state_dim, n_actions, config, seed)`` builds each agent (the
-    benchmarks swap in a reference implementation).
+    benchmarks swap in a reference implementation); it needs ``act``,
+    ``remember``, ``maybe_update`` and, when the best plan's agents are kept,
+    ``snapshot`` and ``restore``.
     """
     configure_torch_threads(1)
     # ---- seeding: everything random in a run comes from here
@@ -401,7 +411,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     use_prior = settings.reward_prior
     cs = cell.settings
     lookahead = settings.lookahead_for(cs)
-    keep_best = settings.keep_best and not (cs.variable_times or cs.failures)
+    keep_best = settings.keep_best_for(cs)
     result = TrainingResult()
     eps = settings.epsilon if settings.exploration != "none" else 0.0
     t0 = time.perf_counter()
@@ -500,5 +510,6 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
            "reward_prior": st.reward_prior, "wait_action": st.wait_action,
-           "lookahead": st.lookahead_for(trained.cell.settings), "keep_best": st.keep_best, "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
+           "lookahead": st.lookahead_for(trained.cell.settings), "keep_best": st.keep_best_for(trained.cell.settings),
+           "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

@@ -121,7 +121,8 @@ def test_training_caption_says_which_agents_made_the_plan():
     assert "after episode 12" in line and "run #4" in line
     assert "untrained" in training_caption("meter", {**tr, "kept_episode": 0})
     plain = training_caption("meter", {**tr, "kept_episode": None}, stopped=True)
-    assert "episode 12" not in plain and "untrained" not in plain and "stopped early" in plain
+    assert "episode 12" not in plain and "untrained" not in plain and "trained so far" in plain
+    assert "best agents so far" in training_caption("meter", tr, stopped=True)
     assert training_caption("meter", None) == "meter: trained for 0 episodes in 0.0 s."
 
 

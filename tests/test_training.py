@@ -78,6 +78,11 @@ def test_on_progress_every_episode_and_can_stop(hdd):
     assert calls == list(range(1, 13)) and not res.stopped
     _, res = train(cell, FAST, lambda info: info.episode < 4)
     assert len(res.rewards_total) == 4 and res.stopped
+    # a stopped run still returns the best agents seen so far
+    g15 = Cell(generate_product(15, seed=0), CellSettings(skill="medium"))
+    stopped, res = train(g15, TrainingSettings(episodes=300), lambda info: info.episode < 30)
+    assert res.stopped and len(res.plan_rewards) == 31
+    assert trained_plan(stopped, res).kpis["episode_reward"] == pytest.approx(max(res.plan_rewards))
 
 
 def test_trained_plan_is_valid_and_decided_by_rl(hdd):
@@ -190,16 +195,20 @@ def test_high_economic_weight_wastes_no_attempts_and_reaches_the_optimum():
 
 
 class _Recorder:
-    """An agent that picks the first allowed action and records its priors and what it must remember."""
+    """An agent that picks the first allowed task, waits every other time it may (the wait
+    action is the last one), and records its priors and what it must remember."""
 
     acted: list = []
     remembered: list = []
 
     def __init__(self, state_dim, n_actions, config, seed):
-        pass
+        self.n_actions = n_actions
+        self.calls = 0
 
     def act(self, state, mask, prior=None):
-        a = int(np.flatnonzero(mask)[0])
+        self.calls += 1
+        wait = self.n_actions - 1
+        a = wait if mask[wait] and self.calls % 2 else int(np.flatnonzero(mask)[0])
         _Recorder.acted.append(float(prior[a]))
         return a
 
@@ -223,6 +232,7 @@ def test_lookahead_target_sums_the_teams_next_decisions():
     one, priors, total = _targets(cell, 1)
     n = len(one)
     assert n > 10
+    assert priors.count(0.0) > 5                       # waits (prior 0) happened
     # in the deterministic crisp model the prior is the exact shaped reward: r_j - prior_j = 0
     assert one == pytest.approx([0.0] * n, abs=1e-4)
     # so a look-ahead target is the sum of the next decisions' rewards: whole[j] = r_{j+1} + ... + r_last
@@ -245,6 +255,13 @@ def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
     assert plan.kpis["episode_reward"] == pytest.approx(max(res.plan_rewards))
     assert res.kept_episode == int(np.argmax(res.plan_rewards))
     assert res.kept_episode > 0                        # it learned something here
+    # the returned agents are those of the kept episode, not the last ones: retraining for
+    # exactly kept_episode episodes without keep_best gives the same weights
+    again, _ = train(cell, TrainingSettings(episodes=res.kept_episode, keep_best=False))
+    last, _ = train(cell, TrainingSettings(episodes=40, keep_best=False))
+    for op in (0, 1):
+        assert np.array_equal(trained.agents[op].snapshot()[0], again.agents[op].snapshot()[0])
+    assert any(not np.array_equal(trained.agents[op].snapshot()[0], last.agents[op].snapshot()[0]) for op in (0, 1))
     _, off = train(cell, TrainingSettings(episodes=5, keep_best=False))
     assert off.plan_rewards == [] and off.kept_episode is None
     _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=5))
