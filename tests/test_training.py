@@ -200,6 +200,7 @@ class _Recorder:
 
     acted: list = []
     remembered: list = []
+    waits = 0
 
     def __init__(self, state_dim, n_actions, config, seed):
         self.n_actions = n_actions
@@ -209,6 +210,7 @@ class _Recorder:
         self.calls += 1
         wait = self.n_actions - 1
         a = wait if mask[wait] and self.calls % 2 else int(np.flatnonzero(mask)[0])
+        _Recorder.waits += a == wait
         _Recorder.acted.append(float(prior[a]))
         return a
 
@@ -220,7 +222,7 @@ class _Recorder:
 
 
 def _targets(cell, lookahead):
-    _Recorder.acted, _Recorder.remembered = [], []
+    _Recorder.acted, _Recorder.remembered, _Recorder.waits = [], [], 0
     _, res = train(cell, TrainingSettings(episodes=1, exploration="none", lookahead=lookahead, keep_best=False),
                    make_agent=_Recorder)
     return list(_Recorder.remembered), list(_Recorder.acted), res.rewards_total[0]
@@ -232,7 +234,7 @@ def test_lookahead_target_sums_the_teams_next_decisions():
     one, priors, total = _targets(cell, 1)
     n = len(one)
     assert n > 10
-    assert priors.count(0.0) > 5                       # waits (prior 0) happened
+    assert _Recorder.waits > 5                         # the targets cover waits too
     # in the deterministic crisp model the prior is the exact shaped reward: r_j - prior_j = 0
     assert one == pytest.approx([0.0] * n, abs=1e-4)
     # so a look-ahead target is the sum of the next decisions' rewards: whole[j] = r_{j+1} + ... + r_last
