@@ -82,11 +82,10 @@ class TrainingSettings:
     training never leaves a worse plan than it started from. With variable times or failures
     one episode says little, and the last agents are kept."""
     human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
-    """The person's agent: a zero-initialised output (so the agent starts as the reward prior's
-    greedy policy) and a memory of 500 transitions (about 17 episodes of the electric meter: each agent
-    stores only its own decisions, about 30 an episode)
-    planned best in ``benchmarks/train.py`` (docs/training.md). γ is used only with
-    ``lookahead = 0``."""
+    """The person's agent: a zero-initialised output, so the agent starts as the reward
+    prior's greedy policy, and a memory of 500 transitions, about 17 episodes of the electric
+    meter (each agent stores only its own decisions, about 30 an episode). Both planned best
+    in ``benchmarks/train.py`` (docs/training.md). γ is used only with ``lookahead = 0``."""
     cobot: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
     """The cobot's agent (as the person's)."""
 
@@ -389,7 +388,8 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     """Train both agents on ``cell``; return them and the per-episode result.
 
     ``on_progress`` is called after every episode with an :class:`EpisodeInfo`;
-    returning ``False`` stops the run (the agents trained so far are kept).
+    returning ``False`` stops the run (the agents trained so far are returned, or,
+    with ``keep_best``, the best of them).
     ``make_agent(state_dim, n_actions, config, seed)`` builds each agent (the
     benchmarks swap in a reference implementation); it needs ``act``,
     ``remember``, ``maybe_update`` and, when the best plan's agents are kept,
