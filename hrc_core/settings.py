@@ -75,6 +75,11 @@ class CellSettings:
     def replace(self, **changes) -> "CellSettings":
         return replace(self, **changes)
 
+    @property
+    def uncertain(self) -> bool:
+        """True when attempts vary from episode to episode (variable times or failures)."""
+        return self.variable_times or self.failures
+
     def to_dict(self) -> dict:
         """The SPEC §5 keys, then this project's extensions."""
         th = self.thresholds

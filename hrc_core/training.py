@@ -106,14 +106,13 @@ class TrainingSettings:
 
     def keep_best_for(self, cell_settings) -> bool:
         """Whether the best plan's agents are kept on a cell with these settings."""
-        return self.keep_best and not (cell_settings.variable_times or cell_settings.failures)
+        return self.keep_best and not cell_settings.uncertain
 
     def lookahead_for(self, cell_settings) -> int:
         """The look-ahead used on a cell with these settings (resolves ``None``)."""
         if self.lookahead is not None:
             return self.lookahead
-        uncertain = cell_settings.variable_times or cell_settings.failures
-        return 0 if uncertain else DETERMINISTIC_LOOKAHEAD
+        return 0 if cell_settings.uncertain else DETERMINISTIC_LOOKAHEAD
 
     def replace(self, **changes) -> "TrainingSettings":
         return replace(self, **changes)

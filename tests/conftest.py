@@ -47,6 +47,16 @@ def mini_bytes() -> bytes:
     return csv_bytes(MINI_ROWS)
 
 
+def table_starting_with(at, first_column: str):
+    """The first ``st.dataframe`` of an AppTest run whose first column is ``first_column``
+    (tables have no keys in AppTest)."""
+    for d in at.dataframe:
+        v = d.value
+        if len(v.columns) and v.columns[0] == first_column:
+            return v
+    raise AssertionError(f"no table starting with column {first_column!r}")
+
+
 # Property tests draw the same examples on every run, so CI is repeatable;
 # HYPOTHESIS_PROFILE=explore draws new ones.
 from hypothesis import settings as _hsettings  # noqa: E402

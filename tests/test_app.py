@@ -6,11 +6,10 @@ import json
 import time
 from pathlib import Path
 
-import pandas as pd
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from conftest import DATA, csv_bytes, mini_rows, set_cell
+from conftest import DATA, csv_bytes, mini_rows, set_cell, table_starting_with
 from hrc_core.app_state import (AppState, ProductSlot, csv_from_table, default_inputs, field_doc, kpi_cards,
                                 kpi_table, settings_from_inputs, table_from_csv)
 from hrc_core.jobs import COPILOT, LEARNED, TrainingJob, exact_optimum
@@ -191,13 +190,7 @@ def _no_exception(at):
     assert len(at.exception) == 0, [e.value for e in at.exception]
 
 
-def _table(at, first_column: str) -> pd.DataFrame:
-    """The first st.dataframe whose first column is ``first_column`` (tables have no keys in AppTest)."""
-    for d in at.dataframe:
-        v = d.value
-        if len(v.columns) and v.columns[0] == first_column:
-            return v
-    raise AssertionError(f"no table starting with column {first_column!r}")
+_table = table_starting_with
 
 
 def _plotly_specs(at) -> list[dict]:

@@ -7,11 +7,10 @@ import io
 import json
 from pathlib import Path
 
-import pandas as pd
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from conftest import DATA
+from conftest import DATA, table_starting_with
 from hrc_core import ergonomics as E
 from hrc_core.app_state import AppState, ProductSlot, table_from_csv
 
@@ -43,12 +42,7 @@ def _state(at) -> AppState:
     return at.session_state["hrc"]
 
 
-def _table(at, first_column: str) -> pd.DataFrame:
-    for d in at.dataframe:
-        v = d.value
-        if len(v.columns) and v.columns[0] == first_column:
-            return v
-    raise AssertionError(f"no table starting with column {first_column!r}")
+_table = table_starting_with
 
 
 def _figures(at) -> dict[str, dict]:
