@@ -410,10 +410,6 @@ class DQNAgent:
             b[...] = 0.0
         np.copyto(self._theta_target, self._theta)
 
-    def n_parameters(self) -> int:
-        """Number of weights and biases of one network."""
-        return int(self._theta.size)
-
     # -- forward ----------------------------------------------------------
 
     @staticmethod

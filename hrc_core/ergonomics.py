@@ -468,13 +468,6 @@ def _strongest_index(values: Sequence[float]) -> int:
 # --------------------------------------------------------------------------
 
 
-def assess_part(part: str, x: float, y: float, load: float) -> PartRisk:
-    """Posture (Table 6.1/6.2) and risk after load (Table 6.3) of one part."""
-    cell = part_cell(part, x, y)
-    posture = posture_level(part, cell)
-    return PartRisk(part, x, y, load, cell, posture, load_class(load), after_load(posture, load))
-
-
 def worst(levels: Iterable[str]) -> Level:
     """The most severe of some Low/Medium/High levels."""
     return LEVELS[max(LEVELS.index(level) for level in levels)]

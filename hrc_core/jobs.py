@@ -12,8 +12,6 @@ finished. Nothing here knows Streamlit.
 """
 from __future__ import annotations
 
-import importlib
-import inspect
 import logging
 import threading
 import time
@@ -41,7 +39,7 @@ class ExactSummary:
     """What the exact planner said, or why it was not run."""
 
     status: str
-    """The solver's status (e.g. ``optimal``), or ``skipped`` / ``unavailable`` / ``error``."""
+    """The solver's status (e.g. ``optimal``), or ``skipped`` / ``error``."""
     message: str
     plan: Plan | None = None
     bound: float | None = None
@@ -96,21 +94,15 @@ def exact_applies(settings: CellSettings) -> bool:
 
 
 def exact_optimum(cell: Cell, time_limit: float) -> ExactSummary:
-    """The exact planner's plan when it is installed and applies, else why not."""
+    """The exact planner's plan when it applies, else why not."""
     if time_limit <= 0:
         return ExactSummary("skipped", "not computed (time limit 0)")
     if not exact_applies(cell.settings):
         return ExactSummary("skipped", "the exact optimum is computed only for the crisp outcome model "
                             "without variable times or failures")
+    from . import exact  # OR-Tools is imported only when an optimum is computed
     try:
-        exact = importlib.import_module("hrc_core.exact")
-    except ImportError:
-        return ExactSummary("unavailable", "the exact planner is not installed in this version")
-    kwargs = {"time_limit": time_limit}
-    if "workers" in inspect.signature(exact.solve).parameters:
-        kwargs["workers"] = EXACT_WORKERS
-    try:
-        res = exact.solve(cell, **kwargs)
+        res = exact.solve(cell, time_limit=time_limit, workers=EXACT_WORKERS)
     except ValueError as exc:
         return ExactSummary("skipped", str(exc))
     except Exception as exc:  # noqa: BLE001 - the comparison is optional; the plan stands without it

@@ -37,6 +37,7 @@ from .cell import COBOT, HUMAN, Cell, Episode
 from .errors import InputError, Problem
 from .plan import Plan, episode_plan
 from .policies import Copilot
+from .settings import CellSettings
 
 EXPLORATIONS = ("fuzzy", "random", "none")
 DETERMINISTIC_LOOKAHEAD = 8
@@ -357,7 +358,6 @@ class TrainedAgents:
     @classmethod
     def load(cls, source, product) -> "TrainedAgents":
         """Load agents saved by :meth:`save`; refused clearly for another product."""
-        from .settings import CellSettings
         try:
             if isinstance(source, (bytes, bytearray)):
                 source = io.BytesIO(source)

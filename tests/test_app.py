@@ -1,7 +1,6 @@
 """The dashboard without a browser: its pure helpers (app_state, jobs) and every page under AppTest."""
 from __future__ import annotations
 
-import importlib.util
 import json
 import time
 from pathlib import Path
@@ -172,9 +171,8 @@ def test_exact_optimum_is_skipped_where_it_does_not_apply():
     assert exact_optimum(cell, 5).status == "skipped"
     assert exact_optimum(Cell(load_product(METER)), 0).status == "skipped"
     res = exact_optimum(Cell(load_product(METER)), 5)
-    assert res.status != "error", res.message          # unavailable, or the solver's own status
-    if res.plan is not None:                            # hrc_core.exact is installed: its plan must be valid
-        assert validate_plan(res.plan, load_product(METER)) == []
+    assert res.status != "error", res.message          # the solver's own status
+    assert res.plan is not None and validate_plan(res.plan, load_product(METER)) == []
 
 
 # ================================================================ the pages under AppTest
@@ -340,9 +338,8 @@ def test_plan_page_trains_and_shows_the_result():
     assert "kept in the history as run #1" in " ".join(c.value for c in at.caption)
     table = _table(at, "KPI")
     assert {"learned plan", "copilot alone"} <= set(table.columns)
-    if importlib.util.find_spec("hrc_core.exact") is not None:   # the exact planner, when installed
-        assert "exact optimum" in table.columns and out.exact.plan is not None
-        assert any(s["layout"]["title"]["text"].startswith("Exact optimum") for s in specs)
+    assert "exact optimum" in table.columns and out.exact.plan is not None
+    assert any(s["layout"]["title"]["text"].startswith("Exact optimum") for s in specs)
 
 
 def test_plan_page_stop_button_ends_a_long_run():
