@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .fuzzy import fuzzy_outcomes
-from .product import HIGH, LOW, MEDIUM, Product, classify
+from .product import HIGH, LOW, MEDIUM, Product, classify, completable, difficulty_classes
 from .rewards import COBOT_TOO_DIFFICULT_REWARD, NOT_COMPLETED_REWARD
 from .settings import CellSettings
 
@@ -47,30 +47,33 @@ class OperatorOutcomes:
 
 
 def outcome_tables(product: Product, settings: CellSettings) -> tuple[OperatorOutcomes, OperatorOutcomes]:
-    """(human, cobot) outcomes for every component under ``settings``."""
-    th = settings.thresholds
-    diff = product.difficulties(settings.difficulty_weights)
-    dcls = [classify(d, th.TD1, th.TD2) for d in diff]
+    """(human, cobot) outcomes for every component under ``settings``.
+
+    Who can complete a task is :func:`hrc_core.product.completable`'s rule;
+    this only looks up what a completed or failed attempt yields.
+    """
+    th, weights = settings.thresholds, settings.difficulty_weights
+    dcls = difficulty_classes(product, weights, th)
     human_f = [c.human_feasibility for c in product.components]
     cobot_f = [c.cobot_feasibility for c in product.components]
 
     h_rows, c_rows = [], []
-    for dc, hf, cf in zip(dcls, human_f, cobot_f):
-        if classify(hf, th.TF1, th.TF2) == LOW:
-            h_rows.append((False, NOT_COMPLETED_UNITS, 0, 0, NOT_COMPLETED_REWARD))
-        else:
+    for (human_ok, cobot_ok), dc, cf in zip(completable(product, weights, th), dcls, cobot_f):
+        if human_ok:
             dur, q, p = HUMAN_TABLE[settings.skill][dc]
             h_rows.append((True, dur, q, p, 0.0))
-        fc = classify(cf, th.TF1, th.TF2)
-        if fc == LOW:
-            c_rows.append((False, NOT_COMPLETED_UNITS, 0, 0, NOT_COMPLETED_REWARD))
-        elif dc == HIGH:
-            c_rows.append((False, NOT_COMPLETED_UNITS, 0, 0, COBOT_TOO_DIFFICULT_REWARD))
         else:
+            h_rows.append((False, NOT_COMPLETED_UNITS, 0, 0, NOT_COMPLETED_REWARD))
+        fc = classify(cf, th.TF1, th.TF2)
+        if cobot_ok:
             dur, q, p = COBOT_TABLE[fc][dc]
             c_rows.append((True, dur, q, p, 0.0))
+        else:  # feasible but too difficult, or not feasible
+            reward = COBOT_TOO_DIFFICULT_REWARD if fc != LOW else NOT_COMPLETED_REWARD
+            c_rows.append((False, NOT_COMPLETED_UNITS, 0, 0, reward))
 
     if settings.outcome_model == "fuzzy":
+        diff = product.difficulties(weights)
         td, tf = (th.TD1, th.TD2), (th.TF1, th.TF2)
         for rows, who, feas in ((h_rows, settings.skill, human_f), (c_rows, "cobot", cobot_f)):
             times, quals = fuzzy_outcomes(who, diff, feas, td, tf)

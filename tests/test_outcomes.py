@@ -58,3 +58,19 @@ def test_fuzzy_model_keeps_completion_and_role_and_stays_in_range():
         assert all(2 <= q <= 10 for q, ok in zip(b.quality, b.completed) if ok)
     # acceptable skill on Medium difficulty: Algorithm 5 says High time, Low quality
     assert fz[0].units[3] > 2 and fz[0].quality[3] < 6
+
+
+@pytest.mark.parametrize("strength,human_f,cobot_f", [
+    *((d, "10", f) for d in (LOW_D, MED_D, HIGH_D) for f in ("10", "3", "0.5")),
+    (LOW_D, "0.5", "10"), (LOW_D, "0.5", "3")])   # a product the person cannot finish alone is refused otherwise
+def test_completed_is_the_products_completable_rule(strength, human_f, cobot_f):
+    from hrc_core.product import completable
+    p = product_with(strength, human_f, cobot_f)
+    s = CellSettings()
+    h, c = outcome_tables(p, s)
+    assert tuple(zip(h.completed, c.completed)) == completable(p, s.difficulty_weights, s.thresholds)
+
+
+def test_infeasible_cobot_on_a_high_task_costs_not_completed_not_too_difficult():
+    _, c = outcome_tables(product_with(HIGH_D, "10", "0.5"), CellSettings())
+    assert (c.completed[3], c.fixed_reward[3]) == (False, -10.0)
