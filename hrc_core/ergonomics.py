@@ -18,8 +18,8 @@ Angles come either from an angles CSV (:func:`read_angles_csv`) or from
 keypoints seen by three cameras (:func:`read_keypoints_csv`,
 :func:`angles_from_keypoints`, eq. 6.1).
 
-Pure functions: no Streamlit, no files, no network. The only project import is
-:mod:`hrc_core.errors`.
+Pure functions: no Streamlit, no files, no network. The only project imports
+are :mod:`hrc_core.errors` and :mod:`hrc_core.fuzzy_system`.
 """
 from __future__ import annotations
 
@@ -28,8 +28,6 @@ import functools
 import io
 import math
 import numbers
-import threading
-import warnings
 from dataclasses import dataclass
 from typing import Iterable, Literal, Mapping, Sequence
 
@@ -38,6 +36,7 @@ import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
 from hrc_core.errors import InputError, Problem
+from hrc_core.fuzzy_system import FuzzySystem
 
 # --------------------------------------------------------------------------
 # Names and limits
@@ -249,7 +248,7 @@ def crisp_after_load(posture: Level, load: float) -> Level:
 
 
 # --------------------------------------------------------------------------
-# Fuzzy systems (built once, evaluated under a lock)
+# Fuzzy systems (built once, evaluated by hrc_core.fuzzy_system under its lock)
 # --------------------------------------------------------------------------
 
 #: Load memberships (%MVC), trapezoids; each pair crosses at 0.5 on a
@@ -273,71 +272,12 @@ CUMULATIVE_MEMBERSHIPS: dict[str, tuple[float, float, float]] = {
 RULE_LEVELS: dict[int, CumulativeLevel] = {1: "Medium", 2: "Low", 3: "High", 4: "Minor", 5: "Medium"}
 
 
-class _Simulation(ctrl.ControlSystemSimulation):
-    """A simulation on arrays of ``size`` inputs that keeps the rule
-    strengths and the output terms' accumulated degrees, which ``compute()``
-    clears in array mode once it has defuzzified."""
-
-    def __init__(self, system: ctrl.ControlSystem, size: int):
-        super().__init__(system)
-        self.size = size
-        self.firing: list[np.ndarray] = []
-        self.degrees: dict[str, np.ndarray] = {}
-
-    def _array(self, value: object) -> np.ndarray:
-        return np.broadcast_to(np.asarray(0.0 if value is None else value, dtype=float),
-                               (self.size,)).copy()
-
-    def defuzz_consequents(self):  # compute() calls this before clearing its state
-        self.firing = [self._array(rule.aggregate_firing[self]) for rule in self.ctrl.rules]
-        self.degrees = {label: self._array(term.membership_value[self])
-                        for c in self.ctrl.consequents for label, term in c.terms.items()}
-        return super().defuzz_consequents()
-
-
-@dataclass(frozen=True)
-class _Outcome:
-    """Results of one array evaluation: per input, the centroid, the
-    strength of each rule (rule order) and the degree of each output term."""
-
-    scores: np.ndarray
-    firing: list[np.ndarray]
-    degrees: dict[str, np.ndarray]
-
-
-#: One lock for every system: the library keeps a run's state on the shared
-#: rules and terms, and silencing its warning changes process-wide filters.
-_FUZZY_LOCK = threading.Lock()
-
-
-class _FuzzySystem:
-    """A scikit-fuzzy control system, evaluated on whole arrays of inputs
-    (one ``compute()`` for all tasks and parts), safe across threads."""
-
-    def __init__(self, rules: list[ctrl.Rule], output: ctrl.Consequent):
-        self._system = ctrl.ControlSystem(rules)
-        self._output = output.label
-
-    def run(self, inputs: Mapping[str, Sequence[float]]) -> _Outcome:
-        arrays = {name: np.asarray(values, dtype=float).reshape(-1) for name, values in inputs.items()}
-        n = len(next(iter(arrays.values())))
-        with _FUZZY_LOCK:
-            sim = _Simulation(self._system, n)
-            for name, values in arrays.items():
-                sim.input[name] = values
-            with warnings.catch_warnings():  # scikit-fuzzy 0.5 calls np.maximum in a deprecated way
-                warnings.simplefilter("ignore", DeprecationWarning)
-                sim.compute()
-            scores = sim._array(sim.output.get(self._output))
-            return _Outcome(scores, sim.firing, sim.degrees)
-
-
 def _bounded_sum(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.fmin(1.0, a + b)
 
 
 @functools.lru_cache(maxsize=1)
-def _load_posture_system() -> _FuzzySystem:
+def _load_posture_system() -> FuzzySystem:
     """Table 6.3 as nine Mamdani rules: posture (crisp 0/1/2) x load -> risk."""
     posture = ctrl.Antecedent(np.array([0.0, 1.0, 2.0]), "posture")
     for i, level in enumerate(LEVELS):   # 0, 1, 2 are exactly Low, Medium, High
@@ -353,11 +293,11 @@ def _load_posture_system() -> _FuzzySystem:
     risk.accumulation_method = _bounded_sum
     rules = [ctrl.Rule(posture[p] & load[c], risk[TABLE_6_3[p][c]], label=f"{p} x {c}")
              for p in LEVELS for c in LEVELS]
-    return _FuzzySystem(rules, risk)
+    return FuzzySystem(rules)
 
 
 @functools.lru_cache(maxsize=1)
-def _cumulative_system() -> _FuzzySystem:
+def _cumulative_system() -> FuzzySystem:
     """The five rules of §6.4.1 on the time shares of the cycle time."""
     universe = np.linspace(0.0, 1.0, 201)
     high = ctrl.Antecedent(universe, "high")
@@ -378,7 +318,7 @@ def _cumulative_system() -> _FuzzySystem:
         ctrl.Rule(high["some"] & low["more"], out[RULE_LEVELS[4]], label="rule 4"),
         ctrl.Rule(high["some"] & low["less"], out[RULE_LEVELS[5]], label="rule 5"),
     ]
-    return _FuzzySystem(rules, out)
+    return FuzzySystem(rules)
 
 
 def after_load_many(postures: Sequence[Level], loads: Sequence[float]) -> list[AfterLoad]:
@@ -397,13 +337,14 @@ def after_load_many(postures: Sequence[Level], loads: Sequence[float]) -> list[A
         return []
     out = _load_posture_system().run(
         {"posture": [LEVELS.index(p) for p in postures], "load": loads})
+    scores = out.outputs["risk"]
     results = []
     for i in range(len(postures)):
         raw = [float(out.degrees[level][i]) for level in LEVELS]
         total = sum(raw) or 1.0
         degrees = {level: value / total for level, value in zip(LEVELS, raw)}
         level = LEVELS[_strongest_index([degrees[lv] for lv in LEVELS])]
-        results.append(AfterLoad(level, degrees, float(out.scores[i])))
+        results.append(AfterLoad(level, degrees, float(scores[i])))
     return results
 
 
@@ -439,6 +380,7 @@ def cumulative_risks(shares: Sequence[tuple[float, float, float]]) -> list[Cumul
     out = _cumulative_system().run({
         "high": [c[0] for c in checked], "medium": [c[1] for c in checked],
         "low": [c[2] + c[3] for c in checked]})
+    scores = out.outputs["cumulative"]
     order = sorted(RULE_LEVELS, key=lambda r: (_RULE_SEVERITY[r], r))
     results = []
     for i, (high, medium, low, idle) in enumerate(checked):
@@ -448,7 +390,7 @@ def cumulative_risks(shares: Sequence[tuple[float, float, float]]) -> list[Cumul
             continue
         rule = order[_strongest_index([firing[r - 1] for r in order])]
         results.append(CumulativeRisk(high, medium, low, idle, rule, RULE_LEVELS[rule],
-                                      firing, float(out.scores[i])))
+                                      firing, float(scores[i])))
     return results
 
 

@@ -14,15 +14,20 @@ kept inside the range. The three always sum to 1, so every input fires at
 least one rule. Outputs: effectiveness on [0, 1], time on [1, 3] table units,
 quality on [2, 10], each with Low ``(a, a, mid)``, Medium ``(a, mid, b)``,
 High ``(mid, b, b)``. Defuzzification: centroid (eq. 7.12).
+
+Systems are cached (one per operator, ranges and thresholds) and shared by
+every thread; :class:`hrc_core.fuzzy_system.FuzzySystem` evaluates them one
+at a time.
 """
 from __future__ import annotations
 
-import warnings
 from functools import lru_cache
 
 import numpy as np
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
+
+from .fuzzy_system import FuzzySystem
 
 TERMS = ("Low", "Medium", "High")
 
@@ -86,12 +91,6 @@ def _output_terms(var: ctrl.Consequent, a: float, b: float, used=TERMS) -> None:
             var[term] = fuzz.trimf(u, shapes[term])
 
 
-def _compute(sim: ctrl.ControlSystemSimulation) -> None:
-    with warnings.catch_warnings():  # scikit-fuzzy 0.5 calls np.maximum in a deprecated way
-        warnings.simplefilter("ignore", DeprecationWarning)
-        sim.compute()
-
-
 def _span(values: np.ndarray) -> tuple[float, float]:
     lo, hi = float(np.min(values)), float(np.max(values))
     if hi - lo < 1e-9:
@@ -109,7 +108,7 @@ def _copilot_system(operator: str, d_range: tuple, f_range: tuple, td: tuple, tf
     _output_terms(e, 0.0, 1.0)
     table = COBOT_COPILOT_RULES if operator == "cobot" else HUMAN_COPILOT_RULES
     rules = [ctrl.Rule(d[dt] & f[ft], e[et], label=f"{operator}-{k}") for k, (dt, ft, et) in enumerate(table, 1)]
-    return ctrl.ControlSystem(rules)
+    return FuzzySystem(rules)
 
 
 def copilot_effectiveness(operator: str, difficulty, feasibility, td: tuple[float, float],
@@ -121,11 +120,7 @@ def copilot_effectiveness(operator: str, difficulty, feasibility, td: tuple[floa
     """
     dv, fv = np.asarray(difficulty, float), np.asarray(feasibility, float)
     system = _copilot_system(operator, _span(dv), _span(fv), tuple(td), tuple(tf))
-    sim = ctrl.ControlSystemSimulation(system)
-    sim.input["difficulty"] = dv
-    sim.input["feasibility"] = fv
-    _compute(sim)
-    return np.atleast_1d(np.asarray(sim.output["effectiveness"], float))
+    return system.run({"difficulty": dv, "feasibility": fv}).outputs["effectiveness"]
 
 
 @lru_cache(maxsize=64)
@@ -141,7 +136,7 @@ def _outcome_system(who: str, d_range: tuple, f_range: tuple, td: tuple, tf: tup
     _output_terms(quality, 2.0, 10.0, {q for _, q in table.values()})
     rules = [ctrl.Rule(d[dt] & f[ft], (time[tt], quality[qt]), label=f"{who}-{dt}-{ft}")
              for (dt, ft), (tt, qt) in OUTCOME_RULES[who].items()]
-    return ctrl.ControlSystem(rules)
+    return FuzzySystem(rules)
 
 
 def fuzzy_outcomes(who: str, difficulty, feasibility, td: tuple[float, float],
@@ -152,9 +147,5 @@ def fuzzy_outcomes(who: str, difficulty, feasibility, td: tuple[float, float],
     """
     dv, fv = np.asarray(difficulty, float), np.asarray(feasibility, float)
     system = _outcome_system(who, _span(dv), _span(fv), tuple(td), tuple(tf))
-    sim = ctrl.ControlSystemSimulation(system)
-    sim.input["difficulty"] = dv
-    sim.input["feasibility"] = fv
-    _compute(sim)
-    return (np.atleast_1d(np.asarray(sim.output["time"], float)),
-            np.atleast_1d(np.asarray(sim.output["quality"], float)))
+    out = system.run({"difficulty": dv, "feasibility": fv}).outputs
+    return out["time"], out["quality"]
