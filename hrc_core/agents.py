@@ -43,10 +43,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Literal, NamedTuple
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
-import torch
+
+if TYPE_CHECKING:  # torch is imported where it is used, so importing this module does not wait for it
+    import torch
 
 __all__ = [
     "Batch",
@@ -74,6 +76,7 @@ def configure_torch_threads(n: int = 1) -> None:
     trainings in parallel processes would otherwise oversubscribe the cores.
     The agents' own hot path runs on numpy and does not depend on it.
     """
+    import torch
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise ValueError(f"n: expected an integer >= 1, got {n!r}")
     torch.set_num_threads(n)
@@ -300,10 +303,12 @@ class ReplayMemory:
         The draw uses only ``rng``, so a caller that seeds it gets the same
         batches again.
         """
+        import torch
         return Batch(*(torch.from_numpy(a) for a in self.sample_arrays(batch_size, rng)))
 
     def state_dict(self) -> dict[str, Any]:
         """The filled part of the memory as tensors, plus its position."""
+        import torch
         return {
             "capacity": self.capacity, "size": self._size, "pos": self._pos,
             "states": torch.from_numpy(self.states.copy()),
@@ -317,6 +322,7 @@ class ReplayMemory:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`state_dict` gave (same capacity and shapes)."""
+        import torch
         if state["capacity"] != self.capacity:
             raise ValueError(f"capacity: saved {state['capacity']}, this memory {self.capacity}")
         for name in ("states", "actions", "rewards", "next_states", "next_masks", "dones", "next_priors"):
@@ -345,6 +351,7 @@ class DQNAgent:
 
     def __init__(self, state_dim: int, n_actions: int, config: DQNConfig | None = None,
                  seed: int = 0):
+        import torch
         for name, value in (("state_dim", state_dim), ("n_actions", n_actions)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}: expected an integer >= 1, got {value!r}")
@@ -399,6 +406,7 @@ class DQNAgent:
 
     def _init_weights(self, gen: torch.Generator) -> None:
         """nn.Linear's default: W and b uniform in +-1/sqrt(fan_in), from ``gen``."""
+        import torch
         for w, b in self._params:
             bound = 1.0 / math.sqrt(w.shape[0])
             wt = torch.empty(w.shape[1], w.shape[0]).uniform_(-bound, bound, generator=gen)
@@ -605,6 +613,7 @@ class DQNAgent:
 
     def _torch_params(self, views) -> dict[str, torch.Tensor]:
         """Copies as ``nn.Sequential`` keys: layer k is module 2k, weight (out, in)."""
+        import torch
         out = {}
         for k, (w, b) in enumerate(views):
             out[f"{2 * k}.weight"] = torch.from_numpy(np.ascontiguousarray(w.T))
@@ -613,6 +622,7 @@ class DQNAgent:
 
     def to_torch(self, network: Network = "prediction") -> torch.nn.Sequential:
         """A ``torch.nn.Sequential`` (Linear, ReLU, ..., Linear) holding a copy of a network."""
+        import torch
         sizes = (self.state_dim, *self.config.hidden, self.n_actions)
         layers: list[torch.nn.Module] = []
         for k, (i, o) in enumerate(zip(sizes[:-1], sizes[1:])):
@@ -630,6 +640,7 @@ class DQNAgent:
         Plain dicts of tensors, numbers and strings, fit for ``torch.save``
         and for ``torch.load(..., weights_only=True)``.
         """
+        import torch
         return {
             "format": _STATE_FORMAT,
             "config": dataclasses.asdict(self.config),

@@ -12,7 +12,6 @@ import sys
 import traceback
 from pathlib import Path
 
-from . import ergonomics
 from .cell import Cell
 from .errors import InputError
 from .plan import episode_plan
@@ -209,6 +208,7 @@ def cmd_optimal(args) -> int:
 
 
 def cmd_ergonomics(args) -> int:
+    from . import ergonomics  # scikit-fuzzy only for this command
     path = Path(args.angles)
     try:
         size = path.stat().st_size

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .fuzzy import fuzzy_outcomes
 from .product import HIGH, LOW, MEDIUM, Product, classify, completable, difficulty_classes
 from .rewards import COBOT_TOO_DIFFICULT_REWARD, NOT_COMPLETED_REWARD
 from .settings import CellSettings
@@ -73,6 +72,7 @@ def outcome_tables(product: Product, settings: CellSettings) -> tuple[OperatorOu
             c_rows.append((False, NOT_COMPLETED_UNITS, 0, 0, reward))
 
     if settings.outcome_model == "fuzzy":
+        from .fuzzy import fuzzy_outcomes  # scikit-fuzzy only for the fuzzy outcome model
         diff = product.difficulties(weights)
         td, tf = (th.TD1, th.TD2), (th.TF1, th.TF2)
         for rows, who, feas in ((h_rows, settings.skill, human_f), (c_rows, "cobot", cobot_f)):

@@ -8,7 +8,6 @@ from __future__ import annotations
 import random
 
 from .cell import COBOT, HUMAN, Cell, Episode
-from .fuzzy import copilot_effectiveness
 
 POLICIES = ("random", "greedy", "fuzzy")
 
@@ -50,6 +49,7 @@ class Copilot:
     name = "fuzzy"
 
     def __init__(self, cell: Cell):
+        from .fuzzy import copilot_effectiveness  # scikit-fuzzy only once a copilot is built
         th = cell.settings.thresholds
         td, tf = (th.TD1, th.TD2), (th.TF1, th.TF2)
         comps = cell.product.components

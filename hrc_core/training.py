@@ -30,7 +30,6 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Callable
 
 import numpy as np
-import torch
 
 from .agents import DQNAgent, DQNConfig, configure_torch_threads
 from .cell import COBOT, HUMAN, Cell, Episode
@@ -344,6 +343,7 @@ class TrainedAgents:
 
     # -------------------------------------------------------- saving
     def save(self, path_or_buffer) -> None:
+        import torch  # here, so that importing this module does not wait for torch
         torch.save({"format": AGENTS_FORMAT, "product_sha256": self.cell.product.sha256,
                     "components": self.cell.n, "cell_settings": self.cell.settings.to_dict(),
                     "training": self.settings.to_dict(),
@@ -358,6 +358,7 @@ class TrainedAgents:
     @classmethod
     def load(cls, source, product) -> "TrainedAgents":
         """Load agents saved by :meth:`save`; refused clearly for another product."""
+        import torch
         try:
             if isinstance(source, (bytes, bytearray)):
                 source = io.BytesIO(source)
