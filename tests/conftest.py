@@ -43,6 +43,14 @@ def set_cell(rows, row_id, column, value, header=None):
 
 
 @pytest.fixture
+def database(tmp_path, monkeypatch) -> str:
+    """A run history of the test's own (``HRC_DATABASE_URL`` set to a file in its tmp_path)."""
+    url = f"sqlite:///{tmp_path / 'runs.sqlite'}"
+    monkeypatch.setenv("HRC_DATABASE_URL", url)
+    return url
+
+
+@pytest.fixture
 def mini_bytes() -> bytes:
     return csv_bytes(MINI_ROWS)
 

@@ -1,4 +1,5 @@
-"""The dashboard without a browser: its pure helpers (app_state, jobs) and every page under AppTest."""
+"""Every page of the dashboard under Streamlit's AppTest, without a browser (the service modules
+have their own tests: test_app_state.py, test_jobs.py)."""
 from __future__ import annotations
 
 import json
@@ -9,170 +10,14 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from conftest import DATA, csv_bytes, mini_rows, set_cell, table_starting_with
-from hrc_core.app_state import (AppState, ProductSlot, csv_from_table, default_inputs, field_doc, kpi_cards,
-                                kpi_table, settings_from_inputs, table_from_csv)
-from hrc_core.jobs import COPILOT, LEARNED, TrainingJob, exact_optimum
-from hrc_core.cell import Cell
-from hrc_core.plan import validate_plan
-from hrc_core.product import MAX_BYTES, load_product
-from hrc_core.settings import CellSettings
-from hrc_core.training import TrainingSettings
+from hrc_core.app_state import AppState
+from hrc_core.product import MAX_BYTES
 
 APP = str(Path(__file__).resolve().parent.parent / "app.py")
 METER = (DATA / "electric_meter.csv").read_bytes()
 DISK = (DATA / "hard_disk_drive.csv").read_bytes()
 
-
-@pytest.fixture(autouse=True)
-def database(tmp_path, monkeypatch):
-    url = f"sqlite:///{tmp_path / 'runs.sqlite'}"
-    monkeypatch.setenv("HRC_DATABASE_URL", url)
-    return url
-
-
-# ================================================================ pure helpers
-def test_table_round_trip_keeps_the_file():
-    table = table_from_csv(METER)
-    assert table.shape == (35, 18) and table.loc[0, "id"] == "1"
-    assert all(str(t) == "string" for t in table.dtypes)
-    again = load_product(csv_from_table(table))
-    assert again.ids == load_product(METER).ids
-
-
-@pytest.mark.parametrize("data, words", [
-    (b"\xff\xfe\x00\x01", "binary"),
-    ("id,name\n1,caf\xe9\n".encode("latin-1"), "UTF-8"),
-    (b"x" * (MAX_BYTES + 1), "limit"),
-])
-def test_table_refuses_unreadable_files(data, words):
-    from hrc_core.product import ProductError
-    with pytest.raises(ProductError, match=words):
-        table_from_csv(data)
-
-
-def test_a_refused_upload_leaves_the_product_as_it_was():
-    slot = ProductSlot()
-    assert slot.open(METER, "electric_meter", "case study") == []
-    before = (slot.product, slot.data, slot.base_table, slot.editor_version)
-    rows = set_cell(mini_rows(), "3", "weight", "heavy")
-    problems = slot.upload(csv_bytes(rows), "mini.csv", key="f1")
-    assert [(p.id, p.column) for p in problems] == [("3", "weight")]
-    assert (slot.product, slot.data, slot.base_table, slot.editor_version) == before
-    assert slot.upload(csv_bytes(rows), "mini.csv", key="f1") == problems   # a rerun does not redo it
-    assert slot.upload(b"\x89PNG\r\n", "photo.png", key="f2")[0].message.startswith("'photo.png' is not a .csv")
-    assert slot.product is before[0]
-    assert slot.upload(DISK, "disk.csv", key="f3") == [] and slot.product.n == 15
-    assert slot.editor_version == before[3] + 1 and slot.upload_problems == []
-
-
-def test_a_refused_upload_can_be_fixed_in_the_editor():
-    slot = ProductSlot()
-    slot.open(METER, "electric_meter", "case study")
-    meter = slot.product
-    rows = set_cell(mini_rows(), "3", "weight", "heavy")
-    slot.upload(csv_bytes(rows), "mini.csv", key="f1")
-    assert slot.edit_refused_upload()
-    assert slot.product is meter                                  # still the valid one
-    assert [(p.id, p.column) for p in slot.draft_problems] == [("3", "weight")]
-    table = slot.base_table.copy()
-    table.loc[table["id"] == "3", "weight"] = "2"
-    assert slot.apply_edits(table) == []
-    assert slot.product.n == 4 and slot.product.name == "mini" and slot.source.startswith("edited")
-
-
-def test_edits_are_validated_and_an_invalid_edit_keeps_the_valid_product():
-    slot = ProductSlot()
-    slot.open(METER, "electric_meter", "case study")
-    meter = slot.product
-    assert slot.apply_edits(slot.base_table.copy()) == [] and slot.product is meter and slot.data == METER
-    bad = slot.base_table.copy()
-    bad.loc[4, "liaison_property"] = "7"
-    bad.loc[6, "origin"] = "1"
-    problems = slot.apply_edits(bad)
-    assert {(p.id, p.column) for p in problems} == {("5", "liaison_property"), ("12", "origin")}
-    assert slot.product is meter and slot.data == METER
-    good = slot.base_table.copy()
-    good.loc[0, "name"] = "bus bars"
-    assert slot.apply_edits(good) == []
-    assert slot.product.components[0].name == "bus bars" and slot.data != METER
-    assert slot.apply_edits(slot.base_table.copy()) == [] and slot.data == METER   # undone: the file's bytes
-
-
-def test_field_docs_become_help_texts():
-    assert "thesis plots 300" in field_doc(TrainingSettings, "episodes")
-    assert "acceptable, medium or high" in field_doc(CellSettings, "skill")
-    assert field_doc(CellSettings, "no_such_field") == ""
-
-
-def test_settings_from_the_default_inputs_are_the_documented_defaults():
-    cell, training = settings_from_inputs(default_inputs())
-    assert cell == CellSettings() and training == TrainingSettings()
-    with pytest.raises(ValueError, match="cannot all be 0"):
-        settings_from_inputs(dict(default_inputs(), economic=0, social=0, environmental=0))
-
-
-def test_training_caption_says_which_agents_made_the_plan():
-    from hrc_core.app_state import training_caption
-    tr = {"episode_rewards": [1.0] * 30, "wall_seconds": 2.04, "kept_episode": 12}
-    line = training_caption("meter", tr, run_id=4)
-    assert line.startswith("meter: trained for 30 episodes in 2.0 s")
-    assert "after episode 12" in line and "run #4" in line
-    assert "untrained" in training_caption("meter", {**tr, "kept_episode": 0})
-    plain = training_caption("meter", {**tr, "kept_episode": None}, stopped=True)
-    assert "episode 12" not in plain and "untrained" not in plain and "trained so far" in plain
-    assert "best agents so far" in training_caption("meter", tr, stopped=True)
-    assert training_caption("meter", None) == "meter: trained for 0 episodes in 0.0 s."
-
-
-def test_kpi_cards_and_table():
-    cards = kpi_cards({"makespan": 40.0, "quality": 200.0}, {"makespan": 50.0, "quality": 190.0})
-    assert [(c.label, c.value, c.delta, c.delta_color) for c in cards] == [
-        ("Makespan", "40", "-10", "inverse"), ("Quality", "200", "+10", "normal")]
-    t = kpi_table({"a": {"makespan": 1.5}, "b": {"makespan": 2}})
-    assert list(t.columns) == ["KPI", "better", "a", "b"] and t.iloc[0].tolist() == ["Makespan", "lower", "1.5", "2"]
-
-
-def test_job_trains_in_a_thread_and_builds_every_plan():
-    product = load_product(METER)
-    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=8), exact_seconds=0).start()
-    assert job.join(60)
-    snap = job.snapshot()
-    assert snap.phase == "done" and snap.episode == 8 and len(snap.rewards_total) == 8
-    out = job.outcome
-    assert validate_plan(out.plan, product) == [] and validate_plan(out.copilot_plan, product) == []
-    assert set(out.kpis_by_plan()) >= {LEARNED, COPILOT}
-    assert {a.decided_by for a in out.copilot_plan.attempts} == {"fuzzy"}
-    assert not out.stopped and out.agents
-
-
-def test_job_stops_when_asked():
-    product = load_product(METER)
-    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=100_000), exact_seconds=0).start()
-    deadline = time.time() + 30
-    while job.snapshot().episode < 3 and time.time() < deadline:
-        time.sleep(0.02)
-    job.stop()
-    assert job.join(60)
-    assert job.outcome.stopped and job.snapshot().episode < 100_000
-    assert validate_plan(job.outcome.plan, product) == []
-
-
-def test_job_reports_a_failure_as_a_message():
-    product = load_product(METER)
-    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=3), exact_seconds=0)
-    job.product_data = None            # storing would fail later; break training itself instead:
-    job.cell_settings = "not settings"
-    job.start().join(30)
-    assert job.snapshot().phase == "failed" and job.error and job.outcome is None
-
-
-def test_exact_optimum_is_skipped_where_it_does_not_apply():
-    cell = Cell(load_product(METER), CellSettings(failures=True))
-    assert exact_optimum(cell, 5).status == "skipped"
-    assert exact_optimum(Cell(load_product(METER)), 0).status == "skipped"
-    res = exact_optimum(Cell(load_product(METER)), 5)
-    assert res.status != "error", res.message          # the solver's own status
-    assert res.plan is not None and validate_plan(res.plan, load_product(METER)) == []
+pytestmark = pytest.mark.usefixtures("database")   # each test its own run history (conftest)
 
 
 # ================================================================ the pages under AppTest

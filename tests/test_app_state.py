@@ -1,0 +1,189 @@
+"""hrc_core.app_state without Streamlit: the product slot, tables, inputs, help texts, KPIs, runs reopened."""
+from __future__ import annotations
+
+import pytest
+
+from conftest import DATA, csv_bytes, mini_rows, set_cell
+from hrc_core.app_state import (CASE_STUDIES, COLUMN_HELP, ProductSlot, csv_from_table, default_inputs, field_doc,
+                                kpi_cards, kpi_table, problem_rows, reopen_run, run_rows, settings_from_inputs,
+                                table_from_csv, weights_from_inputs)
+from hrc_core.errors import Problem
+from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM
+from hrc_core.product import MAX_BYTES, load_product
+from hrc_core.settings import CellSettings
+from hrc_core.training import TrainingSettings
+
+METER = (DATA / "electric_meter.csv").read_bytes()
+DISK = (DATA / "hard_disk_drive.csv").read_bytes()
+
+
+def test_table_round_trip_keeps_the_file():
+    table = table_from_csv(METER)
+    assert table.shape == (35, 18) and table.loc[0, "id"] == "1"
+    assert all(str(t) == "string" for t in table.dtypes)
+    again = load_product(csv_from_table(table))
+    assert again.ids == load_product(METER).ids
+
+
+@pytest.mark.parametrize("data, words", [
+    (b"\xff\xfe\x00\x01", "binary"),
+    ("id,name\n1,caf\xe9\n".encode("latin-1"), "UTF-8"),
+    (b"x" * (MAX_BYTES + 1), "limit"),
+])
+def test_table_refuses_unreadable_files(data, words):
+    from hrc_core.product import ProductError
+    with pytest.raises(ProductError, match=words):
+        table_from_csv(data)
+
+
+def test_a_refused_upload_leaves_the_product_as_it_was():
+    slot = ProductSlot()
+    assert slot.open(METER, "electric_meter", "case study") == []
+    before = (slot.product, slot.data, slot.base_table, slot.editor_version)
+    rows = set_cell(mini_rows(), "3", "weight", "heavy")
+    problems = slot.upload(csv_bytes(rows), "mini.csv", key="f1")
+    assert [(p.id, p.column) for p in problems] == [("3", "weight")]
+    assert (slot.product, slot.data, slot.base_table, slot.editor_version) == before
+    assert slot.upload(csv_bytes(rows), "mini.csv", key="f1") == problems   # a rerun does not redo it
+    assert slot.upload(b"\x89PNG\r\n", "photo.png", key="f2")[0].message.startswith("'photo.png' is not a .csv")
+    assert slot.product is before[0]
+    assert slot.upload(DISK, "disk.csv", key="f3") == [] and slot.product.n == 15
+    assert slot.editor_version == before[3] + 1 and slot.upload_problems == []
+
+
+def test_a_refused_upload_can_be_fixed_in_the_editor():
+    slot = ProductSlot()
+    slot.open(METER, "electric_meter", "case study")
+    meter = slot.product
+    rows = set_cell(mini_rows(), "3", "weight", "heavy")
+    slot.upload(csv_bytes(rows), "mini.csv", key="f1")
+    assert slot.edit_refused_upload()
+    assert slot.product is meter                                  # still the valid one
+    assert [(p.id, p.column) for p in slot.draft_problems] == [("3", "weight")]
+    table = slot.base_table.copy()
+    table.loc[table["id"] == "3", "weight"] = "2"
+    assert slot.apply_edits(table) == []
+    assert slot.product.n == 4 and slot.product.name == "mini" and slot.source.startswith("edited")
+
+
+def test_edits_are_validated_and_an_invalid_edit_keeps_the_valid_product():
+    slot = ProductSlot()
+    slot.open(METER, "electric_meter", "case study")
+    meter = slot.product
+    assert slot.apply_edits(slot.base_table.copy()) == [] and slot.product is meter and slot.data == METER
+    bad = slot.base_table.copy()
+    bad.loc[4, "liaison_property"] = "7"
+    bad.loc[6, "origin"] = "1"
+    problems = slot.apply_edits(bad)
+    assert {(p.id, p.column) for p in problems} == {("5", "liaison_property"), ("12", "origin")}
+    assert slot.product is meter and slot.data == METER
+    good = slot.base_table.copy()
+    good.loc[0, "name"] = "bus bars"
+    assert slot.apply_edits(good) == []
+    assert slot.product.components[0].name == "bus bars" and slot.data != METER
+    assert slot.apply_edits(slot.base_table.copy()) == [] and slot.data == METER   # undone: the file's bytes
+
+
+def test_field_docs_become_help_texts():
+    assert "thesis plots 300" in field_doc(TrainingSettings, "episodes")
+    assert "acceptable, medium or high" in field_doc(CellSettings, "skill")
+    assert field_doc(CellSettings, "no_such_field") == ""
+
+
+def test_settings_from_the_default_inputs_are_the_documented_defaults():
+    cell, training = settings_from_inputs(default_inputs())
+    assert cell == CellSettings() and training == TrainingSettings()
+    with pytest.raises(ValueError, match="cannot all be 0"):
+        settings_from_inputs(dict(default_inputs(), economic=0, social=0, environmental=0))
+
+
+def test_training_caption_says_which_agents_made_the_plan():
+    from hrc_core.app_state import training_caption
+    tr = {"episode_rewards": [1.0] * 30, "wall_seconds": 2.04, "kept_episode": 12}
+    line = training_caption("meter", tr, run_id=4)
+    assert line.startswith("meter: trained for 30 episodes in 2.0 s")
+    assert "after episode 12" in line and "run #4" in line
+    assert "untrained" in training_caption("meter", {**tr, "kept_episode": 0})
+    plain = training_caption("meter", {**tr, "kept_episode": None}, stopped=True)
+    assert "episode 12" not in plain and "untrained" not in plain and "trained so far" in plain
+    assert "best agents so far" in training_caption("meter", tr, stopped=True)
+    assert training_caption("meter", None) == "meter: trained for 0 episodes in 0.0 s."
+
+
+def test_kpi_cards_and_table():
+    cards = kpi_cards({"makespan": 40.0, "quality": 200.0}, {"makespan": 50.0, "quality": 190.0})
+    assert [(c.label, c.value, c.delta, c.delta_color) for c in cards] == [
+        ("Makespan", "40", "-10", "inverse"), ("Quality", "200", "+10", "normal")]
+    t = kpi_table({"a": {"makespan": 1.5}, "b": {"makespan": 2}})
+    assert list(t.columns) == ["KPI", "better", "a", "b"] and t.iloc[0].tolist() == ["Makespan", "lower", "1.5", "2"]
+
+
+def test_problem_rows_name_the_row_and_the_column_or_say_whole():
+    rows = problem_rows([Problem("3", "weight", "not a number"), Problem("", "", "the file is empty")])
+    assert rows == [{"row (id)": "3", "column": "weight", "problem": "not a number"},
+                    {"row (id)": "(whole file)", "column": "(whole row)", "problem": "the file is empty"}]
+
+
+def test_every_case_study_opens_and_every_template_column_has_help():
+    for label in CASE_STUDIES:
+        slot = ProductSlot()
+        assert slot.open_case_study(label) == [], label
+        assert slot.product is not None and slot.source == f"case study: {label}"
+    template = table_from_csv((DATA / "template.csv").read_bytes())
+    assert set(template.columns) <= set(COLUMN_HELP)
+
+
+def test_set_cells_changes_only_those_cells_and_refuses_unknown_ids_and_columns():
+    slot = ProductSlot()
+    slot.open(METER, "electric_meter", "case study")
+    before = table_from_csv(slot.data)
+    assert slot.set_cells("ergonomic_risk", {"1": "High", "2": "Low"}, "ergonomics") == []
+    after = table_from_csv(slot.data)
+    changed = {(r, c) for c in before.columns for r in before.index if before.loc[r, c] != after.loc[r, c]}
+    assert changed <= {(0, "ergonomic_risk"), (1, "ergonomic_risk")}
+    assert after.loc[0, "ergonomic_risk"] == "High" and slot.source == "ergonomics"
+    product = slot.product
+    problems = slot.set_cells("ergonomic_risk", {"999": "Low"}, "x") + slot.set_cells("no_column", {"1": "x"}, "x")
+    assert [(p.id, p.column) for p in problems] == [("999", "id"), ("", "no_column")]
+    assert slot.product is product
+    assert ProductSlot().set_cells("ergonomic_risk", {"1": "Low"}, "x")[0].message == "there is no product to change"
+
+
+def test_weights_from_inputs():
+    w = weights_from_inputs(dict(default_inputs(), economic=80, social=20, environmental=0))
+    assert (w.economic, w.social, w.environmental) == (80.0, 20.0, 0.0)
+
+
+class _Record:   # the fields of store.RunRecord that reopen_run reads
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+
+def test_reopen_run_rebuilds_the_product_the_plan_and_the_compared_kpis():
+    from hrc_core import Cell, episode_plan, make_policy
+    product = load_product(METER)
+    cell = Cell(product)
+    plan = episode_plan(cell.run(make_policy("greedy", cell)), {"policy": "greedy"})
+    record = _Record(id=7, product_csv=METER, product_name="electric_meter", plan_json=plan.to_json(),
+                     comparisons={"copilot": {"makespan": 1.0}, "exact": {"kpis": {"makespan": 0.5},
+                                                                          "message": "proven optimal"}},
+                     agents=b"a")
+    run = reopen_run(record)
+    assert run.label == "run #7" and run.product.ids == product.ids and run.plan.kpis == plan.kpis
+    assert run.kpis_by_plan == {LEARNED: plan.kpis, COPILOT: {"makespan": 1.0}, OPTIMUM: {"makespan": 0.5}}
+    assert run.exact_message == "proven optimal" and run.agents == b"a" and run.product_csv == METER
+    bare = reopen_run(_Record(**{**record.__dict__, "comparisons": None}), "mine")
+    assert bare.label == "mine" and bare.kpis_by_plan == {LEARNED: plan.kpis} and bare.exact_message == "not recorded"
+
+
+def test_run_rows_one_row_per_summary():
+    import datetime as dt
+    s = _Record(id=3, created_at=dt.datetime(2026, 1, 2, 3, 4, 5), product_name="meter", components=35,
+                weights={"economic": 50, "social": 40, "environmental": 10}, skill="medium", episodes=300,
+                kpis={"makespan": 40.0, "episode_reward": 12.345}, stopped=True)
+    table = run_rows([s])
+    assert table.iloc[0].to_dict() == {
+        "run": 3, "when (UTC)": "2026-01-02 03:04:05", "product": "meter", "components": 35,
+        "economic / social / environmental": "50 / 40 / 10", "skill": "medium", "episodes": 300,
+        "makespan": 40.0, "reward": 12.35, "stopped early": "yes"}
+    assert run_rows([]).empty

@@ -1,0 +1,102 @@
+"""hrc_core.jobs: the training thread, its progress, the plans beside the learned one, a finished run stored."""
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from conftest import DATA
+from hrc_core.cell import Cell
+from hrc_core.jobs import (COPILOT, LEARNED, OPTIMUM, ExactSummary, Progress, TrainingJob, exact_applies,
+                           exact_optimum, store_outcome)
+from hrc_core.plan import validate_plan
+from hrc_core.product import load_product
+from hrc_core.settings import CellSettings
+from hrc_core.store import RunStore
+from hrc_core.training import TrainingSettings
+
+METER = (DATA / "electric_meter.csv").read_bytes()
+
+pytestmark = pytest.mark.usefixtures("database")
+
+
+def test_job_trains_in_a_thread_and_builds_every_plan():
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=8), exact_seconds=0).start()
+    assert job.join(60)
+    snap = job.snapshot()
+    assert snap.phase == "done" and snap.episode == 8 and len(snap.rewards_total) == 8
+    out = job.outcome
+    assert validate_plan(out.plan, product) == [] and validate_plan(out.copilot_plan, product) == []
+    assert set(out.kpis_by_plan()) >= {LEARNED, COPILOT}
+    assert {a.decided_by for a in out.copilot_plan.attempts} == {"fuzzy"}
+    assert not out.stopped and out.agents
+
+
+def test_job_stops_when_asked():
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=100_000), exact_seconds=0).start()
+    deadline = time.time() + 30
+    while job.snapshot().episode < 3 and time.time() < deadline:
+        time.sleep(0.02)
+    job.stop()
+    assert job.join(60)
+    assert job.outcome.stopped and job.snapshot().episode < 100_000
+    assert validate_plan(job.outcome.plan, product) == []
+
+
+def test_job_reports_a_failure_as_a_message():
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=3), exact_seconds=0)
+    job.product_data = None            # storing would fail later; break training itself instead:
+    job.cell_settings = "not settings"
+    job.start().join(30)
+    assert job.snapshot().phase == "failed" and job.error and job.outcome is None
+
+
+def test_exact_optimum_is_skipped_where_it_does_not_apply():
+    cell = Cell(load_product(METER), CellSettings(failures=True))
+    assert exact_optimum(cell, 5).status == "skipped"
+    assert exact_optimum(Cell(load_product(METER)), 0).status == "skipped"
+    res = exact_optimum(Cell(load_product(METER)), 5)
+    assert res.status != "error", res.message          # the solver's own status
+    assert res.plan is not None and validate_plan(res.plan, load_product(METER)) == []
+
+
+def test_exact_applies_only_to_the_deterministic_crisp_cell():
+    assert exact_applies(CellSettings())
+    for changed in (dict(outcome_model="fuzzy"), dict(variable_times=True), dict(failures=True)):
+        assert not exact_applies(CellSettings(**changed)), changed
+
+
+def _progress(**kw) -> Progress:
+    base = dict(phase="training", episode=3, episodes=12, elapsed=1.25, seconds_left=75.0, rewards_human=[],
+                rewards_cobot=[], rewards_total=[], stop_requested=False)
+    return Progress(**{**base, **kw})
+
+
+def test_progress_says_where_the_run_is():
+    assert _progress().fraction == 0.25 and _progress(episodes=0).fraction == 0.0
+    assert _progress().text() == "Episode 3 of 12, about 1 min 15 s left; 1.2 s elapsed"
+    assert _progress(seconds_left=None, stop_requested=True).text() == (
+        "Episode 3 of 12; 1.2 s elapsed (stopping after this episode)")
+    assert _progress(phase="planning").text().startswith("Training done (3 episodes)")
+    assert _progress(phase="saving").text() == "Saving the run; 1.2 s elapsed"
+    assert _progress(phase="failed", error="boom").text() == "The run failed: boom"
+    assert _progress(phase="done").text() == "Done: 3 episodes in 1.2 s"
+
+
+def test_a_finished_run_is_stored_with_what_it_was_compared_with(database):
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=3), exact_seconds=0).start()
+    assert job.join(60) and job.snapshot().phase == "done"
+    out = job.outcome
+    assert out.exact.status == "skipped" and set(out.kpis_by_plan()) == {LEARNED, COPILOT}
+    store = RunStore(database)
+    run_id = store_outcome(store, out)
+    record = store.get_run(run_id)
+    assert record.product_csv == METER and record.kpis == out.plan.kpis and record.agents == out.agents
+    assert record.comparisons["copilot"] == out.copilot_plan.kpis
+    assert record.comparisons["exact"] == {"status": "skipped", "message": out.exact.message, "kpis": None,
+                                           "bound": None}
+    assert OPTIMUM not in out.kpis_by_plan() and ExactSummary("x", "y").plan is None
