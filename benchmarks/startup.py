@@ -10,7 +10,8 @@ process's peak resident memory (from ``os.wait4``). Measured, in the same run:
 - ``python -c "import hrc_core.product"``;
 - a page's first load: a fresh process imports Streamlit's AppTest (not
   timed: a running server has Streamlit loaded), then runs the page once;
-  the figure is that run. Pages: the start page and the five others.
+  the figure is that run. Pages: the start page, Product, Plan, History,
+  Ergonomics (the Live cell page imports the same services as the others).
 
 Each is run on this tree and on the tree of ``--baseline-rev`` (the commit
 before issue 15's lazy imports, taken out with ``git archive`` into a
@@ -37,8 +38,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("torch", "ortools", "plotly", "skfuzzy")
 PRODUCT = "data/electric_meter.csv"
-PAGES = ("app.py", "pages/1_Product.py", "pages/2_Plan.py", "pages/3_History.py", "pages/4_Live_cell.py",
-         "pages/5_Ergonomics.py")
+PAGES = ("app.py", "pages/1_Product.py", "pages/2_Plan.py", "pages/3_History.py", "pages/5_Ergonomics.py")
 
 # Run in the child: report which heavy modules were loaded, as JSON on the last line of stdout.
 _REPORT = ("import json, sys; print(json.dumps({'heavy': [m for m in %r if m in sys.modules]}))" % (HEAVY,))
