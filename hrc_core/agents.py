@@ -16,13 +16,9 @@ A next state with no allowed action counts as terminal.
 
 How it runs. The networks are small (140 inputs, two layers of eight, 35
 outputs in the thesis), so a step costs far more in framework overhead than
-in arithmetic. Measured with ``benchmarks/agents_speed.py`` on the project's
-2-core CPU machine: the plain torch loop (one forward pass and one Adam step
-per decision) costs 0.75 to 0.95 ms per decision; the same algorithm done
-carefully in torch (inference_mode, preallocated memory, fused Adam, one
-thread) still 0.55 to 0.65 ms, nearly all of it the autograd update. Written
-with numpy, a whole decision (act, remember, update) costs 0.10 to 0.12 ms
-with (8, 8) and 0.14 to 0.19 ms with (32, 32). So the hot path (acting,
+in arithmetic: ``benchmarks/agents_speed.py`` times a plain torch loop, the
+same algorithm done carefully in torch, and this agent (figures in
+``docs/training.md``, "Speed"). So the hot path (acting,
 sampling, the gradient, Adam) runs on the agent's own float32 numpy arrays;
 the backward pass is checked against torch autograd and the Adam step against
 ``torch.optim.Adam`` in ``tests/test_agents.py``. Torch is the exchange
@@ -95,21 +91,17 @@ class DQNConfig:
 
     ``(8, 8)`` is the thesis's "two layers of eight", and it stays the
     default: on the synthetic masked task of ``benchmarks/agents_speed.py
-    --quality`` (lr 3e-3, 32 paired runs) (16, 16) and (32, 32) plan no better
-    after 300 episodes (shortfall per decision +0.01 and -0.01 against (8, 8),
-    standard error 0.03); (32, 32) learns a little faster in the first 100
-    (-0.04 +- 0.03) at about 1.5x the cost per decision. Whether wider nets
-    plan better on real products is for the training benchmark to show."""
+    --quality`` wider layers plan no better after 300 episodes (figures in
+    ``docs/training.md``)."""
 
     gamma: float = 0.1
     """Discount factor in [0, 1] (thesis 0.1)."""
 
     lr: float = 3e-3
     """Adam learning rate. The thesis's alpha = 0.2 is a tabular rate, not an
-    optimiser's. On the quality benchmark 3e-3 beats Adam's usual 1e-3 with
-    (8, 8) (shortfall per decision 0.07 against 0.24 after 100 episodes, 0.00
-    against 0.07 after 300, 32 runs each; 1e-2 is no better). Adam's betas and
-    eps are torch's defaults."""
+    optimiser's. On the quality benchmark 3e-3 ends ahead of Adam's usual
+    1e-3 and of 1e-2 after 300 episodes with (8, 8) (figures in
+    ``docs/training.md``). Adam's betas and eps are torch's defaults."""
 
     batch_size: int = 50
     """Transitions per gradient step, drawn without replacement (thesis 50)."""
@@ -124,10 +116,8 @@ class DQNConfig:
     train_every: int = 1
     """One gradient update every this many transitions stored, once
     ``learning_starts`` is reached. 1 is the thesis's one update per decision.
-    It costs about 0.1 ms per decision here, and on the quality benchmark 2
-    and 4 learn worse (shortfall per decision after 300 episodes 0.04, 0.10,
-    0.12 for 1, 2, 4; after 100, 4 gives 0.21 against 0.09), so speed is not
-    bought with learning."""
+    On the quality benchmark 2 and 4 learn worse, so speed is not bought with
+    learning (figures in ``docs/training.md``)."""
 
     learning_starts: int = 50
     """Transitions stored before the first update; at least ``batch_size``
@@ -142,7 +132,7 @@ class DQNConfig:
     """Clip the gradient to this global L2 norm before the Adam step
     (as ``torch.nn.utils.clip_grad_norm_``); ``None`` for no clipping. A
     guard against a rare large step: with the Huber loss it did not bind in
-    the quality benchmark, and it costs about 2 us."""
+    the quality benchmark."""
     zero_output: bool = False
     """Start the output layer at zero, so that the network's Q-values start at 0
     everywhere. With an action prior (see :meth:`DQNAgent.act`) the agent then
