@@ -26,7 +26,8 @@ from .errors import Problem
 from .jobs import COPILOT, LEARNED, OPTIMUM
 from .plan import Plan
 from .plots import KPI_BETTER, KPI_LABELS
-from .product import MAX_BYTES, Product, ProductError, parse_product
+from .csvio import CsvError, read_table
+from .product import MAX_BYTES, MAX_COLUMNS, MAX_ROWS, Product, ProductError, parse_product
 from .rewards import PillarWeights
 from .settings import CellSettings
 from .training import TrainingSettings
@@ -71,24 +72,13 @@ def table_from_csv(data: bytes) -> pd.DataFrame:
     Text cells keep the file's exact values, so a bad value stays visible in
     the editor and validation names it.
     """
-    if len(data) > MAX_BYTES:
-        raise ProductError(Problem("", "", f"the file is {len(data):,} bytes; the limit is {MAX_BYTES:,} bytes"))
-    if b"\x00" in data:
-        raise ProductError(Problem("", "", "this is not a CSV file (it contains binary data)"))
     try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise ProductError(Problem("", "", "the file is not UTF-8 text; save it as 'CSV UTF-8'")) from None
-    try:
-        rows = [r for r in csv.reader(io.StringIO(text, newline="")) if any(c.strip() for c in r)]
-    except csv.Error as exc:
-        raise ProductError(Problem("", "", f"this is not a readable CSV file: {exc}")) from None
-    if not rows:
-        raise ProductError(Problem("", "", "the file is empty"))
-    header = [h.strip() for h in rows[0]]
+        header, body = read_table(data, max_bytes=MAX_BYTES, max_rows=MAX_ROWS, max_columns=MAX_COLUMNS)
+    except CsvError as exc:
+        raise ProductError(exc.problems) from None
     if len(set(header)) != len(header) or any(not h for h in header):
         raise ProductError(Problem("", "", "the header has empty or repeated column names"))
-    body = [(r + [""] * len(header))[: len(header)] for r in rows[1:]]
+    body = [(r + [""] * len(header))[: len(header)] for r in body]
     return pd.DataFrame(body, columns=header, dtype="string").fillna("")
 
 

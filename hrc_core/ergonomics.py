@@ -18,8 +18,8 @@ Angles come either from an angles CSV (:func:`read_angles_csv`) or from
 keypoints seen by three cameras (:func:`read_keypoints_csv`,
 :func:`angles_from_keypoints`, eq. 6.1).
 
-Pure functions: no Streamlit, no files, no network. The only project import is
-:mod:`hrc_core.errors`.
+Pure functions: no Streamlit, no files, no network. The only project imports are
+:mod:`hrc_core.errors` and :mod:`hrc_core.csvio` (reading and writing CSV).
 """
 from __future__ import annotations
 
@@ -37,6 +37,7 @@ import numpy as np
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
+from hrc_core.csvio import CsvError, read_table, safe_cell
 from hrc_core.errors import InputError, Problem
 
 # --------------------------------------------------------------------------
@@ -64,6 +65,7 @@ ANGLES_MAX_ROWS = 5_000           # tasks (a product has tens); 5,000 assess in 
 KEYPOINTS_MAX_BYTES = 33_554_432  # 32 MiB: about 80,000 frames of 3-D points
 KEYPOINTS_MAX_ROWS = 100_000      # frames: 55 min of video at 30 fps; read in ~8 s
 MAX_TASK_NAME = 200               # characters
+MAX_COLUMNS = 1_000               # columns of either file (a keypoints file has about 60)
 _EPS = 1e-9
 
 
@@ -535,14 +537,6 @@ def task_levels(result: Assessment) -> dict[str, Level]:
 # Writing CSV (spreadsheet-safe)
 # --------------------------------------------------------------------------
 
-_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
-
-
-def safe_cell(text: str) -> str:
-    """A text cell a spreadsheet will not run: a leading = + - @ gets a quote."""
-    return "'" + text if text.startswith(_FORMULA_START) else text
-
-
 def _csv_text(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
@@ -616,45 +610,20 @@ def _table(data: bytes | str, max_bytes: int, max_rows: int, title: str
     """
     if isinstance(data, str):
         data = data.encode("utf-8")
-    data = bytes(data)
-
-    def fail(message: str) -> ErgonomicsError:
-        return ErgonomicsError([Problem("", "", message)], title)
-
-    if len(data) > max_bytes:
-        raise fail(f"the file is {len(data):,} bytes, more than the limit of {max_bytes:,} bytes")
-    if b"\x00" in data:
-        raise fail("not a CSV file: it holds NUL bytes (binary data?)")
     try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise fail(f"the file is not UTF-8 text (bad byte at offset {exc.start})") from None
-    if not text.strip():
-        raise fail("the file is empty")
-    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
-    header: list[str] | None = None
+        header, body = read_table(data, max_bytes=max_bytes, max_rows=max_rows, max_columns=MAX_COLUMNS,
+                                  strict=True)
+    except CsvError as exc:
+        raise ErgonomicsError(exc.problems, title) from None
     records: list[tuple[int, dict[str, str]]] = []
     problems: list[Problem] = []
-    try:
-        for fields in reader:
-            if not any(f.strip() for f in fields):
-                continue
-            if header is None:
-                header = [f.strip() for f in fields]
-                continue
-            n = len(records) + 1
-            if n > max_rows:
-                raise fail(f"more than {max_rows:,} rows, the limit")
-            if len(fields) != len(header):
-                problems.append(Problem(f"row {n}", "",
-                                        f"{len(fields)} values, but the header has {len(header)} columns"))
-                records.append((n, {}))
-                continue
-            records.append((n, {h: f.strip() for h, f in zip(header, fields)}))
-    except csv.Error as exc:
-        raise fail(f"not a CSV file: {exc} (line {reader.line_num})") from None
-    if header is None:
-        raise fail("the file is empty")
+    for n, fields in enumerate(body, start=1):
+        if len(fields) != len(header):
+            problems.append(Problem(f"row {n}", "",
+                                    f"{len(fields)} values, but the header has {len(header)} columns"))
+            records.append((n, {}))
+            continue
+        records.append((n, {h: f.strip() for h, f in zip(header, fields)}))
     seen: set[str] = set()
     for name in header:
         if name in seen:

@@ -10,6 +10,7 @@ import math
 from dataclasses import asdict, dataclass, field
 
 from .cell import COBOT, HUMAN, OPERATORS, Attempt, Cell, Episode
+from .csvio import safe_cell
 from .errors import InputError, Problem
 from .product import Product
 from .settings import CellSettings
@@ -150,12 +151,6 @@ class Plan:
                         _num(a.end), _num(a.duration), a.completed, a.outcome, _num(a.quality),
                         _num(a.reward), a.tool_change, a.decided_by])
         return buf.getvalue()
-
-
-def safe_cell(text: str) -> str:
-    """Neutralise a text cell that a spreadsheet would run as a formula."""
-    s = str(text)
-    return "'" + s if s[:1] in ("=", "+", "-", "@", "\t", "\r") else s
 
 
 def _num(v: float) -> str:

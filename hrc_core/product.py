@@ -13,11 +13,13 @@ import csv
 import hashlib
 import io
 import math
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import networkx as nx
 
+from .csvio import CsvError, iter_rows, read_file, read_table, safe_cell
 from .errors import InputError, Problem
 
 # ---------------------------------------------------------------- limits
@@ -27,6 +29,14 @@ MAX_ROWS = 2_000
 """Most components a product may have."""
 MAX_ID_LENGTH = 64
 """Longest id or tool label accepted."""
+MAX_COLUMNS = 256
+"""Most columns a product file may have (the 20 of SPEC §1 and extra ones)."""
+MAX_FEATURE = 1_000_000.0
+"""Largest feature or feasibility value accepted (the shipped products stay below 20)."""
+MAX_TIME = 86_400.0
+"""Longest nominal task time accepted, in seconds (one day)."""
+MAX_PROBLEMS = 1_000
+"""At most this many problems are listed for one file; the rest are counted."""
 
 # ---------------------------------------------------------------- columns
 NUMBER_COLUMNS = ("strength", "weight", "size", "positioning", "accessibility",
@@ -327,12 +337,9 @@ def load_product(source, name: str | None = None) -> Product:
         path = Path(source)
         name = name or path.stem
         try:
-            size = path.stat().st_size
-        except OSError as exc:
-            raise ProductError(Problem("", "", f"cannot read {path.name}: {exc.strerror or exc}")) from None
-        if size > MAX_BYTES:
-            raise ProductError(Problem("", "", f"the file is {size:,} bytes; the limit is {MAX_BYTES:,} bytes"))
-        data = path.read_bytes()
+            data = read_file(path, MAX_BYTES)
+        except CsvError as exc:
+            raise ProductError(exc.problems) from None
     return parse_product(data, name)
 
 
@@ -376,11 +383,15 @@ def parse_product(data: bytes, name: str = "product") -> Product:
     has_pred_col = "predecessors" in header_set
     has_times = "human_time" in header_set and "cobot_time" in header_set
     extras = [h for h in header if h not in ALL_COLUMNS]
-    for row, rid in zip(rows, ids):
+    for k, (row, rid) in enumerate(zip(rows, ids), start=1):
+        if len(problems) >= MAX_PROBLEMS:
+            problems.append(Problem("", "", f"more than {MAX_PROBLEMS:,} problems: rows {k} to {len(rows)} "
+                                    "were not checked; fix these first"))
+            break
         p0 = len(problems)
         vals: dict = {}
         for col in NUMBER_COLUMNS:
-            vals[col] = _number(row[col], rid, col, problems, minimum=0.0)
+            vals[col] = _number(row[col], rid, col, problems, minimum=0.0, maximum=MAX_FEATURE)
         lp = vals["liaison_property"]
         if lp is not None and not (1.0 <= lp <= 2.0):
             problems.append(Problem(rid, "liaison_property", f"must be between 1 and 2, got {row['liaison_property'].strip()!r}"))
@@ -397,7 +408,8 @@ def parse_product(data: bytes, name: str = "product") -> Product:
                                 if has_pred_col else ())
         times = (None, None)
         if has_times:
-            times = tuple(_number(row[col], rid, col, problems, minimum=0.0, positive=True)
+            times = tuple(_number(row[col], rid, col, problems, minimum=0.0, positive=True, maximum=MAX_TIME,
+                                  unit=" s")
                           for col in ("human_time", "cobot_time"))
         if len(problems) == p0:
             comps.append(Component(
@@ -435,9 +447,7 @@ def parse_product(data: bytes, name: str = "product") -> Product:
         dag = nx.DiGraph()
         dag.add_nodes_from(c.id for c in comps)
         dag.add_edges_from((p, c.id) for c in comps for p in c.predecessors)
-        for cycle in list(nx.simple_cycles(dag))[:10]:
-            problems.append(Problem(cycle[0], "predecessors",
-                                    "precedence cycle: " + " -> ".join(cycle + [cycle[0]])))
+        problems.extend(cycle_problems(dag))
     if problems:
         raise ProductError(problems)
 
@@ -450,36 +460,51 @@ def parse_product(data: bytes, name: str = "product") -> Product:
     return product
 
 
+MAX_CYCLES_LISTED = 10
+"""Precedence cycles named for one file (one per group of components on cycles)."""
+
+
+def cycle_problems(dag: nx.DiGraph, limit: int = MAX_CYCLES_LISTED) -> list[Problem]:
+    """One precedence cycle per group of components that wait for each other, for the first ``limit`` groups.
+
+    Linear in the size of the graph: the groups are its strongly connected
+    components with more than one member (a self-reference is refused
+    earlier), and one cycle of each is found by a depth-first search; cycles
+    are never enumerated (their number can grow exponentially).
+    """
+    groups = [g for g in nx.strongly_connected_components(dag) if len(g) > 1]
+    order = {node: k for k, node in enumerate(dag.nodes)}
+    groups.sort(key=lambda g: min(order[x] for x in g))
+    problems = []
+    for group in groups[:limit]:
+        start = min(group, key=order.__getitem__)
+        edges = nx.find_cycle(dag.subgraph(group), source=start)
+        cycle = [u for u, _ in edges]
+        shown = " -> ".join(cycle + [cycle[0]]) if len(cycle) <= 20 else (
+            " -> ".join(cycle[:20]) + f" -> ... ({len(cycle):,} components) -> {cycle[0]}")
+        more = f" ({len(group):,} components wait for each other here)" if len(group) > len(cycle) else ""
+        problems.append(Problem(cycle[0], "predecessors", "precedence cycle: " + shown + more))
+    if len(groups) > limit:
+        problems.append(Problem("", "predecessors", f"... and {len(groups) - limit:,} more groups of "
+                                "components on precedence cycles"))
+    return problems
+
+
 def _read_table(data: bytes) -> tuple[list[dict], list[str]]:
-    if len(data) > MAX_BYTES:
-        raise ProductError(Problem("", "", f"the file is {len(data):,} bytes; the limit is {MAX_BYTES:,} bytes"))
-    if not data.strip():
-        raise ProductError(Problem("", "", "the file is empty: expected a CSV with a header row and one row per component"))
-    if b"\x00" in data:
-        raise ProductError(Problem("", "", "this is not a CSV file (it contains binary data)"))
     try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise ProductError(Problem("", "", f"the file is not UTF-8 text (bad byte at line {line}); "
-                                   "save it as 'CSV UTF-8'")) from None
-    try:
-        table = list(csv.reader(io.StringIO(text, newline="")))
-    except csv.Error as exc:
-        raise ProductError(Problem("", "", f"this is not a readable CSV file: {exc}")) from None
-    table = [r for r in table if any(cell.strip() for cell in r)]
-    header = [h.strip() for h in table[0]]
+        header, body = read_table(data, max_bytes=MAX_BYTES, max_rows=MAX_ROWS, max_columns=MAX_COLUMNS,
+                                  empty_hint=": expected a CSV with a header row and one row per component")
+    except CsvError as exc:
+        raise ProductError(exc.problems) from None
     if len(header) < 2:
         raise ProductError(Problem("", "", "this does not look like a CSV file: the first line has no "
                                    "comma-separated column names"))
-    dupes = sorted({h for h in header if header.count(h) > 1})
+    counts = Counter(header)
+    dupes = sorted(h for h, k in counts.items() if k > 1)
     if dupes:
         raise ProductError([Problem("", h, "the column appears more than once") for h in dupes])
-    body = table[1:]
     if not body:
         raise ProductError(Problem("", "", "the file has a header but no component rows"))
-    if len(body) > MAX_ROWS:
-        raise ProductError(Problem("", "", f"the file has {len(body):,} component rows; the limit is {MAX_ROWS:,}"))
     rows, problems = [], []
     for k, r in enumerate(body, start=1):
         if len(r) != len(header):
@@ -494,7 +519,7 @@ def _read_table(data: bytes) -> tuple[list[dict], list[str]]:
 
 
 def _number(text: str, rid: str, col: str, problems: list, minimum: float | None = None,
-            positive: bool = False) -> float | None:
+            positive: bool = False, maximum: float | None = None, unit: str = "") -> float | None:
     s = text.strip()
     if not s:
         problems.append(Problem(rid, col, "the value is empty; a number is needed"))
@@ -513,7 +538,15 @@ def _number(text: str, rid: str, col: str, problems: list, minimum: float | None
     if minimum is not None and v < minimum:
         problems.append(Problem(rid, col, f"must not be negative, got {s}"))
         return None
+    if maximum is not None and v > maximum:
+        problems.append(Problem(rid, col, f"must be at most {maximum:,g}{unit}, got {_short(s)}"))
+        return None
     return v
+
+
+def _short(text: str, limit: int = 24) -> str:
+    """A value as quoted in a message: long ones cut."""
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text):,} characters)"
 
 
 def _binary(text: str, rid: str, col: str, problems: list) -> int | None:
@@ -540,18 +573,30 @@ def _ergonomic(text: str, rid: str, problems: list) -> float | None:
     return None
 
 
+MAX_UNKNOWN_LISTED = 5
+"""Unknown ids named per cell; the rest are counted."""
+
+
 def _id_list(text: str, rid: str, col: str, known: set, problems: list) -> tuple[str, ...]:
-    out = []
+    out: dict[str, None] = {}
+    unknown: dict[str, None] = {}
     for part in text.split(";"):
         ref = part.strip()
         if not ref:
             continue
         if ref not in known:
-            problems.append(Problem(rid, col, f"unknown id {ref!r}"))
+            unknown[ref] = None
         elif ref == rid:
-            problems.append(Problem(rid, col, "a component cannot refer to itself"))
-        elif ref not in out:
-            out.append(ref)
+            if rid not in out:
+                problems.append(Problem(rid, col, "a component cannot refer to itself"))
+            out[rid] = None
+        else:
+            out[ref] = None
+    named = list(unknown)[:MAX_UNKNOWN_LISTED]
+    problems.extend(Problem(rid, col, f"unknown id {_short(ref)!r}") for ref in named)
+    if len(unknown) > len(named):
+        problems.append(Problem(rid, col, f"... and {len(unknown) - len(named):,} more unknown ids"))
+    out.pop(rid, None)
     return tuple(out)
 
 
@@ -585,6 +630,45 @@ def product_csv(product: Product) -> str:
                 row.append(_fmt(getattr(c, col)))
         w.writerow(row)
     return buf.getvalue()
+
+
+ID_LIST_COLUMNS = ("connections", "predecessors")
+
+
+def spreadsheet_safe_csv(data: bytes) -> bytes:
+    """A product CSV's bytes made safe to open in a spreadsheet, for a download.
+
+    Every cell a spreadsheet would run as a formula gets a leading ``'``
+    (:func:`hrc_core.csvio.safe_cell`); in ``connections`` and
+    ``predecessors`` each id gets it the way its own ``id`` cell does, so the
+    file still reads back as the same graph. Bytes with no such cell are
+    returned unchanged (the same sha256).
+    """
+    text = bytes(data).decode("utf-8-sig")
+    rows = [fields for _, fields in iter_rows(text)]
+    if not rows:
+        return bytes(data)
+    header = [h.strip() for h in rows[0]]
+    lists = {k for k, h in enumerate(header) if h in ID_LIST_COLUMNS}
+    changed = False
+    out = []
+    for n, fields in enumerate(rows):
+        new = []
+        for k, cell in enumerate(fields):
+            if n and k in lists and ";" in cell:
+                parts = [part.strip() for part in cell.split(";")]
+                safe = ";".join(safe_cell(part) for part in parts)
+                value = safe if safe != ";".join(parts) else cell
+            else:
+                value = safe_cell(cell)
+            changed |= value != cell
+            new.append(value)
+        out.append(new)
+    if not changed:
+        return bytes(data)
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(out)
+    return buf.getvalue().encode("utf-8")
 
 
 def with_ergonomic_risks(product: Product, levels: dict[str, str]) -> tuple[Product, list[tuple[str, str, str]]]:

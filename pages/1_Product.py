@@ -4,7 +4,8 @@ import streamlit as st
 
 from hrc_core.app_state import CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, problem_rows
 from hrc_core.plots import product_graph_figure
-from hrc_core.product import CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds
+from hrc_core.product import (CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds,
+                              spreadsheet_safe_csv)
 
 st.set_page_config(page_title="Product · HRC planner", layout="wide")
 if "hrc" not in st.session_state:
@@ -65,7 +66,7 @@ with status:
                    f"({slot.source}).")
 
 d1, d2, _ = st.columns([1, 1, 2])
-d1.download_button("Download this table (CSV)", slot.draft_data, file_name=f"{p.name}.csv", mime="text/csv",
+d1.download_button("Download this table (CSV)", spreadsheet_safe_csv(slot.draft_data), file_name=f"{p.name}.csv", mime="text/csv",
                    key="download_table", on_click="ignore",
                    help="The table as it is in the editor, problems included.")
 d2.download_button("Download the template (CSV)", (DATA_DIR / "template.csv").read_bytes(),

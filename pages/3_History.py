@@ -4,6 +4,7 @@ import streamlit as st
 from hrc_core import plots
 from hrc_core.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows
 from hrc_core.errors import InputError
+from hrc_core.product import spreadsheet_safe_csv
 from hrc_core.report import html_report
 from hrc_core.store import open_store
 
@@ -74,7 +75,7 @@ if mode == "Open a run":
                            key="h_csv", on_click="ignore")
         d3.download_button("Report (HTML)", lambda: html_report(plan, product, run.kpis_by_plan),
                            f"{stem}-report.html", "text/html", key="h_report", on_click="ignore")
-        d4.download_button("Product (CSV)", run.product_csv, f"{stem}.csv", "text/csv", key="h_product",
+        d4.download_button("Product (CSV)", spreadsheet_safe_csv(run.product_csv), f"{stem}.csv", "text/csv", key="h_product",
                            on_click="ignore")
         if run.agents:
             d5.download_button("Trained agents", run.agents, f"{stem}-agents.pt", "application/octet-stream",

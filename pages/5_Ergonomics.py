@@ -6,7 +6,7 @@ from hrc_core import ergonomics as E
 from hrc_core.app_state import AppState, problem_rows
 from hrc_core.errors import Problem
 from hrc_core.plots import cumulative_verdict_figure, ergonomic_heatmap_figure
-from hrc_core.product import ProductError, with_ergonomic_risks
+from hrc_core.product import ProductError, spreadsheet_safe_csv, with_ergonomic_risks
 
 st.set_page_config(page_title="Ergonomics · HRC planner", layout="wide")
 if "hrc" not in st.session_state:
@@ -171,7 +171,7 @@ if slot.draft_problems:
     st.warning(f"The Product page's editor holds a table with {len(slot.draft_problems)} problem(s), not "
                f"yet valid. Applying starts the editor afresh from the valid product with the new risks; "
                f"download the unfinished table first to keep it.")
-    st.download_button("Download the unfinished table (CSV)", slot.draft_data, file_name=f"{p.name}-draft.csv",
+    st.download_button("Download the unfinished table (CSV)", spreadsheet_safe_csv(slot.draft_data), file_name=f"{p.name}-draft.csv",
                        mime="text/csv", key="erg_download_draft", on_click="ignore")
 if st.button(f"Apply {len(changes)} change(s) to {p.name}", key="erg_apply", type="primary",
              disabled=not changes, help="Only the ergonomic_risk of the components listed above changes."):
