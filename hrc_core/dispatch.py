@@ -14,6 +14,7 @@ restart resumes where it was.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .cell import COBOT, HUMAN, OPERATORS, Cell, Episode
@@ -30,6 +31,25 @@ DISPATCH_FORMAT = "hrc-dispatch/1"
 
 class DispatchError(ValueError):
     """A report or override that cannot be taken; nothing was changed."""
+
+
+MAX_SECONDS = 1e9
+"""Latest time a report or an override may give, in seconds from the start (about 31 years)."""
+
+
+def _seconds(time) -> float:
+    """A reported time as a float, or :class:`DispatchError` (nothing has changed yet)."""
+    if isinstance(time, bool):
+        raise DispatchError(f"time must be a number of seconds, got {time!r}")
+    try:
+        t = float(time)
+    except (TypeError, ValueError):
+        raise DispatchError(f"time must be a number of seconds, got {str(time)[:40]!r}") from None
+    if not math.isfinite(t):
+        raise DispatchError(f"time must be a finite number of seconds, got {t!r}")
+    if not 0 <= t <= MAX_SECONDS:
+        raise DispatchError(f"time must be between 0 and {MAX_SECONDS:,.0f} seconds, got {t:g}")
+    return t
 
 
 @dataclass(frozen=True)
@@ -106,7 +126,7 @@ class Dispatcher:
         if current is None or current.task != i:
             doing = self.cell.task_id(current.task) if current else "nothing"
             raise DispatchError(f"task {task} is not assigned to the {operator} (it is doing {doing})")
-        end = current.end if time is None else float(time)
+        end = current.end if time is None else _seconds(time)
         if not end >= current.start:
             raise DispatchError(f"time {time} is before the task started ({current.start:g})")
         completed = outcome == "done"
@@ -121,7 +141,7 @@ class Dispatcher:
         """A person chooses ``task`` for ``operator`` instead (recorded as ``decided_by: person``)."""
         op, i = self._check(operator, task)
         current = self.ep.current[op]
-        now = self.ep.time if time is None else float(time)
+        now = self.ep.time if time is None else _seconds(time)
         if current is not None and current.task == i:
             raise DispatchError(f"task {task} is already the {operator}'s")
         others_busy = self.ep.busy & ~((1 << current.task) if current else 0)

@@ -385,8 +385,8 @@ def parse_product(data: bytes, name: str = "product") -> Product:
     extras = [h for h in header if h not in ALL_COLUMNS]
     for k, (row, rid) in enumerate(zip(rows, ids), start=1):
         if len(problems) >= MAX_PROBLEMS:
-            problems.append(Problem("", "", f"more than {MAX_PROBLEMS:,} problems: rows {k} to {len(rows)} "
-                                    "were not checked; fix these first"))
+            problems.insert(0, Problem("", "", f"more than {MAX_PROBLEMS:,} problems: rows {k} to {len(rows)} "
+                                       "were not checked; fix these first"))
             break
         p0 = len(problems)
         vals: dict = {}
@@ -527,19 +527,20 @@ def _number(text: str, rid: str, col: str, problems: list, minimum: float | None
     try:
         v = float(s)
     except ValueError:
-        problems.append(Problem(rid, col, f"{s!r} is not a number"))
+        problems.append(Problem(rid, col, f"{_short(s)!r} is not a number"))
         return None
     if not math.isfinite(v):
-        problems.append(Problem(rid, col, f"{s!r} is not a finite number"))
+        bound = f" (at most {maximum:,.0f}{unit})" if maximum is not None else ""
+        problems.append(Problem(rid, col, f"{_short(s)!r} is not a finite number{bound}"))
         return None
     if positive and v <= 0:
-        problems.append(Problem(rid, col, f"must be greater than 0, got {s}"))
+        problems.append(Problem(rid, col, f"must be greater than 0, got {_short(s)}"))
         return None
     if minimum is not None and v < minimum:
-        problems.append(Problem(rid, col, f"must not be negative, got {s}"))
+        problems.append(Problem(rid, col, f"must not be negative, got {_short(s)}"))
         return None
     if maximum is not None and v > maximum:
-        problems.append(Problem(rid, col, f"must be at most {maximum:,g}{unit}, got {_short(s)}"))
+        problems.append(Problem(rid, col, f"must be at most {maximum:,.0f}{unit}, got {_short(s)}"))
         return None
     return v
 

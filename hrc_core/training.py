@@ -24,8 +24,10 @@ predicted.
 from __future__ import annotations
 
 import io
+import pickle
 import random
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Callable
 
@@ -356,23 +358,39 @@ class TrainedAgents:
 
     @classmethod
     def load(cls, source, product) -> "TrainedAgents":
-        """Load agents saved by :meth:`save`; refused clearly for another product."""
+        """Load agents saved by :meth:`save`; refused clearly for another product.
+
+        Only tensors, numbers, strings and plain containers are read
+        (``torch.load(weights_only=True)``): a file that holds any other Python
+        object is refused unread, since unpickling it could run code.
+        """
         from .settings import CellSettings
         try:
             if isinstance(source, (bytes, bytearray)):
                 source = io.BytesIO(source)
-            d = torch.load(source, weights_only=False, map_location="cpu")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")     # torch warns about pickle protocols of hand-made files
+                d = torch.load(source, weights_only=True, map_location="cpu")
+        except pickle.UnpicklingError:
+            raise AgentsError(Problem("", "", f"not a saved-agents file ({AGENTS_FORMAT}): it holds something other "
+                                      "than tensors, numbers and text, and was refused unread (loading Python "
+                                      "objects from a file could run code)")) from None
         except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
-            raise AgentsError(Problem("", "", f"not a saved-agents file: {exc}")) from None
+            raise AgentsError(Problem("", "", f"not a saved-agents file: {str(exc).splitlines()[0][:200]}")) from None
         if not isinstance(d, dict) or d.get("format") != AGENTS_FORMAT:
             raise AgentsError(Problem("", "format", f"not a saved-agents file (expected {AGENTS_FORMAT})"))
-        if d["product_sha256"] != product.sha256 or d["components"] != product.n:
+        if d.get("product_sha256") != product.sha256 or d.get("components") != product.n:
+            sha = str(d.get("product_sha256"))[:12]
             raise AgentsError(Problem("", "product", f"these agents were trained for another product "
-                                      f"({d['components']} components, sha256 {d['product_sha256'][:12]}...), "
+                                      f"({d.get('components')} components, sha256 {sha}...), "
                                       f"not {product.name} ({product.n} components, {product.sha256[:12]}...)"))
-        cell = Cell(product, CellSettings.from_dict(d["cell_settings"]))
-        settings = TrainingSettings.from_dict(d["training"])
-        return cls(cell, settings, DQNAgent.from_state_dict(d["human"]), DQNAgent.from_state_dict(d["cobot"]))
+        try:
+            cell = Cell(product, CellSettings.from_dict(d["cell_settings"]))
+            settings = TrainingSettings.from_dict(d["training"])
+            return cls(cell, settings, DQNAgent.from_state_dict(d["human"]), DQNAgent.from_state_dict(d["cobot"]))
+        except Exception as exc:  # noqa: BLE001 - a damaged or hand-made file is bad input
+            raise AgentsError(Problem("", "", f"the saved-agents file is damaged or incomplete: "
+                                      f"{type(exc).__name__}: {str(exc)[:200]}")) from None
 
 
 class AgentsError(InputError):

@@ -169,3 +169,30 @@ def test_the_spec_api_example(meter):
     st = d.state()
     assert set(st) >= {"done", "in_progress", "eligible", "log"}
     assert st["done"] == [first["human"]] and len(st["log"]) == 2
+
+
+@pytest.mark.parametrize("time", [float("nan"), float("inf"), float("-inf"), "abc", "nan", object(), [1],
+                                  True, 1e308, -1.0])
+@pytest.mark.parametrize("action", ["report", "override"])
+def test_times_that_are_not_finite_seconds_are_refused_and_change_nothing(meter, action, time):
+    """nan used to be stored and break the session for ever, inf broke to_json, "abc" raised ValueError."""
+    d = Dispatcher(meter)
+    a = d.start()
+    d.report("human", a["human"], "done", 3.0)
+    before = json.dumps(d.to_dict(), sort_keys=True)
+    if action == "report":
+        op = next(o for o, t in d.assignments().items() if t is not None)
+        call = lambda: d.report(op, d.assignments()[op], "done", time)          # noqa: E731
+    else:
+        from hrc_core.live import override_options
+        while not any(override_options(d, o) for o in ("human", "cobot")):
+            op = next(o for o, t in d.assignments().items() if t is not None)
+            d.report(op, d.assignments()[op], "done")
+        before = json.dumps(d.to_dict(), sort_keys=True)
+        op = next(o for o in ("human", "cobot") if override_options(d, o))
+        call = lambda: d.override(op, override_options(d, op)[0], time)          # noqa: E731
+    with pytest.raises(DispatchError, match="time must be"):
+        call()
+    assert json.dumps(d.to_dict(), sort_keys=True) == before
+    d.to_plan().to_json()                                                        # still writable
+    assert Dispatcher.resume(meter, d.to_dict()).state() == d.state()            # and resumable

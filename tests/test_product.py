@@ -297,3 +297,90 @@ def test_with_ergonomic_risks_changes_only_that_column(mini_bytes):
     with pytest.raises(ProductError) as info:
         with_ergonomic_risks(p, {"9": "High", "2": "Extreme"})
     assert {(x.id, x.column) for x in info.value.problems} == {("9", "task"), ("2", "ergonomic_risk")}
+
+
+# ---------------------------------------------------------------- bounds (issue 11, items 2 and 3)
+def _complete_precedence(n: int) -> bytes:
+    header = HEADER + ["predecessors"]
+    ids = [str(i) for i in range(1, n + 1)]
+    rows = [[i, f"part {i}", "1", "1", "1", "1", "1", "0", "1", "1", "0", "Low", "10", "10", "A",
+             "" if i == "1" else "1", "1" if i == "1" else "0", ";".join(j for j in ids if j != i)] for i in ids]
+    rows[0][HEADER.index("connections")] = ";".join(ids[1:])
+    return csv_bytes(rows, header)
+
+
+def test_cycles_are_reported_without_enumerating_them():
+    """Every component waits for all others: 2^n cycles. 11 rows took 29 s and 1.75 GB before; 300 take
+    no time now (the count of cycles is never computed)."""
+    (p,) = problems_of(_complete_precedence(300))
+    assert (p.id, p.column) == ("1", "predecessors")
+    assert p.message == "precedence cycle: 1 -> 2 -> 1 (300 components wait for each other here)"
+
+
+def test_one_cycle_per_group_of_components_on_cycles():
+    header = HEADER + ["predecessors"]
+    rows = [r + [""] for r in mini_rows()]
+    set_cell(rows, "1", "predecessors", "2", header)
+    set_cell(rows, "2", "predecessors", "1", header)
+    set_cell(rows, "3", "predecessors", "4", header)
+    set_cell(rows, "4", "predecessors", "3", header)
+    msgs = sorted(p.message for p in problems_of(csv_bytes(rows, header)))
+    assert msgs == ["precedence cycle: 1 -> 2 -> 1", "precedence cycle: 3 -> 4 -> 3"]
+
+
+@pytest.mark.parametrize("column, value, words", [
+    ("strength", "1e308", "must be at most 1,000,000, got 1e308"),
+    ("human_feasibility", "1000001", "must be at most 1,000,000"),
+    ("human_time", "1e308", "must be at most 86,400 s, got 1e308"),
+    ("cobot_time", "86401", "must be at most 86,400 s"),
+    ("cobot_time", "inf", "'inf' is not a finite number (at most 86,400 s)"),
+])
+def test_every_number_has_an_upper_bound_stated_in_the_message(column, value, words):
+    header = HEADER + ["human_time", "cobot_time"]
+    rows = [r + ["10", "10"] for r in mini_rows()]
+    assert parse_product(csv_bytes(set_cell([list(r) for r in rows], "2", column, "86400", header), header))
+    probs = problems_of(csv_bytes(set_cell(rows, "2", column, value, header), header))
+    assert has(probs, "2", column, words), probs
+
+
+def test_a_cell_of_unknown_ids_gives_a_few_problems_not_thousands():
+    rows = set_cell(mini_rows(), "3", "connections", ";".join(f"x{k}" for k in range(10_000)) + ";1")
+    probs = problems_of(csv_bytes(rows))
+    assert [p.message for p in probs][-1] == "... and 9,995 more unknown ids" and len(probs) == 6
+
+
+def test_a_file_with_too_many_problems_lists_a_bounded_number():
+    rows = [set_cell(mini_rows(), "1", "weight", "w")[0][:] for _ in range(1500)]
+    for k, r in enumerate(rows):
+        r[0] = f"c{k}"
+        r[HEADER.index("strength")] = "s"
+    probs = problems_of(csv_bytes(rows))
+    assert len(probs) <= 1_003 and "were not checked; fix these first" in probs[0].message
+
+
+def test_too_many_columns_are_refused_with_the_limit():
+    header = HEADER + [f"extra{k}" for k in range(300)]
+    rows = [r + [""] * 300 for r in mini_rows()]
+    assert "the limit is 256 columns" in problems_of(csv_bytes(rows, header))[0].message
+
+
+# ---------------------------------------------------------------- downloads (issue 11, item 8)
+def test_spreadsheet_safe_csv_neutralises_formulas_and_keeps_the_graph():
+    from hrc_core.product import spreadsheet_safe_csv
+    rows = set_cell(mini_rows(), "2", "name", '=HYPERLINK("http://example.invalid","x")')
+    for r in rows:                      # component 3 becomes "-3", referred to from 1
+        r[0] = "-3" if r[0] == "3" else r[0]
+    set_cell(rows, "1", "connections", "2;-3")
+    set_cell(rows, "1", "tool", "@A")
+    data = csv_bytes(rows)
+    safe = spreadsheet_safe_csv(data)
+    text = safe.decode()
+    assert "'=HYPERLINK" in text and ",'@A," in text and "2;'-3" in text
+    import csv as _csv
+    import io as _io
+    cells = [c for row in _csv.reader(_io.StringIO(text)) for c in row]
+    assert not any(c.startswith(("=", "+", "-", "@")) for c in cells)
+    again = parse_product(safe)
+    assert again.ids == ("1", "2", "'-3", "4") and again.graph.has_edge("1", "'-3")
+    ok = csv_bytes(mini_rows())
+    assert spreadsheet_safe_csv(ok) == ok       # nothing to neutralise: the same bytes, the same sha256
