@@ -4,7 +4,8 @@ One row per run holds everything needed to reopen it: the product's CSV
 bytes, the settings, the plan (``hrc-plan/1`` JSON), its KPIs, the KPIs of the
 plans it was compared with, and the trained agents. Each run is written in
 one transaction, committed at once, so a crash or a killed server later loses
-no finished run.
+no finished run. A SQLite file is kept in write-ahead-log mode (WAL): pages
+read while a run is written, and ``kill -9`` mid-write leaves it intact.
 
 The database is named by a URL: ``HRC_DATABASE_URL`` in the environment, or
 ``sqlite:///runs.sqlite`` (a file in the working directory). PostgreSQL is a
@@ -30,7 +31,7 @@ import threading
 from dataclasses import dataclass
 
 from sqlalchemy import (JSON, Boolean, DateTime, Float, Integer, LargeBinary, String, Text, create_engine, delete,
-                        func, select, update)
+                        event, func, select, update)
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 
@@ -180,6 +181,18 @@ class LiveRecord:
     version: int
 
 
+def _sqlite_pragmas(dbapi_connection, _record) -> None:
+    """Write-ahead logging: readers never wait behind a writer, and a process killed mid-write leaves
+    the file consistent (the unfinished transaction is simply not there). ``synchronous`` stays FULL,
+    so a committed run survives a power cut too. In-memory databases keep their own journal."""
+    cursor = dbapi_connection.cursor()
+    try:
+        cursor.execute("PRAGMA journal_mode=WAL")
+        cursor.execute("PRAGMA synchronous=FULL")
+    finally:
+        cursor.close()
+
+
 def _now() -> dt.datetime:
     return dt.datetime.now(dt.timezone.utc)
 
@@ -190,10 +203,13 @@ class RunStore:
     def __init__(self, url: str | None = None):
         self.url = url or database_url()
         kwargs = {}
-        if make_url(self.url).get_backend_name() == "sqlite":
+        sqlite = make_url(self.url).get_backend_name() == "sqlite"
+        if sqlite:
             # the training threads write, the pages read: allow both
             kwargs["connect_args"] = {"check_same_thread": False, "timeout": 30}
         self.engine = create_engine(self.url, **kwargs)
+        if sqlite:
+            event.listen(self.engine, "connect", _sqlite_pragmas)
         Base.metadata.create_all(self.engine)
 
     def close(self) -> None:

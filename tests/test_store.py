@@ -123,3 +123,68 @@ def test_two_threads_store_at_once(tmp_path):
     for t in threads:
         t.join()
     assert len(set(ids)) == 20 and store.count() == 20
+
+
+def test_sqlite_runs_in_wal_mode_and_readers_do_not_wait_for_a_writer(tmp_path):
+    import sqlite3
+    import threading
+    url = f"sqlite:///{tmp_path / 'w.sqlite'}"
+    store = RunStore(url)
+    _add(store, "first")
+    raw = sqlite3.connect(tmp_path / "w.sqlite", timeout=1)
+    assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    raw.execute("BEGIN EXCLUSIVE")                       # a writer in the middle of a long transaction
+    raw.execute("INSERT INTO runs (created_at, product_name, product_sha256, components, product_csv, "
+                "cell_settings, training_settings, plan_json, kpis, comparisons, stopped, wall_seconds) "
+                "VALUES ('2026-01-01', 'uncommitted', '', 1, x'00', '{}', '{}', '{}', '{}', '{}', 0, 0)")
+    seen = []
+    reader = threading.Thread(target=lambda: seen.append([r.product_name for r in RunStore(url).list_runs()]),
+                              daemon=True)
+    reader.start()
+    reader.join(5)                                       # in rollback-journal mode it waits 30 s, then fails
+    raw.rollback()
+    raw.close()
+    assert seen == [["first"]]
+
+
+WRITER = """
+import hashlib, json, sys
+sys.path.insert(0, {root!r})
+from hrc_core.store import RunStore
+s = RunStore({url!r})
+k = 0
+while True:
+    k += 1
+    blob = hashlib.sha256(str(k).encode()).digest() * 40_000          # 1.3 MB, so a write takes a while
+    rid = s.add_run(product_name=f"run {{k}}", product_csv=blob, cell_settings={{}}, training_settings={{}},
+                    plan_json=json.dumps({{"product": {{"components": 1}}}}), kpis={{"k": k}}, agents=blob)
+    print(rid, k, flush=True)
+"""
+
+
+def test_kill_9_mid_write_leaves_the_database_intact(tmp_path):
+    import hashlib
+    import sqlite3
+    db = tmp_path / "k.sqlite"
+    url = f"sqlite:///{db}"
+    proc = subprocess.Popen([sys.executable, "-c", WRITER.format(root=str(ROOT), url=url)],
+                            stdout=subprocess.PIPE, text=True)
+    committed = []
+    try:
+        for _ in range(6):                               # let it commit some runs, then kill it mid-way
+            committed.append(tuple(int(x) for x in proc.stdout.readline().split()))
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    raw = sqlite3.connect(db)
+    assert raw.execute("PRAGMA integrity_check").fetchall() == [("ok",)]
+    raw.close()
+    store = RunStore(url)
+    for rid, k in committed:                             # every committed run is there, byte for byte
+        rec = store.get_run(rid)
+        blob = hashlib.sha256(str(k).encode()).digest() * 40_000
+        assert rec.product_name == f"run {k}" and rec.product_csv == blob and rec.agents == blob
+        assert rec.product_sha256 == hashlib.sha256(blob).hexdigest()
+    assert store.count() >= len(committed)
+    _add(store, "after")                                 # and it takes new runs
+    assert store.list_runs()[0].product_name == "after"
