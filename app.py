@@ -6,6 +6,7 @@ one :class:`hrc_core.app_state.AppState` under ``st.session_state["hrc"]``.
 import streamlit as st
 
 from hrc_core.app_state import AppState
+from hrc_core.markdown import md
 
 st.set_page_config(page_title="HRC disassembly planner", layout="wide")
 if "hrc" not in st.session_state:
@@ -28,8 +29,8 @@ st.markdown(
 )
 p = state.product.product
 if p is not None:
-    st.info(f"Current product: **{p.name}**, {p.n} components, {max(p.levels)} levels "
-            f"({state.product.source}).")
+    st.info(f"Current product: **{md(p.name)}**, {p.n} components, {max(p.levels)} levels "
+            f"({md(state.product.source)}).")
 c1, c2, c3, c4, c5 = st.columns(5)
 c1.page_link("pages/1_Product.py", label="Product", icon=":material/table_chart:")
 c2.page_link("pages/2_Plan.py", label="Plan", icon=":material/play_circle:")

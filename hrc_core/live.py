@@ -33,7 +33,7 @@ from .plan import Plan
 from .plots import OPERATOR_ROWS, OUTCOME_LABELS, gantt_figure
 from .product import CLASS_NAMES, Product, bits, classify, parse_product
 from .settings import CellSettings
-from .store import LIVE_CLOSED, LIVE_FINISHED, LIVE_OPEN, LiveConflict, LiveRecord
+from .store import LIVE_CLOSED, LIVE_FINISHED, LIVE_OPEN, LiveConflict, LiveRecord, short_key
 
 __all__ = ["LiveError", "LiveSession", "start_live", "load_live", "wall_clock", "task_details", "reasons_rows",
            "override_options", "live_gantt", "CLOCK_DECIMALS"]
@@ -63,7 +63,8 @@ def _agents(agents_bytes: bytes | None, product: Product):
 class LiveSession:
     """A running (or finished) live session and its row in the store."""
 
-    id: int
+    id: str
+    """The session's key (a random token: its link's ``?live=``)."""
     dispatcher: Dispatcher
     product: Product
     product_csv: bytes
@@ -79,6 +80,11 @@ class LiveSession:
     def source(self) -> str:
         return (f"the trained agents of run #{self.run_id}" if self.agents is not None and self.run_id is not None
                 else "trained agents" if self.agents is not None else "the copilot alone")
+
+    @property
+    def name(self) -> str:
+        """How the session is named to people: the first characters of its key."""
+        return short_key(self.id)
 
     @property
     def finished(self) -> bool:
@@ -107,12 +113,12 @@ class LiveSession:
         """Reload from the store when another window changed the session; True when it did."""
         v = store.live_version(self.id)
         if v is None:
-            raise LiveError(f"live session #{self.id} is no longer in the database")
+            raise LiveError(f"live session {self.name} is no longer in the database")
         if v == self.version:
             return False
         record = store.get_live(self.id)
         if record is None:
-            raise LiveError(f"live session #{self.id} is no longer in the database")
+            raise LiveError(f"live session {self.name} is no longer in the database")
         self._replace(_rebuild(record))
         return True
 
@@ -135,7 +141,7 @@ class LiveSession:
         except Exception as exc:  # noqa: BLE001 - the database, unreachable or locked
             raise LiveError(f"the database could not be read, so nothing was recorded: {exc}") from None
         if self.status != LIVE_OPEN:
-            raise DispatchError(f"live session #{self.id} is {self.status}: nothing more can be reported")
+            raise DispatchError(f"live session {self.name} is {self.status}: nothing more can be reported")
         before = self.dispatcher.to_dict()
         result = action(self.dispatcher, self.clock_time(now))      # DispatchError: nothing changed
         status = LIVE_FINISHED if self.dispatcher.finished else LIVE_OPEN
@@ -144,7 +150,7 @@ class LiveSession:
         except LiveConflict:
             record = store.get_live(self.id)
             if record is None:
-                raise LiveError(f"live session #{self.id} is no longer in the database") from None
+                raise LiveError(f"live session {self.name} is no longer in the database") from None
             self._replace(_rebuild(record))
             raise LiveError("another window changed this live session at the same moment; its state is "
                             "shown now, try again") from None
@@ -181,14 +187,20 @@ def start_live(store, product: Product, product_csv: bytes, *, agents_bytes: byt
                        LIVE_FINISHED if d.finished else LIVE_OPEN)
 
 
-def load_live(store, live_id: int) -> LiveSession:
-    """The stored session ``live_id``, resumed where it was (its events replayed)."""
+def load_live(store, live_id: str) -> LiveSession:
+    """The stored session whose key is ``live_id``, resumed where it was (its events replayed)."""
+    live_id = str(live_id).strip()
+    if live_id.isdigit():
+        raise LiveError(f"'{live_id}' is a live-session number from before sessions had secret links; numbers "
+                        "no longer open a session: use the session's new link, or start a new session")
+    if not live_id or len(live_id) > 64:
+        raise LiveError("that is not the link of a live session")
     try:
-        record = store.get_live(int(live_id))
+        record = store.get_live(live_id)
     except Exception as exc:  # noqa: BLE001 - the database, unreachable or locked
-        raise LiveError(f"live session #{live_id} could not be read from the database: {exc}") from None
+        raise LiveError(f"live session {short_key(live_id)} could not be read from the database: {exc}") from None
     if record is None:
-        raise LiveError(f"there is no live session #{live_id} in the database")
+        raise LiveError(f"there is no live session {short_key(live_id)} in the database")
     return _rebuild(record)
 
 
@@ -198,7 +210,7 @@ def _rebuild(record: LiveRecord) -> LiveSession:
         agents = _agents(record.agents, product)
         d = Dispatcher.resume(product, record.dispatch, agents)
     except (InputError, DispatchError, KeyError, TypeError) as exc:
-        raise LiveError(f"live session #{record.id} cannot be resumed: {_message(exc)}") from None
+        raise LiveError(f"live session {short_key(record.id)} cannot be resumed: {_message(exc)}") from None
     return LiveSession(record.id, d, product, record.product_csv, record.run_id, record.agents, agents,
                        record.clock_start, record.version, record.status)
 

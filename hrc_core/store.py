@@ -19,7 +19,11 @@ agents it dispatches with (a copy, so the session outlives its run), the
 version number. Every save is one committed transaction that succeeds only
 when the row still has the version the caller loaded
 (:class:`LiveConflict` otherwise), so two windows on one session cannot
-overwrite each other's reports.
+overwrite each other's reports. A session is known by its ``key``, a random
+URL-safe token (:func:`secrets.token_urlsafe`, 192 bits): the page's link
+carries it, and nobody can reach a session by guessing. A database from
+before keys has them added (and filled in for its sessions) when opened;
+the old session numbers open nothing.
 """
 from __future__ import annotations
 
@@ -27,11 +31,12 @@ import datetime as dt
 import hashlib
 import json
 import os
+import secrets
 import threading
 from dataclasses import dataclass
 
 from sqlalchemy import (JSON, Boolean, DateTime, Float, Integer, LargeBinary, String, Text, create_engine, delete,
-                        event, func, select, update)
+                        event, func, inspect, select, text, update)
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 
@@ -124,6 +129,9 @@ class LiveSessionRow(Base):
     __tablename__ = "live_sessions"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    """The row's number: internal only (never in a URL or on a page)."""
+    key: Mapped[str | None] = mapped_column(String(64), unique=True, index=True, nullable=True)
+    """The session's public id: a random token, the ``?live=`` of its link."""
     created_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True), index=True)
     updated_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True))
     clock_start: Mapped[float] = mapped_column(Float)
@@ -143,11 +151,24 @@ class LiveSessionRow(Base):
     version: Mapped[int] = mapped_column(Integer, default=1)
 
 
+LIVE_KEY_BYTES = 24
+"""Random bytes of a live session's key (32 URL-safe characters)."""
+
+
+def new_live_key() -> str:
+    return secrets.token_urlsafe(LIVE_KEY_BYTES)
+
+
+def short_key(key: str) -> str:
+    """The first characters of a session key, to name it to people."""
+    return str(key)[:8]
+
+
 @dataclass(frozen=True)
 class LiveSummary:
-    """A live session as listed: no blobs."""
+    """A live session as listed: no blobs. ``id`` is its key."""
 
-    id: int
+    id: str
     created_at: dt.datetime
     updated_at: dt.datetime
     run_id: int | None
@@ -158,15 +179,15 @@ class LiveSummary:
 
     def label(self) -> str:
         who = f"run #{self.run_id}" if self.run_id is not None else "copilot alone"
-        return (f"live #{self.id} {self.product_name} ({who}), started {self.created_at:%Y-%m-%d %H:%M} UTC, "
+        return (f"live {short_key(self.id)} {self.product_name} ({who}), started {self.created_at:%Y-%m-%d %H:%M} UTC, "
                 f"{self.events} event(s), last {self.updated_at:%H:%M:%S}")
 
 
 @dataclass(frozen=True)
 class LiveRecord:
-    """A live session with everything stored for it."""
+    """A live session with everything stored for it. ``id`` is its key."""
 
-    id: int
+    id: str
     created_at: dt.datetime
     updated_at: dt.datetime
     clock_start: float
@@ -211,6 +232,18 @@ class RunStore:
         if sqlite:
             event.listen(self.engine, "connect", _sqlite_pragmas)
         Base.metadata.create_all(self.engine)
+        self._add_live_keys()
+
+    def _add_live_keys(self) -> None:
+        """A database from before session keys: add the column and give every session a key."""
+        columns = {c["name"] for c in inspect(self.engine).get_columns(LiveSessionRow.__tablename__)}
+        with self.engine.begin() as conn:
+            if "key" not in columns:
+                conn.execute(text("ALTER TABLE live_sessions ADD COLUMN key VARCHAR(64)"))
+                conn.execute(text("CREATE UNIQUE INDEX IF NOT EXISTS ix_live_sessions_key ON live_sessions (key)"))
+            ids = conn.execute(select(LiveSessionRow.id).where(LiveSessionRow.key.is_(None))).scalars().all()
+            for row_id in ids:
+                conn.execute(update(LiveSessionRow).where(LiveSessionRow.id == row_id).values(key=new_live_key()))
 
     def close(self) -> None:
         self.engine.dispose()
@@ -270,68 +303,74 @@ class RunStore:
     # ---------------------------------------------------------------- live sessions
     def add_live(self, *, product_name: str, product_csv: bytes, dispatch: dict, clock_start: float,
                  components: int, run_id: int | None = None, agents: bytes | None = None,
-                 status: str = LIVE_OPEN) -> int:
-        """Store a new live session (version 1) and commit; returns its id."""
+                 status: str = LIVE_OPEN) -> str:
+        """Store a new live session (version 1) and commit; returns its key."""
         now = _now()
-        row = LiveSessionRow(created_at=now, updated_at=now, clock_start=float(clock_start), run_id=run_id,
+        row = LiveSessionRow(key=new_live_key(), created_at=now, updated_at=now, clock_start=float(clock_start),
+                             run_id=run_id,
                              product_name=product_name[:200], product_sha256=_sha(product_csv),
                              components=int(components), product_csv=product_csv, agents=agents,
                              dispatch=dispatch, events=len(dispatch.get("events", [])), status=status, version=1)
         with Session(self.engine) as session, session.begin():
             session.add(row)
             session.flush()
-            return row.id
+            return row.key
 
-    def save_live(self, live_id: int, dispatch: dict, expected_version: int, status: str = LIVE_OPEN) -> int:
+    def save_live(self, live_id: str, dispatch: dict, expected_version: int, status: str = LIVE_OPEN) -> int:
         """Write a session's new state if it is still at ``expected_version``; returns the new version.
 
         Raises :class:`LiveConflict` (nothing written) when the row is gone, was changed since, or
         is no longer open.
         """
         stmt = (update(LiveSessionRow)
-                .where(LiveSessionRow.id == int(live_id), LiveSessionRow.version == int(expected_version),
+                .where(LiveSessionRow.key == str(live_id), LiveSessionRow.version == int(expected_version),
                        LiveSessionRow.status == LIVE_OPEN)
                 .values(dispatch=dispatch, events=len(dispatch.get("events", [])), status=status,
                         updated_at=_now(), version=int(expected_version) + 1))
         with Session(self.engine) as session, session.begin():
             if session.execute(stmt).rowcount != 1:
-                raise LiveConflict(f"live session #{live_id} was changed or closed elsewhere")
+                raise LiveConflict(f"live session {short_key(live_id)} was changed or closed elsewhere")
         return int(expected_version) + 1
 
-    def close_live(self, live_id: int) -> bool:
+    def close_live(self, live_id: str) -> bool:
         """Mark an open session closed (it is kept, no longer listed as open); False if it was not open."""
-        stmt = (update(LiveSessionRow).where(LiveSessionRow.id == int(live_id), LiveSessionRow.status == LIVE_OPEN)
+        stmt = (update(LiveSessionRow).where(LiveSessionRow.key == str(live_id), LiveSessionRow.status == LIVE_OPEN)
                 .values(status=LIVE_CLOSED, updated_at=_now(), version=LiveSessionRow.version + 1))
         with Session(self.engine) as session, session.begin():
             return session.execute(stmt).rowcount == 1
 
-    def get_live(self, live_id: int) -> LiveRecord | None:
+    def get_live(self, live_id: str) -> LiveRecord | None:
+        """The session with key ``live_id`` (None if there is none)."""
         with Session(self.engine) as session:
-            r = session.get(LiveSessionRow, int(live_id))
+            r = session.execute(select(LiveSessionRow).where(LiveSessionRow.key == str(live_id))).scalar()
             if r is None:
                 return None
-            return LiveRecord(id=r.id, created_at=_aware(r.created_at), updated_at=_aware(r.updated_at),
+            return LiveRecord(id=r.key, created_at=_aware(r.created_at), updated_at=_aware(r.updated_at),
                               clock_start=float(r.clock_start), run_id=r.run_id, product_name=r.product_name,
                               product_sha256=r.product_sha256, product_csv=r.product_csv, agents=r.agents,
                               dispatch=r.dispatch, events=int(r.events), status=r.status, version=int(r.version))
 
-    def live_version(self, live_id: int) -> int | None:
+    def live_version(self, live_id: str) -> int | None:
         """The stored version of a session (a cheap check whether another window changed it)."""
         with Session(self.engine) as session:
-            v = session.execute(select(LiveSessionRow.version).where(LiveSessionRow.id == int(live_id))).scalar()
+            v = session.execute(select(LiveSessionRow.version).where(LiveSessionRow.key == str(live_id))).scalar()
             return None if v is None else int(v)
 
-    def list_live(self, status: str | None = LIVE_OPEN, limit: int = 200) -> list[LiveSummary]:
-        """Live sessions, most recently updated first (only ``status`` ones; None for all)."""
-        cols = (LiveSessionRow.id, LiveSessionRow.created_at, LiveSessionRow.updated_at, LiveSessionRow.run_id,
+    def list_live(self, status: str | None = LIVE_OPEN, limit: int = 200,
+                  keys: list[str] | None = None) -> list[LiveSummary]:
+        """Live sessions, most recently updated first (only ``status`` ones; None for all; only those
+        with one of ``keys`` when given)."""
+        cols = (LiveSessionRow.key, LiveSessionRow.created_at, LiveSessionRow.updated_at, LiveSessionRow.run_id,
                 LiveSessionRow.product_name, LiveSessionRow.components, LiveSessionRow.events,
                 LiveSessionRow.status)
         q = select(*cols).order_by(LiveSessionRow.updated_at.desc(), LiveSessionRow.id.desc()).limit(limit)
         if status is not None:
             q = q.where(LiveSessionRow.status == status)
+        if keys is not None:
+            q = q.where(LiveSessionRow.key.in_([str(k) for k in keys]))
         with Session(self.engine) as session:
             rows = session.execute(q).all()
-        return [LiveSummary(id=r.id, created_at=_aware(r.created_at), updated_at=_aware(r.updated_at),
+        return [LiveSummary(id=r.key, created_at=_aware(r.created_at), updated_at=_aware(r.updated_at),
                             run_id=r.run_id, product_name=r.product_name, components=r.components,
                             events=int(r.events), status=r.status) for r in rows]
 

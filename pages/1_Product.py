@@ -3,6 +3,7 @@ import pandas as pd
 import streamlit as st
 
 from hrc_core.app_state import CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, problem_rows
+from hrc_core.markdown import md
 from hrc_core.plots import product_graph_figure
 from hrc_core.product import (CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds,
                               spreadsheet_safe_csv)
@@ -34,7 +35,7 @@ with right:
         slot.clear_upload()
 
 if slot.upload_problems:
-    st.error(f"**{slot.upload_name}** was refused ({len(slot.upload_problems)} problem(s)); "
+    st.error(f"**{md(slot.upload_name)}** was refused ({len(slot.upload_problems)} problem(s)); "
              f"the current product is unchanged.")
     st.dataframe(pd.DataFrame(problem_rows(slot.upload_problems)), hide_index=True,
                  key="upload_problems_table")
@@ -56,17 +57,18 @@ p = slot.product
 with status:
     if problems:
         st.error(f"The table has {len(problems)} problem(s). Until they are fixed the Plan page uses "
-                 f"the last valid version ({p.name}, {p.n} components).")
+                 f"the last valid version ({md(p.name)}, {p.n} components).")
         st.dataframe(pd.DataFrame(problem_rows(problems)), hide_index=True, key="draft_problems_table")
     else:
         counts = pd.Series([CLASS_NAMES[c] for c in difficulty_classes(p, DifficultyWeights(), Thresholds())])
         cls = ", ".join(f"{counts.eq(n).sum()} {n}" for n in CLASS_NAMES)
         order = "explicit precedence" if p.uses_precedence else f"{max(p.levels)} levels"
-        st.success(f"**{p.name}** is valid: {p.n} components, {order}, difficulty {cls} "
-                   f"({slot.source}).")
+        st.success(f"**{md(p.name)}** is valid: {p.n} components, {order}, difficulty {cls} "
+                   f"({md(slot.source)}).")
 
 d1, d2, _ = st.columns([1, 1, 2])
-d1.download_button("Download this table (CSV)", spreadsheet_safe_csv(slot.draft_data), file_name=f"{p.name}.csv", mime="text/csv",
+d1.download_button("Download this table (CSV)", spreadsheet_safe_csv(slot.draft_data), file_name=f"{p.name}.csv",
+                   mime="text/csv",
                    key="download_table", on_click="ignore",
                    help="The table as it is in the editor, problems included.")
 d2.download_button("Download the template (CSV)", (DATA_DIR / "template.csv").read_bytes(),

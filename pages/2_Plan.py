@@ -5,6 +5,7 @@ from hrc_core import plots
 from hrc_core.app_state import (AppState, field_doc, kpi_cards, kpi_table, settings_from_inputs, training_caption,
                                 weights_from_inputs)
 from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob
+from hrc_core.markdown import md
 from hrc_core.report import html_report
 from hrc_core.settings import OUTCOME_MODELS, SKILLS, CellSettings
 from hrc_core.store import open_store
@@ -17,7 +18,7 @@ state: AppState = st.session_state["hrc"]
 product = state.product.product
 
 st.title("Plan")
-st.caption(f"Product: **{product.name}**, {product.n} components ({state.product.source}).")
+st.caption(f"Product: **{md(product.name)}**, {product.n} components ({md(state.product.source)}).")
 if state.product.draft_problems:
     st.warning(f"The product table has {len(state.product.draft_problems)} problem(s); "
                "planning uses its last valid version. Fix them on the Product page.")
@@ -78,13 +79,13 @@ if job is not None and job.finished:
     state.job = None
 running = state.job is not None
 if state.last_error:
-    st.error(f"The last run failed: {state.last_error}")
+    st.error(f"The last run failed: {md(state.last_error)}")
 
 if st.button("Train and plan", type="primary", disabled=running or weights_error is not None, key="train"):
     try:
         cell_settings, training_settings = settings_from_inputs(state.inputs)
     except ValueError as exc:
-        st.error(f"The settings cannot be used: {exc}")
+        st.error(f"The settings cannot be used: {md(exc)}")
     else:
         store, store_error = None, None
         try:
@@ -139,9 +140,9 @@ if outcome is None:
 
 st.divider()
 st.header("Result")
-st.caption(training_caption(outcome.product.name, outcome.plan.training, outcome.stopped, outcome.run_id))
+st.caption(training_caption(md(outcome.product.name), outcome.plan.training, outcome.stopped, outcome.run_id))
 if outcome.store_error:
-    st.warning(outcome.store_error)
+    st.warning(md(outcome.store_error))
 if outcome.plan_problems:
     st.warning("The plan did not pass validation: " + "; ".join(str(p) for p in outcome.plan_problems[:5]))
 
@@ -165,7 +166,7 @@ kpis = outcome.kpis_by_plan()
 c1, c2 = st.columns([2, 3])
 c1.dataframe(kpi_table(kpis), hide_index=True, key="kpi_table")
 c2.plotly_chart(plots.kpi_comparison_figure(kpis), key="kpi_compare")
-st.caption(f"Exact optimum: {outcome.exact.message}.")
+st.caption(f"Exact optimum: {md(outcome.exact.message)}.")
 
 curves = plots.plan_reward_curves(outcome.plan)
 if curves is not None:

@@ -4,6 +4,7 @@ import streamlit as st
 from hrc_core import plots
 from hrc_core.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows
 from hrc_core.errors import InputError
+from hrc_core.markdown import md
 from hrc_core.product import spreadsheet_safe_csv
 from hrc_core.report import html_report
 from hrc_core.store import open_store
@@ -18,7 +19,7 @@ try:
     store = open_store()
     runs = store.list_runs()
 except Exception as exc:  # noqa: BLE001 - a database problem is a message, not a traceback
-    st.error(f"The history database could not be read: {exc}")
+    st.error(f"The history database could not be read: {md(exc)}")
     st.stop()
 
 if not runs:
@@ -40,7 +41,7 @@ def load(run_id: int):
     try:
         run = reopen_run(record, labels[run_id])
     except InputError as exc:
-        st.error(f"Run #{run_id} cannot be reopened: {exc.report(5)}")
+        st.error(f"Run #{run_id} cannot be reopened: {md(exc.report(5))}")
         return None
     state.remember_run(run)
     return run
@@ -54,10 +55,10 @@ if mode == "Open a run":
     if run is not None:
         plan, product = run.plan, run.product
         s = plan.settings
-        st.caption(f"{product.name}, {product.n} components; skill {s.get('skill')}, outcome model "
-                   f"{s.get('outcome_model')}, variable times {'on' if s.get('variable_times') else 'off'}, "
+        st.caption(f"{md(product.name)}, {product.n} components; skill {md(s.get('skill'))}, outcome model "
+                   f"{md(s.get('outcome_model'))}, variable times {'on' if s.get('variable_times') else 'off'}, "
                    f"failures {'on' if s.get('failures') else 'off'}, {s.get('episodes')} episodes, "
-                   f"seed {s.get('seed')}. Exact optimum: {run.exact_message}.")
+                   f"seed {md(s.get('seed'))}. Exact optimum: {md(run.exact_message)}.")
         cards = kpi_cards(plan.kpis)
         for col, card in zip(st.columns(len(cards)), cards):
             col.metric(card.label, card.value, border=True)
@@ -75,7 +76,8 @@ if mode == "Open a run":
                            key="h_csv", on_click="ignore")
         d3.download_button("Report (HTML)", lambda: html_report(plan, product, run.kpis_by_plan),
                            f"{stem}-report.html", "text/html", key="h_report", on_click="ignore")
-        d4.download_button("Product (CSV)", spreadsheet_safe_csv(run.product_csv), f"{stem}.csv", "text/csv", key="h_product",
+        d4.download_button("Product (CSV)", spreadsheet_safe_csv(run.product_csv), f"{stem}.csv", "text/csv",
+                           key="h_product",
                            on_click="ignore")
         if run.agents:
             d5.download_button("Trained agents", run.agents, f"{stem}-agents.pt", "application/octet-stream",
@@ -83,7 +85,7 @@ if mode == "Open a run":
         a1, a2 = st.columns(2)
         if a1.button("Open this run's product on the Product page", key="h_use_product"):
             state.product.open(run.product_csv, product.name, f"history: run #{run.id}")
-            st.success(f"{product.name} is now the current product.")
+            st.success(f"{md(product.name)} is now the current product.")
         with a2:
             sure = st.checkbox(f"Yes, delete run #{run.id}", key="h_confirm_delete")
             if st.button("Delete this run", disabled=not sure, key="h_delete"):
@@ -106,7 +108,7 @@ else:
             st.plotly_chart(plots.kpi_comparison_figure(kpis, "The two runs' KPIs"), key="cmp_figure")
             for col, run in ((c1, a), (c2, b)):
                 w = run.plan.settings.get("weights", {})
-                col.caption(f"{run.product.name}; economic {w.get('economic')}, social {w.get('social')}, "
-                            f"environmental {w.get('environmental')}; skill {run.plan.settings.get('skill')}")
+                col.caption(f"{md(run.product.name)}; economic {md(w.get('economic'))}, social {md(w.get('social'))}, "
+                            f"environmental {md(w.get('environmental'))}; skill {md(run.plan.settings.get('skill'))}")
                 col.plotly_chart(plots.gantt_figure(run.plan, run.product, f"Run #{run.id}"),
                                  key=f"cmp_gantt_{'ab'[run is b]}")

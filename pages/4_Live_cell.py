@@ -1,8 +1,11 @@
 """Live cell page: the trained agents (or the copilot alone) dispatch a running cell, report by report.
 
 The session lives in the store (``live_sessions``) and is written after every
-report and override; the URL carries its id (``?live=N``), so a reload or a
-server restart resumes it with ``Dispatcher.resume``.
+report and override; the URL carries its key (``?live=<random token>``), so a
+reload or a server restart resumes it with ``Dispatcher.resume``, and nobody
+reaches it by guessing. The list of open sessions shows only those this
+browser session started or opened. Data (names, ids, messages) is shown
+through ``md`` so that it is never rendered as Markdown.
 """
 import pandas as pd
 import streamlit as st
@@ -11,6 +14,7 @@ from hrc_core import live
 from hrc_core.app_state import AppState, kpi_cards, settings_from_inputs
 from hrc_core.dispatch import DispatchError
 from hrc_core.errors import InputError
+from hrc_core.markdown import md
 from hrc_core.plots import DECIDER_LABELS, OPERATOR_ROWS
 from hrc_core.product import parse_product
 from hrc_core.store import open_store
@@ -22,6 +26,7 @@ state: AppState = st.session_state["hrc"]
 
 LIVE = "hrc_live"  # this browser session's hrc_core.live.LiveSession (kept beside the AppState)
 MESSAGE = "hrc_live_message"
+KNOWN = "hrc_live_keys"  # the keys of the sessions this browser session started or opened
 CLOCK_SECONDS = 1.0  # how often the clock redraws (and checks whether another window reported)
 COPILOT_SOURCE, RUN_SOURCE = "The copilot alone, on the current product", "The trained agents of a stored run"
 
@@ -29,12 +34,18 @@ st.title("Live cell")
 try:
     store = open_store()
 except Exception as exc:  # noqa: BLE001 - a database problem is a message, not a traceback
-    st.error(f"The database could not be opened, so no live session can be kept: {exc}")
+    st.error(f"The database could not be opened, so no live session can be kept: {md(exc)}")
     st.stop()
 
 
 def say(kind: str, text: str) -> None:
     st.session_state[MESSAGE] = (kind, text)
+
+
+def remember(s: live.LiveSession) -> None:
+    st.session_state[LIVE] = s
+    st.session_state.setdefault(KNOWN, set()).add(s.id)
+    st.query_params["live"] = s.id
 
 
 def forget() -> None:
@@ -48,29 +59,26 @@ session: live.LiveSession | None = st.session_state.get(LIVE)
 wanted = st.query_params.get("live")
 if session is None and wanted:
     try:
-        session = live.load_live(store, int(wanted))
-    except (ValueError, TypeError):
-        say("warning", f"'{wanted}' is not a live session number.")
-        forget()
+        session = live.load_live(store, wanted)
     except live.LiveError as exc:
-        say("warning", f"{exc}.")
+        say("warning", f"{md(exc)}.")
         forget()
     else:
-        st.session_state[LIVE] = session
+        remember(session)
         if session.is_open:
-            say("info", f"Live session #{session.id} resumed where it was ({len(session.state()['log'])} "
+            say("info", f"Live session {md(session.name)} resumed where it was ({len(session.state()['log'])} "
                         f"attempt(s) recorded).")
 elif session is not None:
     try:
         session.refresh(store)
     except live.LiveError as exc:
-        say("warning", f"{exc}.")
+        say("warning", f"{md(exc)}.")
         forget()
         session = None
     except Exception as exc:  # noqa: BLE001 - shown from memory; the next action checks again
-        say("warning", f"The database could not be read; showing this session as last seen: {exc}")
-    if session is not None and st.query_params.get("live") != str(session.id):
-        st.query_params["live"] = str(session.id)
+        say("warning", f"The database could not be read; showing this session as last seen: {md(exc)}")
+    if session is not None and st.query_params.get("live") != session.id:
+        st.query_params["live"] = session.id
 
 if MESSAGE in st.session_state:
     kind, text = st.session_state.pop(MESSAGE)
@@ -88,7 +96,7 @@ def start_panel():
         try:
             runs = store.list_runs()
         except Exception as exc:  # noqa: BLE001
-            st.error(f"The history could not be read: {exc}")
+            st.error(f"The history could not be read: {md(exc)}")
         if not runs:
             st.info("No trained runs yet: train one on the Plan page, or dispatch with the copilot alone.")
         else:
@@ -96,7 +104,7 @@ def start_panel():
             st.selectbox("Run", list(labels), format_func=labels.get, key="live_run")
     else:
         p = state.product.product
-        st.caption(f"Product: **{p.name}**, {p.n} components ({state.product.source}); the skill level and "
+        st.caption(f"Product: **{md(p.name)}**, {p.n} components ({md(state.product.source)}); the skill level and "
                    "importances are those of the Plan page.")
     if st.button("Start", type="primary", key="live_start", disabled=source == RUN_SOURCE and not runs):
         try:
@@ -113,29 +121,28 @@ def start_panel():
                 cell_settings, _ = settings_from_inputs(state.inputs)
                 new = live.start_live(store, state.product.product, state.product.data, settings=cell_settings)
         except (live.LiveError, InputError, ValueError) as exc:
-            st.error(f"The live session could not start: {exc}")
+            st.error(f"The live session could not start: {md(exc)}")
         else:
-            st.session_state[LIVE] = new
-            st.query_params["live"] = str(new.id)
+            remember(new)
             st.rerun()
 
     try:
-        open_sessions = store.list_live()
+        open_sessions = store.list_live(keys=sorted(st.session_state.get(KNOWN, ())))
     except Exception as exc:  # noqa: BLE001
-        st.error(f"The open live sessions could not be listed: {exc}")
+        st.error(f"The open live sessions could not be listed: {md(exc)}")
         return
     if open_sessions:
         st.subheader("Open live sessions")
+        st.caption("The sessions this browser started or opened; any other opens from its own link.")
         labels = {s.id: s.label() for s in open_sessions}
         pick = st.selectbox("Resume an open session", list(labels), format_func=labels.get, key="live_pick")
         if st.button("Resume", key="live_resume"):
             try:
-                resumed = live.load_live(store, int(pick))
+                resumed = live.load_live(store, pick)
             except live.LiveError as exc:
-                st.error(f"{exc}.")
+                st.error(f"{md(exc)}.")
             else:
-                st.session_state[LIVE] = resumed
-                st.query_params["live"] = str(resumed.id)
+                remember(resumed)
                 st.rerun()
 
 
@@ -152,9 +159,9 @@ def report(operator: str, task: str, outcome: str) -> None:
     try:
         s.report(open_store(), operator, task, outcome)
     except DispatchError as exc:
-        say("error", f"That cannot be recorded: {exc}.")
+        say("error", f"That cannot be recorded: {md(exc)}.")
     except live.LiveError as exc:
-        say("warning", f"{exc}.")
+        say("warning", f"{md(exc)}.")
 
 
 def override(operator: str) -> None:
@@ -168,15 +175,16 @@ def override(operator: str) -> None:
     try:
         s.override(open_store(), operator, str(task))
     except DispatchError as exc:
-        say("error", f"That override cannot be made: {exc}.")
+        say("error", f"That override cannot be made: {md(exc)}.")
     except live.LiveError as exc:
-        say("warning", f"{exc}.")
+        say("warning", f"{md(exc)}.")
 
 
 d = session.dispatcher
 product = session.product
-st.caption(f"Live session #{session.id}: **{product.name}**, {product.n} components, dispatched by "
-           f"{session.source}. The link of this page resumes it.")
+st.caption(f"Live session {md(session.name)}: **{md(product.name)}**, {product.n} components, dispatched by "
+           f"{session.source}. The link of this page resumes it: keep it to yourself, whoever has it can "
+           "report into this cell.")
 
 
 def clock():
@@ -207,7 +215,7 @@ top[1].metric("Done", f"{len(snap['done'])} of {product.n}", border=True)
 top[2].metric("Attempts", f"{len(snap['log'])}", border=True)
 
 if not session.is_open and not session.finished:
-    st.warning(f"Live session #{session.id} was closed unfinished; it can be exported but not continued.")
+    st.warning(f"Live session {md(session.name)} was closed unfinished; it can be exported but not continued.")
 
 
 def operator_panel(operator: str):
@@ -225,14 +233,14 @@ def operator_panel(operator: str):
             st.info("Waiting: no open task for the person now. An override can give one.")
     else:
         who = DECIDER_LABELS.get(info["decided_by"], info["decided_by"])
-        name = f" · {info['name']}" if info["name"] else ""
-        st.markdown(f"#### Task {info['task']}{name}")
+        name = f" · {md(info['name'])}" if info["name"] else ""
+        st.markdown(f"#### Task {md(info['task'])}{name}")
         st.markdown(
-            f"- since **{info['started']:g} s**, chosen by the {who}\n"
+            f"- since **{info['started']:g} s**, chosen by the {md(who)}\n"
             f"- difficulty **{info['difficulty']:g}** ({info['difficulty_class']})\n"
             f"- {row.lower()}'s feasibility **{info['feasibility']:g}** ({info['feasibility_class']})\n"
             f"- hazardous: **{'yes' if info['hazardous'] else 'no'}** · ergonomic risk: "
-            f"**{info['ergonomic_risk']}** · tool: **{info['tool']}**")
+            f"**{info['ergonomic_risk']}** · tool: **{md(info['tool'])}**")
         if not info["can_complete"]:
             st.warning(f"By the product table the {row.lower()} cannot complete this task (Low feasibility or "
                        "High difficulty): expect *failed*.")
@@ -286,7 +294,7 @@ if session.finished:
     for col, card in zip(st.columns(len(cards)), cards):
         col.metric(card.label, card.value, border=True)
 if session.finished or not session.is_open:
-    stem = f"live{session.id}-{product.name}"
+    stem = f"live-{session.name}-{product.name}"
     d1, d2, d3 = st.columns([1, 1, 3])
     d1.download_button("Plan (JSON)", plan.to_json(), f"{stem}-plan.json", "application/json", key="live_json",
                        on_click="ignore")
@@ -301,7 +309,7 @@ if a1.button("Leave this session" if session.is_open and not session.finished el
     st.rerun()
 if session.is_open and not session.finished:
     with a2:
-        sure = st.checkbox(f"Yes, close live session #{session.id} unfinished", key="live_confirm_close")
+        sure = st.checkbox(f"Yes, close live session {md(session.name)} unfinished", key="live_confirm_close")
         if st.button("Close it", disabled=not sure, key="live_close"):
             session.close(store)
             st.session_state.pop("live_confirm_close", None)

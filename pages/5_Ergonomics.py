@@ -5,6 +5,7 @@ import streamlit as st
 from hrc_core import ergonomics as E
 from hrc_core.app_state import AppState, problem_rows
 from hrc_core.errors import Problem
+from hrc_core.markdown import md
 from hrc_core.plots import cumulative_verdict_figure, ergonomic_heatmap_figure
 from hrc_core.product import ProductError, spreadsheet_safe_csv, with_ergonomic_risks
 
@@ -85,8 +86,8 @@ with left:
         erg.update(upload_key=None, problems=[], refused="")
 
 if erg["problems"]:
-    kept = (f" What was loaded before (**{erg['name']}**) is kept." if erg["rows"] is not None else "")
-    st.error(f"**{erg['refused']}** was refused ({len(erg['problems'])} problem(s)).{kept}")
+    kept = (f" What was loaded before (**{md(erg['name'])}**) is kept." if erg["rows"] is not None else "")
+    st.error(f"**{md(erg['refused'])}** was refused ({len(erg['problems'])} problem(s)).{kept}")
     show_problems(erg["problems"], "erg_upload_problems")
 
 rows = erg["rows"]
@@ -97,7 +98,7 @@ if rows is None:
 
 # ---------------------------------------------------------------- assessment
 total = sum(r.duration for r in rows)
-st.caption(f"Loaded **{erg['name']}** ({erg['kind']}): {len(rows)} task(s), {total:g} s of tasks.")
+st.caption(f"Loaded **{md(erg['name'])}** ({md(erg['kind'])}): {len(rows)} task(s), {total:g} s of tasks.")
 signature = (id(rows), erg["cycle_time"])
 if erg["result_for"] != signature:
     try:
@@ -154,7 +155,7 @@ except ProductError as exc:    # not expected: the ids were filtered, the levels
     st.stop()
 
 names = {c.id: c.name for c in p.components}
-st.markdown(f"Current product: **{p.name}**, {p.n} components ({slot.source}). "
+st.markdown(f"Current product: **{md(p.name)}**, {p.n} components ({md(slot.source)}). "
             f"{len(applicable)} of the {len(levels)} task(s) are components of it; "
             f"{len(changes)} would change.")
 if changes:
@@ -163,7 +164,7 @@ if changes:
 elif applicable:
     st.info("The product already has these levels: nothing to change.")
 if not_applied:
-    st.warning(f"{len(not_applied)} task(s) are not components of **{p.name}** and are not applied.")
+    st.warning(f"{len(not_applied)} task(s) are not components of **{md(p.name)}** and are not applied.")
     st.dataframe(pd.DataFrame([{"task (not applied)": t, "level": levels[t],
                                 "why": f"no component with id {t!r} in {p.name}"} for t in not_applied]),
                  hide_index=True, key="erg_not_applied")
@@ -171,9 +172,10 @@ if slot.draft_problems:
     st.warning(f"The Product page's editor holds a table with {len(slot.draft_problems)} problem(s), not "
                f"yet valid. Applying starts the editor afresh from the valid product with the new risks; "
                f"download the unfinished table first to keep it.")
-    st.download_button("Download the unfinished table (CSV)", spreadsheet_safe_csv(slot.draft_data), file_name=f"{p.name}-draft.csv",
+    st.download_button("Download the unfinished table (CSV)", spreadsheet_safe_csv(slot.draft_data),
+                       file_name=f"{p.name}-draft.csv",
                        mime="text/csv", key="erg_download_draft", on_click="ignore")
-if st.button(f"Apply {len(changes)} change(s) to {p.name}", key="erg_apply", type="primary",
+if st.button(f"Apply {len(changes)} change(s) to {md(p.name)}", key="erg_apply", type="primary",
              disabled=not changes, help="Only the ergonomic_risk of the components listed above changes."):
     origin = slot.source.rpartition(RISKS_FROM)[0] or slot.source   # the last apply's name replaces any earlier
     problems = slot.set_cells("ergonomic_risk", {cid: new for cid, _, new in changes},
@@ -182,8 +184,8 @@ if st.button(f"Apply {len(changes)} change(s) to {p.name}", key="erg_apply", typ
         st.error("The product was not changed.")
         show_problems(problems, "erg_set_problems")
     else:
-        erg["applied"] = (slot.product.sha256, f"Applied {len(changes)} change(s) to **{p.name}**: "
-                          + ", ".join(f"{cid} {old} → {new}" for cid, old, new in changes[:10])
+        erg["applied"] = (slot.product.sha256, f"Applied {len(changes)} change(s) to **{md(p.name)}**: "
+                          + ", ".join(f"{md(cid)} {old} → {new}" for cid, old, new in changes[:10])
                           + (f" and {len(changes) - 10} more" if len(changes) > 10 else "")
                           + ". The Product and Plan pages now use these values.")
         st.rerun()

@@ -13,6 +13,7 @@ from conftest import DATA
 from hrc_core import live
 from hrc_core.cell import Cell
 from hrc_core.dispatch import DispatchError
+from hrc_core.markdown import md
 from hrc_core.plan import Plan, validate_plan
 from hrc_core.product import load_product
 from hrc_core.settings import CellSettings
@@ -21,6 +22,7 @@ from hrc_core.training import TrainingSettings, train
 
 APP = str(Path(__file__).resolve().parent.parent / "app.py")
 PAGE = "pages/4_Live_cell.py"
+LIVE = "hrc_live"
 METER_BYTES = (DATA / "electric_meter.csv").read_bytes()
 DISK_BYTES = (DATA / "hard_disk_drive.csv").read_bytes()
 DISK = "Hard disk drive (15 components, thesis Table 5.3)"
@@ -109,6 +111,7 @@ def test_store_saves_loads_and_refuses_a_stale_version(tmp_path):
     again = RunStore(url)                                          # as after a server restart
     assert again.get_live(a).dispatch == more and again.get_live(a).status == LIVE_CLOSED
     assert again.get_live(999) is None and again.live_version(999) is None
+    assert len(a) == 32 and a != b and not a.isdigit()              # keys: random tokens, not numbers
 
 
 def test_a_session_resumes_from_a_new_store_on_the_same_file(url, meter, clock):
@@ -209,8 +212,10 @@ def test_helpers_for_the_page(url, meter, clock, agents_bytes):
 
 def test_a_session_that_cannot_be_resumed_is_a_message(url, meter, agents_bytes):
     store = RunStore(url)
-    with pytest.raises(live.LiveError, match="no live session #5"):
+    with pytest.raises(live.LiveError, match="'5' is a live-session number from before sessions had secret links"):
         live.load_live(store, 5)
+    with pytest.raises(live.LiveError, match="no live session abcdefgh in the database"):
+        live.load_live(store, "abcdefgh" * 4)
     lid = store.add_live(product_name="x", product_csv=METER_BYTES, dispatch={"format": "other"}, clock_start=0,
                          components=35)
     with pytest.raises(live.LiveError, match="cannot be resumed"):
@@ -315,11 +320,11 @@ def test_page_start_done_failed_override_finish_and_download(url, clock, monkeyp
     assert RunStore(url).get_live(s.id).status == LIVE_FINISHED
     assert {b.label for b in at.download_button} == {"Plan (JSON)", "Plan (CSV)"}
     product = load_product(DISK_BYTES, "hard_disk_drive")
-    plan = Plan.from_json(files[f"live{s.id}-hard_disk_drive-plan.json"])
+    plan = Plan.from_json(files[f"live-{s.name}-hard_disk_drive-plan.json"])
     assert validate_plan(plan, product) == [] and plan.settings["measured"] is True
     assert any(a.decided_by == "person" for a in plan.attempts) and any(a.outcome == "failed" for a in plan.attempts)
     assert plan.attempts == s.plan().attempts
-    csv = files[f"live{s.id}-hard_disk_drive-plan.csv"]
+    csv = files[f"live-{s.name}-hard_disk_drive-plan.csv"]
     assert (csv if isinstance(csv, str) else csv.decode()).startswith("task,name,operator")
     assert not {"live_done_human", "live_done_cobot"} & {b.key for b in at.button}
 
@@ -353,25 +358,29 @@ def test_page_resumes_after_a_reload_and_from_the_list(url, clock):
     reloaded.switch_page(PAGE).run()
     _no_exception(reloaded)
     assert _session(reloaded).state() == before
-    assert f"Live session #{lid} resumed" in _texts(reloaded.info)
+    assert f"Live session {md(s.name)} resumed" in _texts(reloaded.info)
 
-    other = _page()                                                 # another browser: pick it from the list
-    assert other.selectbox(key="live_pick").value == lid
-    other.button(key="live_resume").click().run()
-    _no_exception(other)
-    assert _session(other).state() == before and other.query_params["live"] == str(lid)
+    other = _page()                                                 # another browser does not see it listed
+    assert not [b for b in other.selectbox if b.key == "live_pick"]
+    at.button(key="live_leave").click().run()                       # this browser does: leave, then resume
+    assert at.selectbox(key="live_pick").value == lid
+    at.button(key="live_resume").click().run()
+    _no_exception(at)
+    assert _session(at).state() == before and at.query_params["live"] == lid
+    other = at
     other.checkbox(key="live_confirm_close").check().run()
     other.button(key="live_close").click().run()
     _no_exception(other)
     assert "closed unfinished" in _texts(other.warning)
     assert RunStore(url).list_live() == []
 
-    bad = AppTest.from_file(APP, default_timeout=30)
-    bad.query_params["live"] = "999"
-    bad.run()
-    bad.switch_page(PAGE).run()
-    _no_exception(bad)
-    assert "no live session #999" in _texts(bad.warning) and bad.button(key="live_start")
+    for guess, words in (("1", "from before sessions had secret links"), ("x" * 32, "no live session")):
+        bad = AppTest.from_file(APP, default_timeout=30)
+        bad.query_params["live"] = guess
+        bad.run()
+        bad.switch_page(PAGE).run()
+        _no_exception(bad)
+        assert words in _texts(bad.warning) and bad.button(key="live_start") and LIVE not in bad.session_state
 
 
 def test_page_dispatches_with_a_trained_run(url, clock, meter, agents_bytes):
