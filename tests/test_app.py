@@ -41,7 +41,7 @@ def test_table_round_trip_keeps_the_file():
 
 
 @pytest.mark.parametrize("data, words", [
-    (b"\xff\xfe\x00\x01", "UTF-16, save it as UTF-8"),
+    (b"\xff\xfe\x00\x01", "UTF-16 text, save it as UTF-8"),
     (b"\x89PNG\r\n\x1a\n\x00\x00", "binary"),
     ("id,name\n1,caf\xe9\n".encode("latin-1"), "UTF-8"),
     (b"x" * (MAX_BYTES + 1), "limit"),
