@@ -1,9 +1,15 @@
-# The dashboard in a container: slim Python 3.11, CPU-only torch, a non-root user.
+# The dashboard in a container: slim Python 3.11, CPU-only torch, a non-root user, installed from a lock.
 #   docker build -t hrc-planner .
 #   docker run -p 8501:8501 -v hrc-runs:/data hrc-planner
 # The run history goes to HRC_DATABASE_URL (a SQLite file in the /data volume by default;
-# a postgresql+psycopg:// URL works too, with the psycopg driver added to the image).
-FROM python:3.11-slim
+# a postgresql+psycopg:// URL works too, with the psycopg driver added to the lock).
+#
+# The base image is pinned by digest. This digest of python:3.11.7-slim-bookworm (the interpreter the project
+# is tested with) was taken from public Dockerfiles that pin it; it could not be checked against Docker Hub from
+# the machine this was written on (no registry access). Check it, or move to a newer one, with
+#   docker buildx imagetools inspect python:3.11.7-slim-bookworm
+# and put the digest shown here (the index digest covers every platform).
+FROM python:3.11.7-slim-bookworm@sha256:d11b9bd5e49ea7401753d78f4d3b56f3aec952b85b49bcae88981f0452818e0b
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
@@ -13,19 +19,25 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 
 WORKDIR /app
 
-# torch first, from the CPU index (no CUDA libraries), then the rest of the pinned requirements
-COPY requirements.txt .
-RUN pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu \
- && pip install -r requirements.txt
+# Every package pinned with its sha256 (requirements.lock, made by tools/make_lock.py from requirements.txt):
+# pip refuses any file whose hash differs, and --no-deps installs nothing the lock does not list.
+# torch comes from the PyTorch CPU index (no CUDA libraries), everything else from PyPI.
+COPY requirements.lock .
+RUN pip install --require-hashes --no-deps --only-binary=:all: \
+        --index-url https://pypi.org/simple --extra-index-url https://download.pytorch.org/whl/cpu \
+        -r requirements.lock \
+ && pip check
 
 RUN useradd --create-home --uid 10001 hrc \
  && mkdir -p /data \
  && chown hrc:hrc /data
-COPY --chown=hrc:hrc app.py ./
-COPY --chown=hrc:hrc pages/ pages/
-COPY --chown=hrc:hrc hrc_core/ hrc_core/
-COPY --chown=hrc:hrc data/ data/
-COPY --chown=hrc:hrc .streamlit/ .streamlit/
+# The code belongs to root and is read-only for everyone: the user the app runs as cannot change it.
+COPY app.py ./
+COPY pages/ pages/
+COPY hrc_core/ hrc_core/
+COPY data/ data/
+COPY .streamlit/ .streamlit/
+RUN chmod -R a-w /app
 
 USER hrc
 VOLUME ["/data"]

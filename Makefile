@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PORT   ?= 8501
 
-.PHONY: run test bench clean
+.PHONY: run test bench lock clean
 
 $(STAMP): requirements.txt requirements-dev.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -20,6 +20,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/simulate.py
+
+# requirements.lock for the Docker image (linux/amd64, CPython 3.11): run after changing requirements.txt
+lock: $(STAMP)
+	$(BIN)/python tools/make_lock.py --extra-index-url https://download.pytorch.org/whl/cpu
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis
