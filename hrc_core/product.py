@@ -35,6 +35,9 @@ MAX_FEATURE = 1_000_000.0
 """Largest feature or feasibility value accepted (the shipped products stay below 20)."""
 MAX_TIME = 86_400.0
 """Longest nominal task time accepted, in seconds (one day)."""
+MAX_LINKS = 50_000
+"""Most ids a product may list in ``connections`` and ``predecessors`` together (25 per component
+for the largest product): it bounds the graphs that validation builds, hence its time and memory."""
 MAX_PROBLEMS = 1_000
 """At most this many problems are listed for one file; the rest are counted."""
 
@@ -378,6 +381,9 @@ def parse_product(data: bytes, name: str = "product") -> Product:
             seen[rid] = k
         ids.append(label)
     known = set(seen)
+    links = _links_problem(rows, ids, header_set)
+    if links:
+        raise ProductError(problems + [links])
 
     comps = []
     has_pred_col = "predecessors" in header_set
@@ -516,6 +522,19 @@ def _read_table(data: bytes) -> tuple[list[dict], list[str]]:
     if problems:
         raise ProductError(problems)
     return rows, header
+
+
+def _links_problem(rows: list[dict], ids: list[str], header: set) -> Problem | None:
+    """The problem of a file that lists more than :data:`MAX_LINKS` ids in its graph columns (None if not)."""
+    cols = [c for c in ("connections", "predecessors") if c in header]
+    counts = [sum(row[c].count(";") + 1 for c in cols if row[c].strip()) for row in rows]
+    total = sum(counts)
+    if total <= MAX_LINKS:
+        return None
+    most = max(range(len(rows)), key=counts.__getitem__)
+    return Problem("", " and ".join(cols), f"the file lists {total:,} ids in {' and '.join(cols)}; the limit is "
+                   f"{MAX_LINKS:,} (about {MAX_LINKS // MAX_ROWS} per component for the largest product); "
+                   f"row id {ids[most]!r} alone lists {counts[most]:,}")
 
 
 def _number(text: str, rid: str, col: str, problems: list, minimum: float | None = None,

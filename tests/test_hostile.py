@@ -34,22 +34,44 @@ def _cap_memory():  # in the child, before exec
     resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE_CAP, ADDRESS_SPACE_CAP))
 
 
+# ``python -m hrc_core validate PATH`` exactly (runpy is what -m uses), plus the process's own peak memory:
+# VmHWM of its address space, since the rusage peak of a child also counts the (large) pytest process it was
+# forked from.
+LAUNCH = """
+import atexit, os, runpy, sys
+def peak():
+    with open("/proc/self/status") as f:
+        kb = next(line.split()[1] for line in f if line.startswith("VmHWM:"))
+    os.write(fd, kb.encode())
+fd = int(sys.argv[2])
+atexit.register(peak)
+sys.argv = ["hrc_core", "validate", sys.argv[1]]
+runpy.run_module("hrc_core", run_name="__main__", alter_sys=True)
+"""
+
+
 def validate(path: Path, timeout: float = 120.0) -> tuple[int, str, float, float]:
-    """(exit code, stderr, CPU seconds, peak resident MB) of one ``validate`` run.
+    """(exit code, stderr, CPU seconds, peak resident MB of its own) of one ``validate`` run.
 
     CPU time, not wall time: other work on the machine slows the wall clock, not the child's CPU use.
     """
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "hrc_core", "validate", str(path)], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=_cap_memory)
+    read, write = os.pipe()
+    proc = subprocess.Popen([sys.executable, "-c", LAUNCH, str(path), str(write)], cwd=ROOT, env=env,
+                            pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            preexec_fn=_cap_memory)
+    os.close(write)
     try:
         _, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.communicate()
         pytest.fail(f"validate {path.name} ran for more than {timeout:g} s")
-    seconds, mb = _child_peak[proc.pid]
-    return proc.returncode, err.decode("utf-8", "replace"), seconds, mb
+    finally:
+        with os.fdopen(read, "rb") as fh:
+            peak_kb = fh.read()
+    seconds, _ = _child_peak[proc.pid]
+    return proc.returncode, err.decode("utf-8", "replace"), seconds, int(peak_kb) / 1024.0
 
 
 _child_peak: dict[int, float] = {}
@@ -64,7 +86,7 @@ def _record_child_peaks(monkeypatch):
         if pid > 0:
             got, status, usage = os.wait4(pid, options)
             if got:
-                _child_peak[got] = (usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0)  # Linux: kB
+                _child_peak[got] = (usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0)
             return got, status
         return real_waitpid(pid, options)
 

@@ -384,3 +384,10 @@ def test_spreadsheet_safe_csv_neutralises_formulas_and_keeps_the_graph():
     assert again.ids == ("1", "2", "'-3", "4") and again.graph.has_edge("1", "'-3")
     ok = csv_bytes(mini_rows())
     assert spreadsheet_safe_csv(ok) == ok       # nothing to neutralise: the same bytes, the same sha256
+
+
+def test_the_graph_columns_have_an_upper_bound_on_ids():
+    from hrc_core.product import MAX_LINKS
+    (p,) = problems_of(_complete_precedence(300))            # 300 * 299 predecessors + 2 * 299 connections
+    assert p.column == "connections and predecessors" and "90,298 ids" in p.message
+    assert f"the limit is {MAX_LINKS:,}" in p.message and "row id '1' alone lists 598" in p.message
