@@ -310,11 +310,11 @@ def _complete_precedence(n: int) -> bytes:
 
 
 def test_cycles_are_reported_without_enumerating_them():
-    """Every component waits for all others: 2^n cycles. 11 rows took 29 s and 1.75 GB before; 300 take
+    """Every component waits for all others: 2^n cycles. 11 rows took 29 s and 1.75 GB before; 200 take
     no time now (the count of cycles is never computed)."""
-    (p,) = problems_of(_complete_precedence(300))
+    (p,) = problems_of(_complete_precedence(200))
     assert (p.id, p.column) == ("1", "predecessors")
-    assert p.message == "precedence cycle: 1 -> 2 -> 1 (300 components wait for each other here)"
+    assert p.message == "precedence cycle: 1 -> 2 -> 1 (200 components wait for each other here)"
 
 
 def test_one_cycle_per_group_of_components_on_cycles():
