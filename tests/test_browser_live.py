@@ -66,8 +66,9 @@ def test_live_cell_reports_survive_a_reload_and_export_a_plan(server, browser):
     page.locator(".st-key-live_start button").click()
     page.locator(".st-key-live_done_human button").wait_for(timeout=20_000)
     tb.wait_idle(page)
-    live_id = re.search(r"[?&]live=(\d+)", page.url).group(1)
-    assert page.get_by_text(f"Live session #{live_id}: hard_disk_drive").count() == 1
+    live_id = re.search(r"[?&]live=([A-Za-z0-9_-]+)", page.url).group(1)
+    assert len(live_id) == 32                               # a secret key, not a number to guess
+    assert page.get_by_text(f"Live session {live_id[:8]}: hard_disk_drive").count() == 1
 
     _click(page, "live_done_human")
     time.sleep(1.1)                                         # the clock moves on; reports use it
@@ -78,7 +79,7 @@ def test_live_cell_reports_survive_a_reload_and_export_a_plan(server, browser):
     assert {t["name"] for t in before["gantt"]["traces"]} >= {"done", "failed"}
 
     page.reload()                                           # a new browser session on the same URL
-    page.get_by_text(f"Live session #{live_id} resumed where it was").wait_for(timeout=30_000)
+    page.get_by_text(f"Live session {live_id[:8]} resumed where it was").wait_for(timeout=30_000)
     tb.wait_idle(page)
     assert _settled(page) == before
     assert page.locator('[data-testid="stException"]').count() == 0
