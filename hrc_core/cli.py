@@ -14,6 +14,7 @@ from pathlib import Path
 
 from . import ergonomics
 from .cell import Cell
+from .csvio import CsvError, read_file
 from .errors import InputError
 from .plan import episode_plan
 from .policies import POLICIES, make_policy
@@ -209,14 +210,10 @@ def cmd_optimal(args) -> int:
 
 
 def cmd_ergonomics(args) -> int:
-    path = Path(args.angles)
     try:
-        size = path.stat().st_size
-        if size > ergonomics.ANGLES_MAX_BYTES:
-            raise BadInput(f"{path.name} is {size:,} bytes; the limit is {ergonomics.ANGLES_MAX_BYTES:,}")
-        data = path.read_bytes()
-    except OSError as exc:
-        raise BadInput(f"cannot read {args.angles}: {exc.strerror or exc}") from None
+        data = read_file(args.angles, ergonomics.ANGLES_MAX_BYTES)
+    except CsvError as exc:
+        raise ergonomics.ErgonomicsError(exc.problems, "bad angles file") from None
     rows = ergonomics.read_angles_csv(data)
     result = ergonomics.assess(rows, args.cycle_time)
     write_text(args.out, ergonomics.risks_csv(result))

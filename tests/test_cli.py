@@ -119,3 +119,14 @@ def test_optimal_bad_time_limit(tmp_path, capsys):
 def test_plan_refuses_a_missing_output_folder_before_training(tmp_path, capsys):
     code, _, err = run(["plan", DATA / "hard_disk_drive.csv", "--out", tmp_path / "none" / "p.json"], capsys)
     assert code == 2 and "folder does not exist" in err and "training" not in err
+
+
+def test_ergonomics_refuses_a_folder_and_utf16_with_exit_2(tmp_path, capsys):
+    (tmp_path / "angles.csv").mkdir()
+    code, _, err = run(["ergonomics", tmp_path / "angles.csv", "--cycle-time", "35", "--out", tmp_path / "r.csv"],
+                       capsys)
+    assert code == 2 and "angles.csv is a folder, not a file" in err and "Traceback" not in err
+    utf16 = tmp_path / "u.csv"
+    utf16.write_bytes((DATA / "standing_fan_angles.csv").read_text().encode("utf-16"))
+    code, _, err = run(["ergonomics", utf16, "--cycle-time", "35", "--out", tmp_path / "r.csv"], capsys)
+    assert code == 2 and "UTF-16 text, save it as UTF-8" in err
