@@ -16,10 +16,11 @@ Each case runs in a fresh process that validates it the way the command
 does (``load_product`` and the cell) and reports the CPU seconds of
 validation (CPU, not wall-clock time: other work on a shared machine does not
 count);
-the parent adds the process's peak resident memory (wait4). Baseline, in the same run: validating the shipped electric
-meter the same way; memory is given over that baseline (the interpreter,
-torch and the package, loaded by the command whatever the file) and time
-as a ratio to it.
+and its peak resident memory (VmHWM: its own address space, not the parent's
+it was forked from). Baseline, in the same run: validating the shipped electric
+meter the same way; memory is given over that baseline (the interpreter and
+the package, loaded whatever the file; the command line also loads torch, about
+190 MB more, before it reads the file) and time as a ratio to it.
 
 Run: python benchmarks/validate_bounds.py [--out benchmarks/results/validate_bounds.txt]
 """
@@ -29,7 +30,6 @@ import argparse
 import csv
 import io
 import json
-import os
 import string
 import subprocess
 import sys
@@ -61,7 +61,9 @@ except ProductError as exc:
     p = exc.problems[0]
     result = f"refused ({{len(exc.problems)}}): " + str(p)[:70]
 seconds = time.process_time() - t0
-print(json.dumps({{"seconds": seconds, "result": result}}))
+with open("/proc/self/status") as f:
+    peak_kb = int(next(line.split()[1] for line in f if line.startswith("VmHWM:")))
+print(json.dumps({{"seconds": seconds, "result": result, "rss_mb": peak_kb / 1024}}))
 """
 
 
@@ -174,14 +176,11 @@ CASES = {
 
 
 def measure(path: Path) -> dict:
-    proc = subprocess.Popen([sys.executable, "-c", CHILD.format(root=str(ROOT)), str(path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    out = proc.stdout.read()
-    err = proc.stderr.read()
-    _, status, usage = os.wait4(proc.pid, 0)
-    if status != 0:
-        raise SystemExit(f"{path.name}: the child failed\n{err}")
-    return {**json.loads(out), "rss_mb": usage.ru_maxrss / 1024.0}
+    proc = subprocess.run([sys.executable, "-c", CHILD.format(root=str(ROOT)), str(path)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"{path.name}: the child failed\n{proc.stderr}")
+    return json.loads(proc.stdout)
 
 
 def main() -> None:
@@ -197,7 +196,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         base = measure(ROOT / "data" / "electric_meter.csv")
         say(f"baseline (electric meter, 35 components): {base['seconds'] * 1000:.1f} ms, "
-            f"{base['rss_mb']:.0f} MB resident (interpreter, torch and the package included)")
+            f"{base['rss_mb']:.0f} MB resident (the interpreter and the package)")
         say(f"bounds: {TIME_BOUND_S:g} s and {MEMORY_BOUND_MB:g} MB of validation for any file of at most "
             f"{MAX_BYTES:,} bytes")
         say()
