@@ -32,7 +32,7 @@ RUN useradd --create-home --uid 10001 hrc \
  && mkdir -p /data \
  && chown hrc:hrc /data
 # The code belongs to root and is read-only for everyone: the user the app runs as cannot change it.
-COPY app.py ./
+COPY app.py hrc_gate.py ./
 COPY pages/ pages/
 COPY hrc_core/ hrc_core/
 COPY data/ data/

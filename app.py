@@ -5,10 +5,12 @@ one :class:`hrc_core.app_state.AppState` under ``st.session_state["hrc"]``.
 """
 import streamlit as st
 
+from hrc_gate import require_password
 from hrc_core.app_state import AppState
 from hrc_core.markdown import md
 
 st.set_page_config(page_title="HRC disassembly planner", layout="wide")
+require_password()
 if "hrc" not in st.session_state:
     st.session_state["hrc"] = AppState.new()
 state: AppState = st.session_state["hrc"]

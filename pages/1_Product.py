@@ -2,6 +2,7 @@
 import pandas as pd
 import streamlit as st
 
+from hrc_gate import require_password
 from hrc_core.app_state import CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, problem_rows
 from hrc_core.markdown import md
 from hrc_core.plots import product_graph_figure
@@ -9,6 +10,7 @@ from hrc_core.product import (CLASS_NAMES, MAX_BYTES, difficulty_classes, Diffic
                               spreadsheet_safe_csv)
 
 st.set_page_config(page_title="Product · HRC planner", layout="wide")
+require_password()
 if "hrc" not in st.session_state:
     st.session_state["hrc"] = AppState.new()
 state: AppState = st.session_state["hrc"]

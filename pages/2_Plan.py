@@ -1,6 +1,7 @@
 """Plan page: importances and settings in, one button trains, the plan and its comparisons out."""
 import streamlit as st
 
+from hrc_gate import require_password
 from hrc_core import plots
 from hrc_core.app_state import (AppState, field_doc, kpi_cards, kpi_table, settings_from_inputs, training_caption,
                                 weights_from_inputs)
@@ -12,6 +13,7 @@ from hrc_core.store import open_store
 from hrc_core.training import EXPLORATIONS, TrainingSettings
 
 st.set_page_config(page_title="Plan · HRC planner", layout="wide")
+require_password()
 if "hrc" not in st.session_state:
     st.session_state["hrc"] = AppState.new()
 state: AppState = st.session_state["hrc"]

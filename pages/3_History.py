@@ -1,6 +1,7 @@
 """History page: every stored run; reopen one, compare two side by side, delete one."""
 import streamlit as st
 
+from hrc_gate import require_password
 from hrc_core import plots
 from hrc_core.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows
 from hrc_core.errors import InputError
@@ -10,6 +11,7 @@ from hrc_core.report import html_report
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="History · HRC planner", layout="wide")
+require_password()
 if "hrc" not in st.session_state:
     st.session_state["hrc"] = AppState.new()
 state: AppState = st.session_state["hrc"]

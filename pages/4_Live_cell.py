@@ -10,6 +10,7 @@ through ``md`` so that it is never rendered as Markdown.
 import pandas as pd
 import streamlit as st
 
+from hrc_gate import require_password
 from hrc_core import live
 from hrc_core.app_state import AppState, kpi_cards, settings_from_inputs
 from hrc_core.dispatch import DispatchError
@@ -20,6 +21,7 @@ from hrc_core.product import parse_product
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="Live cell · HRC planner", layout="wide")
+require_password()
 if "hrc" not in st.session_state:
     st.session_state["hrc"] = AppState.new()
 state: AppState = st.session_state["hrc"]

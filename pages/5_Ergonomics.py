@@ -2,6 +2,7 @@
 import pandas as pd
 import streamlit as st
 
+from hrc_gate import require_password
 from hrc_core import ergonomics as E
 from hrc_core.app_state import AppState, problem_rows
 from hrc_core.errors import Problem
@@ -10,6 +11,7 @@ from hrc_core.plots import cumulative_verdict_figure, ergonomic_heatmap_figure
 from hrc_core.product import ProductError, spreadsheet_safe_csv, with_ergonomic_risks
 
 st.set_page_config(page_title="Ergonomics · HRC planner", layout="wide")
+require_password()
 if "hrc" not in st.session_state:
     st.session_state["hrc"] = AppState.new()
 state: AppState = st.session_state["hrc"]
