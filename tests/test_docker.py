@@ -46,6 +46,7 @@ def test_every_pip_install_checks_hashes_from_the_lock_and_nothing_else():
     assert "requirements.lock ." in copies and not any("requirements.txt" in c for c in copies)
     ignored = [l.strip() for l in (ROOT / ".dockerignore").read_text().splitlines() if not l.startswith("#")]
     assert not any(p in ("requirements.lock", "*.lock", "requirements*") for p in ignored)
+    assert ".streamlit/secrets.toml" in ignored                # a password file never goes into the image
 
 
 def test_the_code_is_read_only_for_the_user_it_runs_as():
