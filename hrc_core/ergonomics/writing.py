@@ -7,16 +7,10 @@ import io
 import math
 from typing import Iterable, Sequence
 
+from hrc_core.csvio import safe_cell
+
 from .names import ANGLE_COLUMNS, PARTS
 from .records import Assessment, TaskRow
-
-
-_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
-
-
-def safe_cell(text: str) -> str:
-    """A text cell a spreadsheet will not run: a leading = + - @ gets a quote."""
-    return "'" + text if text.startswith(_FORMULA_START) else text
 
 
 def _csv_text(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
