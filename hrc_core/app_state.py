@@ -286,7 +286,20 @@ def default_inputs() -> dict:
         "epsilon": ts.epsilon, "epsilon_decay": ts.epsilon_decay,
         "outcome_model": cs.outcome_model, "variable_times": cs.variable_times,
         "failures": cs.failures, "seed": ts.seed, "exact_seconds": DEFAULT_EXACT_SECONDS,
+        "objective": cs.objective, "own_cycle_weight": cs.cycle_weight is not None,
+        "cycle_weight": 1.0 if cs.cycle_weight is None else cs.cycle_weight,
     }
+
+
+CYCLE_WEIGHT_HELP = ("How much one unit of cycle time costs against one unit of quality: the plan's reward "
+                     "loses this much for every time unit the cell takes (a table unit, or the product's mean "
+                     "task time when it gives times), while one quality point earns 1 at equal importances. "
+                     "Unset, it follows the economic importance like the weight of working time (1 when the "
+                     "three importances are equal). Only with the objective 'cycle'.")
+"""The cycle weight in plain words (SPEC §2.6), shown beside its field."""
+OBJECTIVE_HELP = ("cycle (the default): the plan also pays for the cell's cycle time, so keeping an operator "
+                  "waiting costs. thesis: the thesis's reward, each operator's own work time only (kept to "
+                  "reproduce the thesis's figures).")
 
 
 def weights_from_inputs(inputs: dict) -> PillarWeights:
@@ -298,7 +311,8 @@ def settings_from_inputs(inputs: dict) -> tuple[CellSettings, TrainingSettings]:
     """The run's settings from the Plan page's inputs; ValueError names what is wrong."""
     cell = CellSettings(weights=weights_from_inputs(inputs), skill=inputs["skill"],
                         outcome_model=inputs["outcome_model"], variable_times=bool(inputs["variable_times"]),
-                        failures=bool(inputs["failures"]))
+                        failures=bool(inputs["failures"]), objective=inputs.get("objective", "cycle"),
+                        cycle_weight=float(inputs["cycle_weight"]) if inputs.get("own_cycle_weight") else None)
     training = TrainingSettings(episodes=int(inputs["episodes"]), exploration=inputs["exploration"],
                                 epsilon=float(inputs["epsilon"]), epsilon_decay=float(inputs["epsilon_decay"]),
                                 seed=int(inputs["seed"]))

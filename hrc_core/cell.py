@@ -20,7 +20,7 @@ from typing import Callable, NamedTuple
 
 from .outcomes import COBOT, HUMAN, OPERATORS, outcome_tables
 from .product import LOW, Eligibility, Product, ProductError, bits, classify, completion_problems
-from .rewards import NOT_COMPLETED_REWARD
+from .rewards import NOT_COMPLETED_REWARD, cobot_reward, cycle_cost, human_reward
 from .settings import CellSettings
 
 __all__ = ["Cell", "Episode", "Attempt", "CellStuck", "HUMAN", "COBOT", "OPERATORS", "Policy"]
@@ -72,10 +72,9 @@ class Cell:
 
         if product.has_nominal_times:
             self.scale = ([c.human_time for c in comps], [c.cobot_time for c in comps])
-            self.time_unit = sum(self.scale[0] + self.scale[1]) / (2 * n)
         else:
             self.scale = ([1.0] * n, [1.0] * n)
-            self.time_unit = 1.0
+        self.time_unit = product.time_unit
 
         tool_codes: dict[str, int] = {}
         self.tool = [tool_codes.setdefault(c.tool, len(tool_codes)) for c in comps]
@@ -87,12 +86,7 @@ class Cell:
         self.units = (ho.units, co.units)
         self.quality = (ho.quality, co.quality)
         self.fixed_reward = (ho.fixed_reward, co.fixed_reward)
-        # reward of a completed attempt, less its time and tool-change terms
-        self.base_reward = (
-            [al.q * ho.quality[i] - al.H * self.hazardous[i] - al.E * self.ergonomic[i] + al.p * ho.role[i]
-             for i in range(n)],
-            [al.q * co.quality[i] - al.e + al.p * co.role[i] for i in range(n)],
-        )
+        self.role = (ho.role, co.role)
         # Algorithm 2: the cobot works while an open eligible task is Low difficulty and cobot-feasible
         self.cobot_starter = sum(1 << i for i in range(n)
                                  if self.difficulty_class[i] == LOW
@@ -116,18 +110,24 @@ class Cell:
     def nominal_duration(self, op: int, i: int) -> float:
         return self.scale[op][i] * self.units[op][i]
 
-    def completed_reward(self, op: int, i: int, duration: float) -> float:
-        """The reward of ``op`` completing ``i`` in ``duration``, before any tool change (eq. 7.10/7.11)."""
-        return self.base_reward[op][i] - self.alphas.t * duration / self.time_unit
+    def completed_reward(self, op: int, i: int, duration: float, tool_change: bool = False) -> float:
+        """The reward of ``op`` completing ``i`` in ``duration`` (eqs. 7.10/7.11, in :mod:`rewards`)."""
+        t = duration / self.time_unit
+        if op == HUMAN:
+            return human_reward(self.alphas, self.quality[HUMAN][i], t, self.hazardous[i], self.ergonomic[i],
+                                tool_change, self.role[HUMAN][i])
+        return cobot_reward(self.alphas, self.quality[COBOT][i], t, self.role[COBOT][i])
 
     def expected_reward(self, ep: "Episode", op: int, i: int) -> float:
         """The reward an attempt of ``op`` at ``i`` earns now at nominal time, without failures."""
         if not self.completes[op][i]:
             return self.fixed_reward[op][i]
-        r = self.completed_reward(op, i, self.nominal_duration(op, i))
-        if op == HUMAN and ep.last_tool is not None and self.tool[i] != ep.last_tool:
-            r -= self.alphas.tool
-        return r
+        tc = op == HUMAN and ep.last_tool is not None and self.tool[i] != ep.last_tool
+        return self.completed_reward(op, i, self.nominal_duration(op, i), tc)
+
+    def cycle_cost(self, makespan: float) -> float:
+        """What a makespan costs an episode under the run's objective (SPEC §2.6)."""
+        return cycle_cost(self.alphas, makespan, self.time_unit)
 
     def task_id(self, i: int) -> str:
         return self.product.components[i].id
@@ -172,12 +172,19 @@ class Episode:
     def candidates(self, op: int) -> list[int]:
         """What ``op`` may pick now; empty when it must wait (the cobot in inactive mode too)."""
         m = self.elig.mask & ~self.busy & ~self.closed[op]
-        if op == COBOT and not (m & self.cell.cobot_starter):
+        if op == COBOT and not self.cobot_collaborative():
             return []
         return bits(m)
 
     def cobot_collaborative(self) -> bool:
-        return bool(self.open_mask(COBOT) & self.cell.cobot_starter)
+        """Algorithm 2: the cobot works while an open eligible task has Low difficulty and a
+        cobot feasibility above Low. Both operators decide on the state of one instant: a task
+        the person started at this very instant still counts as open (docs/model.md)."""
+        m = self.open_mask(COBOT)
+        h = self.current[HUMAN]
+        if h is not None and h.start == self.time:
+            m |= (1 << h.task) & ~self.closed[COBOT]
+        return bool(m & self.cell.cobot_starter)
 
     # ---------------------------------------------------------------- acting
     def offer(self, policy: Policy) -> None:
@@ -225,10 +232,8 @@ class Episode:
         """The attempt record, its reward and tool change worked out (SPEC §2.4)."""
         c = self.cell
         if completed:
-            reward = c.completed_reward(op, i, end - start)
             tc = op == HUMAN and self.last_tool is not None and c.tool[i] != self.last_tool
-            if tc:
-                reward -= c.alphas.tool
+            reward = c.completed_reward(op, i, end - start, tc)
             return Attempt(i, op, start, end, True, "done", c.quality[op][i], reward, tc, decided_by)
         reward = NOT_COMPLETED_REWARD if outcome == "failed" else c.fixed_reward[op][i]
         return Attempt(i, op, start, end, False, outcome, 0.0, reward, False, decided_by)
@@ -277,8 +282,24 @@ class Episode:
                 f"; eligible: {[self.cell.task_id(i) for i in bits(self.elig.mask)]}")
 
     @property
-    def total_reward(self) -> float:
+    def makespan(self) -> float:
+        """The latest end of the attempts finished so far."""
+        return max((a.end for a in self.attempts), default=0.0)
+
+    @property
+    def attempts_reward(self) -> float:
+        """The sum of the attempts' rewards (eqs. 7.10/7.11), without the cycle's cost."""
         return sum(a.reward for a in self.attempts)
+
+    @property
+    def cycle_cost(self) -> float:
+        """α_c · makespan_u (SPEC §2.6); 0 under objective ``thesis``."""
+        return self.cell.cycle_cost(self.makespan)
+
+    @property
+    def total_reward(self) -> float:
+        """The episode reward of the run's objective: the attempts' rewards less the cycle's cost."""
+        return self.attempts_reward - self.cycle_cost
 
     def rewards_by_operator(self) -> tuple[float, float]:
         h = sum(a.reward for a in self.attempts if a.operator == HUMAN)

@@ -19,7 +19,7 @@ from .plan import episode_plan
 from .policies import POLICIES, make_policy
 from .product import CLASS_NAMES, Thresholds, load_product
 from .rewards import PillarWeights
-from .settings import OUTCOME_MODELS, SKILLS, CellSettings
+from .settings import OBJECTIVES, OUTCOME_MODELS, SKILLS, CellSettings
 from .training import EXPLORATIONS, PRESETS, train, trained_plan
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
@@ -40,6 +40,12 @@ def _cell_options(p: argparse.ArgumentParser, uncertainty: bool = True) -> None:
     g.add_argument("--td2", type=float, default=19.0, help="difficulty threshold Medium/High (default 19)")
     g.add_argument("--tf1", type=float, default=1.0, help="feasibility threshold Low/Medium (default 1)")
     g.add_argument("--tf2", type=float, default=5.0, help="feasibility threshold Medium/High (default 5)")
+    g.add_argument("--objective", choices=OBJECTIVES, default="cycle",
+                   help="cycle: the cell's makespan is charged too (SPEC 2.6); thesis: the thesis's "
+                        "attempt rewards only (default cycle)")
+    g.add_argument("--cycle-weight", type=float, default=None, metavar="X",
+                   help="alpha_c: how much one unit of cycle time costs against one unit of quality "
+                        "(default: from the economic importance, 1 at equal importances)")
     if uncertainty:
         u = p.add_argument_group("uncertainty")
         u.add_argument("--outcome-model", choices=OUTCOME_MODELS, default="crisp",
@@ -99,6 +105,8 @@ def settings_from_args(args) -> CellSettings:
             outcome_model=getattr(args, "outcome_model", "crisp"),
             variable_times=getattr(args, "variable_times", False),
             failures=getattr(args, "failures", False),
+            objective=args.objective,
+            cycle_weight=args.cycle_weight,
         )
     except ValueError as exc:
         raise BadInput(str(exc)) from None

@@ -1,4 +1,10 @@
-"""The exact planner (issue 4): the best plan of the crisp, deterministic model, with OR-Tools CP-SAT.
+"""The exact planner (issues 4, 12): the best plan of the crisp, deterministic model, with OR-Tools CP-SAT.
+
+Objectives (SPEC §2.6): under ``thesis`` the reward is the attempts' sum, solved as below;
+under ``cycle`` (the default) it is that sum less α_c · makespan_u, and after stage 1 (which
+then only bounds the reward part) one scheduling model maximises the whole. Every plan obeys
+the cobot's mode rule (Algorithm 2), which only the scheduling models know; stage 1 is the
+relaxation without it. docs/exact.md, "The cobot's mode and the cycle", has the model.
 
 What it solves
 --------------
@@ -14,7 +20,7 @@ two solves, the second with the reward fixed at the best found).
 Why it decomposes
 -----------------
 A completed attempt of operator ``op`` at task ``i`` earns
-``cell.base_reward[op][i] - α_t · duration / time_unit`` (a constant: the
+``cell.completed_reward(op, i, duration)`` (eqs. 7.10/7.11; a constant: the
 duration is fixed), less ``α_tool`` for the person when the tool differs
 from the person's previous completed task. So the reward depends only on the
 assignment and on the *order* of the person's tasks, never on the times.
@@ -140,10 +146,19 @@ class _Problem:
         self.tool = list(cell.tool)
         self.ntools = max(self.tool) + 1
         self.alpha_tool = cell.alphas.tool
-        values = [v for row in self.r for v in row if v is not None] + [self.alpha_tool]
+        # durations as integers (the scheduling model's time step is 1 / TS)
+        self.TS, self.t_exact = _integer_scale([d for row in self.dur for d in row])
+        self.pd = [[max(1, round(self.dur[op][i] * self.TS)) for i in range(n)] for op in (HUMAN, COBOT)]
+        # the cycle's cost per time step (SPEC §2.6, rewards.cycle_cost): 0 under objective thesis
+        self.c_step = cell.cycle_cost(1.0) / self.TS
+        values = [v for row in self.r for v in row if v is not None] + [self.alpha_tool, self.c_step]
         self.S, self.exact = _integer_scale(values)
         self.ri = [[round(v * self.S) if v is not None else None for v in row] for row in self.r]
         self.ai = round(self.alpha_tool * self.S)
+        self.ci = round(self.c_step * self.S)
+        self.err_c = abs(self.c_step * self.S - self.ci) / self.S   # per time step of makespan
+        # Algorithm 2: tasks whose openness lets the cobot work
+        self.starter = [bool(cell.cobot_starter >> i & 1) for i in range(n)]
         err = sum(max(abs(v * self.S - round(v * self.S)) for v in (self.r[0][i], self.r[1][i]) if v is not None)
                   for i in range(n))
         self.err_tasks = err / self.S          # rounding error of the assignment part, at most
@@ -172,6 +187,54 @@ class _Problem:
 
     def phases_of(self, i: int) -> list[int]:
         return [self.level[i]] + ([self.level[i] + 1] if self.early_ok[i] else [])
+
+    def mode_supporters(self) -> dict[int, list[int]]:
+        """For each task the cobot may complete that is not a starter itself, the starters that
+        can be eligible at the same instant (levels within one; under precedence, neither an
+        ancestor of the other): the cobot may start it only while one of them is open."""
+        n = self.n
+        anc = [0] * n
+        if self.prec:
+            order = list(range(n))
+            changed = True
+            while changed:       # transitive closure of the (acyclic) precedence
+                changed = False
+                for i in order:
+                    m = anc[i]
+                    for j in self.preds[i]:
+                        m |= (1 << j) | anc[j]
+                    if m != anc[i]:
+                        anc[i], changed = m, True
+        out = {}
+        for i in range(n):
+            if not self.can[1][i] or self.starter[i]:
+                continue
+            if self.prec:
+                js = [j for j in range(n) if self.starter[j] and j != i
+                      and not (anc[i] >> j & 1) and not (anc[j] >> i & 1)]
+            else:
+                js = [j for j in range(n) if self.starter[j] and j != i and abs(self.level[j] - self.level[i]) <= 1]
+            out[i] = js
+        return out
+
+    def eligible_from(self, end: dict) -> dict[int, float]:
+        """Each starter's earliest instant of eligibility given every task's end (SPEC §1.2/§1.3)."""
+        out = {}
+        for j in range(self.n):
+            if not self.starter[j]:
+                continue
+            if self.prec:
+                out[j] = max((end[k] for k in self.preds[j]), default=0)
+                continue
+            l = self.level[j]
+            a = max((end[k] for k in range(self.n) if self.level[k] >= l + 2), default=0)
+            if l + 1 <= self.top:
+                b = min([max(end[k] for k in range(self.n) if self.level[k] == l + 1)]
+                        + [end[k] for k in self.nbrs[j] if self.level[k] in (l, l + 1)])
+            else:
+                b = 0
+            out[j] = max(a, b)
+        return out
 
 
 # ---------------------------------------------------------------- sequences
@@ -213,9 +276,10 @@ def _greedy_sequence(cell: Cell):
 
 def _runs_cap(P: _Problem, lower_scaled: int) -> int:
     """Most person runs a plan of scaled reward >= lower_scaled can have."""
+    person_tasks = max(1, sum(P.can[0]))   # never more runs than the person has tasks
     if P.ai <= 0:
-        return P.n
-    return max(1, int(math.floor((P.best_free_i - lower_scaled) / P.ai + 1e-9)) + 1)
+        return person_tasks
+    return min(person_tasks, max(1, int(math.floor((P.best_free_i - lower_scaled) / P.ai + 1e-9)) + 1))
 
 
 def _list_schedule(P: _Problem, seq, dur):
@@ -516,12 +580,17 @@ class _RewardModel:
 class _TimeModel:
     """Start times, no overlap, eligibility in time, the person's tool runs as time windows."""
 
-    def __init__(self, P: _Problem, best_scaled: int, horizon: int, pd, runs_cap: int):
+    def __init__(self, P: _Problem, horizon: int, runs_cap: int, best_scaled: int | None = None,
+                 reward_ub: int | None = None):
+        """``best_scaled`` given: least makespan among plans of at least that (scaled) reward.
+        None: the weighted objective ``W·(reward − ci·makespan) − makespan``, W = horizon + 1,
+        that is the best reward less the cycle's cost and, among those, the least makespan;
+        ``reward_ub`` (a bound on the reward part, from stage 1) is added as a cut."""
         self.P = P
         n = P.n
         m = self.m = cp_model.CpModel()
-        H = horizon
-        self.pd = pd
+        H = self.H = horizon
+        self.pd = pd = P.pd
         self.x = x = [m.NewBoolVar(f"x{i}") if P.both[i] else m.NewConstant(1 if P.can[0][i] else 0)
                       for i in range(n)]
         self.S = S = [m.NewIntVar(0, H, f"S{i}") for i in range(n)]
@@ -571,6 +640,45 @@ class _TimeModel:
                     m.AddImplication(s, e)
                     lits.append(s)
                 m.AddBoolOr(lits).OnlyEnforceIf(e)
+        # the cobot's mode (Algorithm 2): it starts a task that is not a starter only while some
+        # starter is eligible and not yet started (one the person starts at that instant counts)
+        self.EL, self.y = {}, {}
+        sup = self.supporters = P.mode_supporters()
+        for j in sorted({j for js in sup.values() for j in js}):
+            if P.prec:
+                parts = [E[k] for k in P.preds[j]]
+            else:
+                l = P.level[j]
+                parts = [self.SM[l + 2]] if l + 2 <= P.top else []
+                if l + 1 <= P.top:
+                    b = m.NewIntVar(0, H, f"EB{j}")
+                    m.AddMinEquality(b, [self.ME[l + 1]] + [E[k] for k in P.nbrs[j] if P.level[k] in (l, l + 1)])
+                    parts.append(b)
+            if parts:
+                v = m.NewIntVar(0, H, f"EL{j}")
+                m.AddMaxEquality(v, parts)
+            else:
+                v = m.NewConstant(0)
+            self.EL[j] = v
+        for i, js in sup.items():
+            lit = x[i].Not() if P.both[i] else None
+            ys = []
+            for j in js:
+                y = self.y[i, j] = m.NewBoolVar(f"y{i}_{j}")
+                m.Add(S[j] >= S[i]).OnlyEnforceIf(y)
+                m.Add(self.EL[j] <= S[i]).OnlyEnforceIf(y)
+                if lit is not None:
+                    m.AddImplication(y, lit)
+                ys.append(y)
+            if not ys:
+                if lit is None:
+                    m.Add(S[i] < 0)          # the cobot can never start it: no plan obeys the rule
+                else:
+                    m.Add(x[i] == 1)
+            elif lit is None:
+                m.AddBoolOr(ys)
+            else:
+                m.AddBoolOr(ys).OnlyEnforceIf(lit)
         # the person's tool runs: ordered time windows, one tool each
         self.z = {}
         R = self.R = runs_cap if P.ai > 0 else 0
@@ -605,7 +713,7 @@ class _TimeModel:
             changes = 0
         value = sum(P.ri[0][i] * x[i] + P.ri[1][i] * (1 - x[i]) if P.both[i]
                     else (P.ri[0][i] if P.can[0][i] else P.ri[1][i]) for i in range(n))
-        m.Add(value - P.ai * changes >= best_scaled)
+        self.value = value - P.ai * changes
         self.M = M = m.NewIntVar(0, H, "makespan")
         m.AddMaxEquality(M, E)
         for op in (HUMAN, COBOT):   # redundant: each operator's load
@@ -624,11 +732,24 @@ class _TimeModel:
                 for op in (HUMAN, COBOT):
                     m.Add(self.SM[l] >= load(op, lambda lv: lv >= l))
                     m.Add(M >= self.SM[l] + load(op, lambda lv: lv <= l - 2))
-        m.Minimize(M)
+        self.W = H + 1
+        if best_scaled is not None:
+            m.Add(self.value >= best_scaled)
+            m.Minimize(M)
+        else:
+            if reward_ub is not None:
+                m.Add(self.value <= reward_ub)
+            m.Maximize(self.W * (self.value - P.ci * M) - M)
 
-    def hint(self, seq) -> None:
+    def hint(self, seq, start: dict | None = None) -> None:
+        """Warm start from a sequence, scheduled as given (``start``, in time steps) or as early
+        as possible (which may break the cobot's mode rule: CP-SAT then repairs the hint)."""
         P, m = self.P, self.m
-        start, end = _list_schedule(P, seq, self.pd)
+        if start is None:
+            start, end = _list_schedule(P, seq, self.pd)
+        else:
+            op_of = dict(seq)
+            end = {i: start[i] + self.pd[op_of[i]][i] for i in start}
         op_of = dict(seq)
         vals = {}
         for i in range(P.n):
@@ -677,8 +798,22 @@ class _TimeModel:
             for (i, k), v in self.z.items():
                 vals[v] = int(member.get(i) == k)
         vals[self.M] = max(end.values())
+        el = P.eligible_from(end)
+        for j, v in self.EL.items():
+            vals[v] = el[j]
+        op_of = dict(seq)
+        for i, js in self.supporters.items():
+            chosen = None
+            if op_of[i] == COBOT:
+                chosen = next((j for j in js if el[j] <= start[i] <= start[j]), None)
+            for j in js:
+                vals[self.y[i, j]] = int(j == chosen)
         for v, val in vals.items():
             m.AddHint(v, val)
+
+    def schedule(self, solver: cp_model.CpSolver) -> dict[int, int]:
+        """Each task's start, in time steps."""
+        return {i: solver.Value(self.S[i]) for i in range(self.P.n)}
 
     def sequence(self, solver: cp_model.CpSolver):
         P = self.P
@@ -728,10 +863,13 @@ def _check(cell: Cell) -> None:
                          + ", ".join(problems))
     if cell.alphas.tool < 0:
         raise ValueError(f"the exact planner needs alpha_tool >= 0, got {cell.alphas.tool}")
+    if cell.alphas.c < 0:
+        raise ValueError(f"the exact planner needs alpha_c >= 0, got {cell.alphas.c}")
 
 
 def _replay(cell: Cell, seq, start: dict, dur) -> list[Attempt]:
-    """The attempts of a schedule, through the simulator (rewards and tool changes from Episode.resolve)."""
+    """The attempts of a schedule, through the simulator (rewards and tool changes from
+    Episode.resolve); raises AssertionError when a start breaks eligibility or the cobot's mode."""
     ep = cell.episode()
     events = []
     for i, op in seq:
@@ -745,6 +883,8 @@ def _replay(cell: Cell, seq, start: dict, dur) -> list[Attempt]:
         if kind == 1:
             if not ep.open_mask(op) & (1 << i) or ep.current[op] is not None:
                 raise AssertionError(f"task {cell.task_id(i)} cannot start at {t}")
+            if op == COBOT and not ep.cobot_collaborative():
+                raise AssertionError(f"the cobot is inactive at {t}: task {cell.task_id(i)} cannot start")
             att = ep.resolve(op, i, True, "done", t, e, "optimal")
             ep.begin(att)
             pending[i] = att
@@ -756,16 +896,70 @@ def _replay(cell: Cell, seq, start: dict, dur) -> list[Attempt]:
     return out
 
 
-def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0) -> ExactResult:
-    """The plan of highest episode reward and, among those, of least makespan.
+def _play_orders(cell: Cell, seq) -> list[Attempt] | None:
+    """Each operator's tasks of ``seq`` in that order, through the simulator: a free operator
+    starts its next task as soon as the cell lets it (eligible, open, the cobot in
+    collaborative mode), else waits. None when the cell would stall."""
+    lists = {op: [i for i, o in seq if o == op] for op in (HUMAN, COBOT)}
+    pos = [0, 0]
 
-    ``time_limit`` (seconds) is for the whole call: stage 1 (the reward) may use half of it,
-    stage 2 (the makespan at that reward) the rest. ``workers`` and ``seed`` go to CP-SAT.
-    The plan is replayed through the simulator and checked with ``validate_plan``; when a
-    stage finds nothing in time the best plan known so far (at worst the greedy policy's,
-    completed attempts only) is returned as FEASIBLE. Raises ValueError for settings other
-    than the deterministic crisp model (fuzzy outcomes, variable times, failures) and for
-    a negative ``α_tool``.
+    def policy(ep, op, cands):
+        if pos[op] < len(lists[op]) and lists[op][pos[op]] in cands:
+            pos[op] += 1
+            return lists[op][pos[op] - 1], "optimal"
+        return None
+
+    ep = cell.episode()
+    ep.offer(policy)
+    while not ep.done:
+        if ep.advance() is None:
+            return None
+        ep.offer(policy)
+    if not all(a.completed for a in ep.attempts):
+        return None
+    return ep.attempts
+
+
+def _value(cell: Cell, attempts) -> float:
+    """The episode reward of the run's objective (SPEC §2.6) of completed attempts."""
+    return sum(a.reward for a in attempts) - cell.cycle_cost(max((a.end for a in attempts), default=0.0))
+
+
+def _real_starts(P: _Problem, seq, start: dict[int, int]) -> dict[int, float]:
+    """Starts in time steps as real times, each equal to the real (float) end of any attempt
+    that ends at that step, so that a finish and a start at one instant stay in that order."""
+    op_of = dict(seq)
+    ends: dict[int, float] = {}
+    out = {}
+    for i in sorted(start, key=lambda i: start[i]):
+        t = ends.get(start[i], start[i] / P.TS)
+        out[i] = t
+        e_step = start[i] + P.pd[op_of[i]][i]
+        ends[e_step] = max(ends.get(e_step, -math.inf), t + P.dur[op_of[i]][i])
+    return out
+
+
+def _steps(P: _Problem, attempts) -> tuple[list, dict[int, int]]:
+    """A plan's sequence and its starts in time steps."""
+    seq = [(a.task, a.operator) for a in sorted(attempts, key=lambda a: (a.start, a.operator))]
+    return seq, {a.task: round(a.start * P.TS) for a in attempts}
+
+
+def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0) -> ExactResult:
+    """The plan of highest episode reward under the run's objective and, among those, of least makespan.
+
+    Every plan obeys the cobot's mode rule (SPEC §2.6, §3). Objective ``thesis`` (α_c = 0):
+    stage 1 proves the best reward of the plans without the mode rule (a bound), stage 2 the
+    least makespan at that reward with the rule; when the rule makes that reward unreachable,
+    a weighted scheduling model finds the best reward with the rule. Objective ``cycle``:
+    stage 1 the same bound on the attempts' rewards, then one scheduling model maximises
+    the reward less α_c · makespan_u (and, at equal value, the least makespan).
+    ``time_limit`` (seconds) is for the whole call: stage 1 may use half of it, the
+    scheduling model the rest. ``workers`` and ``seed`` go to CP-SAT. The plan is replayed
+    through the simulator and checked with ``validate_plan``; when a stage finds nothing in
+    time the best plan known so far (at worst the greedy policy's) is returned as FEASIBLE.
+    Raises ValueError for settings other than the deterministic crisp model (fuzzy outcomes,
+    variable times, failures) and for a negative ``α_tool`` or ``α_c``.
     """
     t0 = time.perf_counter()
     _check(cell)
@@ -773,16 +967,23 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
         raise ValueError("workers must be at least 1")
     P = _Problem(cell)
     stats: dict = {}
+    cycle = P.ci > 0
 
     def left() -> float:
         return time_limit - (time.perf_counter() - t0)
 
-    greedy_seq, greedy_reward = _greedy_sequence(cell)
+    greedy_ep = cell.run(make_policy("greedy", cell))
+    greedy_seq = [(a.task, a.operator) for a in sorted((a for a in greedy_ep.attempts if a.completed),
+                                                       key=lambda a: (a.start, a.operator))]
     _phases(P, greedy_seq)
-    stats["greedy_reward"] = greedy_reward
+    stats["greedy_reward"] = greedy_ep.total_reward
     g_scaled = _scaled_reward(P, greedy_seq)
+    # plans known to obey every rule, best first: (value, attempts)
+    known = []
+    if all(a.completed for a in greedy_ep.attempts):
+        known.append((greedy_ep.total_reward, [a._replace(decided_by="optimal") for a in greedy_ep.attempts]))
 
-    # ---- stage 1: the reward
+    # ---- stage 1: the attempts' reward, without the mode rule (a bound)
     t1 = time.perf_counter()
     rm = _RewardModel(P, _runs_cap(P, g_scaled))
     rm.m.Add(rm.objective >= g_scaled)
@@ -790,45 +991,92 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
     solver = _solver(left() * STAGE1_SHARE, workers, seed, stage=1)
     st = solver.Solve(rm.m) if left() > 0 else cp_model.UNKNOWN
     stats["stage1_seconds"] = time.perf_counter() - t1
-    stats["stage1_status"] = reward_status = solver.StatusName(st)
+    stats["stage1_status"] = stage1_status = solver.StatusName(st)
     if st in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        seq = rm.sequence(solver)
-        _phases(P, seq)
-        best = _scaled_reward(P, seq)
-        bound_scaled = solver.BestObjectiveBound()
-        if st == cp_model.OPTIMAL and best != round(solver.ObjectiveValue()):
+        seq1 = rm.sequence(solver)
+        _phases(P, seq1)
+        best1 = _scaled_reward(P, seq1)
+        bound1 = solver.BestObjectiveBound()
+        if st == cp_model.OPTIMAL and best1 != round(solver.ObjectiveValue()):
             # the model is exact: at its optimum its objective is the plan's reward
-            raise AssertionError(f"stage 1 claims {solver.ObjectiveValue()}, its plan earns {best}")
+            raise AssertionError(f"stage 1 claims {solver.ObjectiveValue()}, its plan earns {best1}")
+        played = _play_orders(cell, seq1)
+        if played is not None:
+            known.append((_value(cell, played), played))
     else:
-        seq, best, bound_scaled = greedy_seq, g_scaled, P.best_free_i
-    bound_scaled = max(best, min(bound_scaled, P.best_free_i))
+        seq1, best1, bound1 = greedy_seq, g_scaled, P.best_free_i
+    bound1 = int(math.floor(max(best1, min(bound1, P.best_free_i)) + 1e-9))
+    stats["relaxed_reward_bound"] = bound1 / P.S
+    known.sort(key=lambda k: (-k[0], max(a.end for a in k[1])))
 
-    # ---- stage 2: the makespan among plans of that reward
+    # ---- stage 2: scheduling with the mode rule
     t2 = time.perf_counter()
-    TS, t_exact = _integer_scale([d for row in P.dur for d in row])
-    pd = [[max(1, round(P.dur[op][i] * TS)) for i in range(P.n)] for op in (HUMAN, COBOT)]
-    _, hint_end = _list_schedule(P, seq, pd)
-    horizon = max(hint_end.values())
-    tm = _TimeModel(P, best, horizon, pd, _runs_cap(P, best))
-    tm.hint(seq)
-    solver2 = _solver(left(), workers, seed, stage=2)
-    st2 = solver2.Solve(tm.m) if left() > 0 else cp_model.UNKNOWN
+    H = max([sum(max(P.pd[op][i] for op in (HUMAN, COBOT) if P.can[op][i]) for i in range(P.n))]
+            + [round(max(a.end for a in k[1]) * P.TS) for k in known])
+    load_lb = -(-sum(min(P.pd[op][i] for op in (HUMAN, COBOT) if P.can[op][i]) for i in range(P.n)) // 2)
+    m_status, weighted = "UNKNOWN", cycle
+    sol = None                      # (sequence, starts in steps) of the scheduling model
+    w_bound = None                  # bound on the scaled value from the weighted model
+    ms_bound = None                 # proven least makespan (steps)
+    if not cycle:
+        # least makespan among the plans of the stage-1 reward, if the mode rule allows that reward
+        tm = _TimeModel(P, H, _runs_cap(P, best1), best_scaled=best1)
+        hint_att = next((k[1] for k in known if _scaled_reward(P, _steps(P, k[1])[0]) >= best1), None)
+        tm.hint(*(_steps(P, hint_att) if hint_att else (seq1, None)))
+        solver2 = _solver(left(), workers, seed, stage=2)
+        st2 = solver2.Solve(tm.m) if left() > 0 else cp_model.UNKNOWN
+        m_status = solver2.StatusName(st2)
+        if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            sol = (tm.sequence(solver2), tm.schedule(solver2))
+            ms_bound = (round(solver2.ObjectiveValue()) if st2 == cp_model.OPTIMAL
+                        else math.ceil(solver2.BestObjectiveBound() - 1e-9))
+        elif st2 == cp_model.INFEASIBLE:
+            weighted = True         # the mode rule cuts off the relaxed best reward
+            stats["relaxed_reward_cut"] = True
+    if weighted:
+        hint_att = known[0][1] if known else None
+        v_hint = None
+        if hint_att:
+            hseq, hstart = _steps(P, hint_att)
+            v_hint = _scaled_reward(P, hseq) - P.ci * round(max(a.end for a in hint_att) * P.TS)
+        lower = v_hint if v_hint is not None else g_scaled - P.ci * H
+        person_tasks = max(1, sum(P.can[0]))
+        cap = person_tasks if P.ai <= 0 else min(person_tasks, max(1, int(math.floor(
+            (P.best_free_i - P.ci * load_lb - lower) / P.ai + 1e-9)) + 1))
+        tm = _TimeModel(P, H, cap, reward_ub=bound1)
+        tm.hint(*((hseq, hstart) if hint_att else (seq1, None)))
+        solver2 = _solver(left(), workers, seed, stage=2)
+        st2 = solver2.Solve(tm.m) if left() > 0 else cp_model.UNKNOWN
+        m_status = solver2.StatusName(st2)
+        if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            sol = (tm.sequence(solver2), tm.schedule(solver2))
+            W = tm.W
+            w_bound = int(math.floor((solver2.BestObjectiveBound() + H) / W + 1e-9))
+            if st2 == cp_model.OPTIMAL:
+                obj = round(solver2.ObjectiveValue())
+                ms_bound = (-obj) % W      # W·value − M with 0 <= M < W
+        elif st2 == cp_model.INFEASIBLE:
+            w_bound = -math.inf if not known else None
     stats["stage2_seconds"] = time.perf_counter() - t2
-    stats["stage2_status"] = makespan_status = solver2.StatusName(st2)
-    if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        seq2 = tm.sequence(solver2)
-        _phases(P, seq2)
-        if _scaled_reward(P, seq2) >= best:
-            seq = seq2
-    makespan_bound = None
-    if st2 == cp_model.OPTIMAL and t_exact:
-        makespan_bound = solver2.ObjectiveValue() / TS
-    elif st2 == cp_model.FEASIBLE and t_exact:
-        makespan_bound = solver2.BestObjectiveBound() / TS
+    stats["stage2_status"] = m_status
+    stats["objective"] = cell.settings.objective
 
     # ---- the plan, through the simulator
-    start, _ = _list_schedule(P, seq, P.dur)
-    attempts = _replay(cell, seq, start, P.dur)
+    attempts = None
+    if sol is not None:
+        seq2, start2 = sol
+        _phases(P, seq2)
+        if P.t_exact:
+            attempts = _replay(cell, seq2, _real_starts(P, seq2, start2), P.dur)
+        else:
+            attempts = _play_orders(cell, seq2)
+        if attempts is not None:
+            known.append((_value(cell, attempts), attempts))
+    if not known:
+        raise AssertionError("the exact planner found no plan that obeys the cobot's mode rule")
+    known.sort(key=lambda k: (-k[0], max(a.end for a in k[1])))
+    if attempts is None or _value(cell, attempts) < known[0][0] - 1e-9:
+        attempts = known[0][1]
     plan = make_plan(cell, attempts, {"policy": "optimal", "time_limit": time_limit, "workers": workers,
                                       "seed": seed})
     problems = validate_plan(plan, cell.product)
@@ -836,21 +1084,34 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
         raise AssertionError(f"the exact planner built an invalid plan: {problems[:5]}")
     reward = plan.kpis["episode_reward"]
     makespan = plan.kpis["makespan"]
-    if makespan_bound is not None and makespan < makespan_bound - 1e-6 * max(1.0, makespan):
-        raise AssertionError(f"stage 2 claims a least makespan of {makespan_bound}, its plan takes {makespan}")
-    r_ok = reward_status == "OPTIMAL"
-    slack = 0.0 if P.exact else P.err_tasks + P.err_tool * _runs_cap(P, best)
-    bound = max(reward, bound_scaled / P.S + slack)
+    slack = 0.0 if P.exact else P.err_tasks + P.err_tool * P.n + P.err_c * H
+    # bounds on the objective's value, scaled: stage 1's reward bound less the least cycle cost,
+    # and the scheduling model's own
+    bounds = [bound1 - P.ci * load_lb]
+    if w_bound is not None:
+        bounds.append(w_bound)
+    raw = min(bounds) / P.S
+    bound = max(reward, raw + slack)
     if bound:
         gap = max(0.0, (bound - reward) / abs(bound))
     else:
         gap = 0.0 if reward >= bound else math.inf
+    makespan_bound = ms_bound / P.TS if (ms_bound is not None and P.t_exact) else None
+    if makespan_bound is not None and makespan < makespan_bound - 1e-6 * max(1.0, makespan) and not weighted:
+        raise AssertionError(f"stage 2 claims a least makespan of {makespan_bound}, its plan takes {makespan}")
+    proven = raw - reward <= slack + 1e-9 * max(1.0, abs(reward))
+    if weighted:
+        reward_status = "OPTIMAL" if (m_status == "OPTIMAL" and proven and P.t_exact) else "FEASIBLE"
+        makespan_status = reward_status
+    else:
+        reward_status = "OPTIMAL" if (stage1_status == "OPTIMAL" and proven) else "FEASIBLE"
+        makespan_status = m_status
     m_ok = (makespan_status == "OPTIMAL" and makespan_bound is not None
             and makespan <= makespan_bound + 1e-6 * max(1.0, makespan))
     if makespan_status == "OPTIMAL" and not m_ok:
         makespan_status = "FEASIBLE"
-    status = "OPTIMAL" if (r_ok and m_ok) else "FEASIBLE"
-    stats.update(time_scale=TS, reward_scale=P.S, exact_scale=P.exact)
+    status = "OPTIMAL" if (reward_status == "OPTIMAL" and m_ok) else "FEASIBLE"
+    stats.update(time_scale=P.TS, reward_scale=P.S, exact_scale=P.exact, weighted=weighted, rounding_slack=slack)
     return ExactResult(status=status, reward=reward, bound=bound, makespan=makespan,
                        makespan_bound=makespan_bound, gap=gap, wall_seconds=time.perf_counter() - t0,
                        plan=plan, attempts=attempts, reward_status=reward_status,

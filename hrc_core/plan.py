@@ -1,5 +1,6 @@
-"""The plan (SPEC §5): its dataclass, the ``hrc-plan/1`` JSON both ways, a CSV export,
-the KPIs, and a validator that replays a plan through the cell's own rules.
+"""The plan (SPEC §5): its dataclass, the ``hrc-plan/2`` JSON both ways (``hrc-plan/1`` read
+as objective ``thesis``), a CSV export, the KPIs, and a validator that replays a plan through
+the cell's own rules.
 """
 from __future__ import annotations
 
@@ -12,13 +13,19 @@ from dataclasses import asdict, dataclass, field
 from .cell import COBOT, HUMAN, OPERATORS, Attempt, Cell, Episode
 from .errors import InputError, Problem
 from .product import Product
+from .rewards import cycle_cost
 from .settings import CellSettings
 
-SCHEMA = "hrc-plan/1"
+SCHEMA = "hrc-plan/2"
+SCHEMA_V1 = "hrc-plan/1"
+"""Plans written before the cycle objective (SPEC §2.6): read as objective ``thesis``."""
+SCHEMAS = (SCHEMA_V1, SCHEMA)
 DECIDERS = ("rl", "fuzzy", "random", "greedy", "optimal", "person")
 OUTCOMES = ("done", "infeasible", "failed")
 KPI_KEYS = ("makespan", "total_time", "quality", "tool_changes", "cobot_tasks",
             "human_hazardous", "human_ergonomic", "failures", "episode_reward")
+KPI_KEYS_V2 = ("cycle_cost", "human_idle", "cobot_idle")
+"""The KPIs ``hrc-plan/2`` adds (SPEC §2.6)."""
 ATTEMPT_KEYS = ("task", "operator", "start", "end", "completed", "outcome", "quality",
                 "reward", "tool_change", "decided_by")
 TOLERANCE = 1e-6
@@ -87,8 +94,9 @@ class Plan:
         problems = []
         if not isinstance(d, dict):
             raise PlanError(Problem("", "", "the JSON is not an object"))
-        if d.get("schema") != SCHEMA:
-            problems.append(Problem("", "schema", f"expected {SCHEMA!r}, got {d.get('schema')!r}"))
+        if d.get("schema") not in SCHEMAS:
+            problems.append(Problem("", "schema", f"expected {SCHEMA!r} (or {SCHEMA_V1!r}), "
+                                    f"got {d.get('schema')!r}"))
         for key in ("product", "settings", "kpis"):
             if not isinstance(d.get(key), dict):
                 problems.append(Problem("", key, "missing or not an object"))
@@ -134,8 +142,12 @@ class Plan:
         if problems:
             raise PlanError(problems)
         known = {"schema", "product", "settings", "attempts", "kpis", "training"}
-        return cls(product=d["product"], settings=d["settings"], attempts=attempts, kpis=d["kpis"],
-                   training=d.get("training"), extra={k: v for k, v in d.items() if k not in known})
+        settings = d["settings"]
+        if d["schema"] == SCHEMA_V1:
+            settings = {**settings, "objective": "thesis"}   # the thesis's model, whatever it says
+        return cls(product=d["product"], settings=settings, attempts=attempts, kpis=d["kpis"],
+                   training=d.get("training"), schema=d["schema"],
+                   extra={k: v for k, v in d.items() if k not in known})
 
     # ---------------------------------------------------------------- CSV
     def to_csv(self, product: Product | None = None) -> str:
@@ -163,8 +175,12 @@ def _num(v: float) -> str:
 
 
 # ---------------------------------------------------------------- building
-def compute_kpis(product: Product, attempts: list[PlanAttempt]) -> dict:
-    """The SPEC §5 KPIs over a plan's attempts."""
+def compute_kpis(product: Product, attempts: list[PlanAttempt], settings: CellSettings | None = None) -> dict:
+    """The SPEC §5 KPIs over a plan's attempts, and those of §2.6 (cycle cost, idle times).
+
+    ``settings`` gives α_c (the objective); ``None`` is ``CellSettings()``, objective ``cycle``.
+    """
+    settings = CellSettings() if settings is None else settings
     comps = {c.id: c for c in product.components}
     person = sorted((a for a in attempts if a.operator == "human" and a.completed), key=lambda a: a.start)
     changes, last = 0, None
@@ -173,8 +189,11 @@ def compute_kpis(product: Product, attempts: list[PlanAttempt]) -> dict:
         if last is not None and tool != last:
             changes += 1
         last = tool
+    makespan = max((a.end for a in attempts), default=0.0)
+    cost = cycle_cost(settings.alphas, makespan, product.time_unit)
+    busy = {op: sum(a.end - a.start for a in attempts if a.operator == op) for op in OPERATORS}
     return {
-        "makespan": max((a.end for a in attempts), default=0.0),
+        "makespan": makespan,
         "total_time": sum(a.end - a.start for a in attempts),
         "quality": sum(a.quality for a in attempts if a.completed),
         "tool_changes": changes,
@@ -182,7 +201,10 @@ def compute_kpis(product: Product, attempts: list[PlanAttempt]) -> dict:
         "human_hazardous": sum(comps[a.task].hazardous for a in person if a.task in comps),
         "human_ergonomic": sum(comps[a.task].ergonomic_risk for a in person if a.task in comps),
         "failures": sum(1 for a in attempts if a.outcome == "failed"),
-        "episode_reward": sum(a.reward for a in attempts),
+        "episode_reward": sum(a.reward for a in attempts) - cost,
+        "cycle_cost": cost,
+        "human_idle": makespan - busy["human"],
+        "cobot_idle": makespan - busy["cobot"],
     }
 
 
@@ -205,7 +227,7 @@ def make_plan(cell: Cell, attempts: list[Attempt], run: dict | None = None,
     settings.update(run or {})
     p = cell.product
     return Plan(product={"name": p.name, "sha256": p.sha256, "components": p.n},
-                settings=settings, attempts=pa, kpis=compute_kpis(p, pa), training=training)
+                settings=settings, attempts=pa, kpis=compute_kpis(p, pa, cell.settings), training=training)
 
 
 def episode_plan(ep: Episode, run: dict | None = None, training: dict | None = None) -> Plan:
@@ -218,7 +240,11 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
 
     The plan is replayed through the cell's own rules (:class:`Episode`):
     eligibility at each start, no overlap, closures after infeasible or
-    failed attempts, rewards and tool changes, then the KPIs.
+    failed attempts, rewards and tool changes, then the KPIs (``episode_reward``
+    less the cycle's cost of the plan's objective, SPEC §2.6). An ``hrc-plan/2``
+    plan must also obey the cobot's mode rule (§3, Algorithm 2): the cobot starts a
+    task only while some open eligible task has Low difficulty and a cobot
+    feasibility above Low, as in the simulator (``hrc-plan/1`` plans predate the rule).
     ``check_durations`` compares each duration with the outcome model; by
     default it is on, except for the log of a real cell (``settings.measured``),
     whose times were measured and where either operator may report a failure.
@@ -238,6 +264,8 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
     except (ValueError, TypeError, InputError) as exc:
         return problems + [Problem("", "settings", f"cannot be used: {exc}")]
     index = {c.id: i for i, c in enumerate(product.components)}
+    v2 = plan.schema != SCHEMA_V1
+    mode_rule = v2 and not measured   # what happened on the floor is the truth
 
     records = []
     for k, a in enumerate(plan.attempts, start=1):
@@ -281,6 +309,10 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
                        "not eligible yet (precedence)")
                 problems.append(Problem(where, "start", f"task {a.task} cannot start at {time:g}: {why}"))
                 continue
+            if mode_rule and op == COBOT and not ep.cobot_collaborative():
+                problems.append(Problem(where, "start", f"the cobot cannot start task {a.task} at {time:g}: "
+                                        "no open eligible task has Low difficulty and a cobot feasibility "
+                                        "above Low, so the cobot is inactive (SPEC §3, Algorithm 2)"))
             problems += _check_outcome(cell, a, i, op, where, settings, check_durations, measured)
             exp = ep.resolve(op, i, a.completed, a.outcome, a.start, a.end, a.decided_by)
             if a.tool_change != exp.tool_change:
@@ -296,8 +328,8 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
     left = [cell.task_id(i) for i in range(cell.n) if not ep.removed & (1 << i)]
     if left:
         problems.append(Problem("", "attempts", f"{len(left)} component(s) never completed: {', '.join(left[:20])}"))
-    kpis = compute_kpis(product, plan.attempts)
-    for key in KPI_KEYS:
+    kpis = compute_kpis(product, plan.attempts, settings)
+    for key in KPI_KEYS + (KPI_KEYS_V2 if v2 else ()):
         got = plan.kpis.get(key)
         if not isinstance(got, (int, float)) or isinstance(got, bool) or not _close(got, kpis[key]):
             problems.append(Problem("", f"kpis.{key}", f"is {got!r}, the attempts give {kpis[key]:g}"))
@@ -333,5 +365,5 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= TOLERANCE * max(1.0, abs(a), abs(b))
 
 
-__all__ = ["Plan", "PlanAttempt", "PlanError", "SCHEMA", "compute_kpis", "make_plan", "episode_plan",
+__all__ = ["Plan", "PlanAttempt", "PlanError", "SCHEMA", "SCHEMA_V1", "SCHEMAS", "KPI_KEYS_V2", "compute_kpis", "make_plan", "episode_plan",
            "validate_plan", "safe_cell", "KPI_KEYS", "HUMAN", "COBOT"]

@@ -172,6 +172,14 @@ class Product:
     def has_nominal_times(self) -> bool:
         return self.components[0].human_time is not None
 
+    @property
+    def time_unit(self) -> float:
+        """The scale of the reward's time terms (SPEC §2.3, §2.6): the mean nominal time of
+        both operators over every component when the product gives times, else 1."""
+        if not self.has_nominal_times:
+            return 1.0
+        return sum(c.human_time + c.cobot_time for c in self.components) / (2 * len(self.components))
+
     def difficulties(self, weights: DifficultyWeights = DifficultyWeights()) -> tuple[float, ...]:
         """d_i of eq. 4.5 for every component."""
         w = weights

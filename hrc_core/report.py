@@ -26,6 +26,11 @@ th { background: #f4f4f4; text-align: left; } td.num { text-align: right; }
 """
 
 
+CYCLE_KPI_LABELS = {"cycle_cost": "cycle cost (alpha_c x makespan)", "human_idle": "person idle time",
+                    "cobot_idle": "cobot idle time"}
+"""Labels of the KPIs of SPEC §2.6 (lower is better)."""
+
+
 def _table(rows: list[list], header: list[str] | None = None) -> str:
     out = ["<table>"]
     if header:
@@ -46,6 +51,9 @@ def _settings_rows(s: dict) -> list[list]:
     rows = [["economic importance", w.get("economic", "")], ["social importance", w.get("social", "")],
             ["environmental importance", w.get("environmental", "")],
             ["alphas (reward weights)", ", ".join(f"{k} {v:.3g}" for k, v in s.get("alphas", {}).items())],
+            ["objective", s.get("objective", "thesis")],
+            ["cycle weight (alpha_c: cost of one unit of cycle time against one unit of quality)",
+             s.get("alphas", {}).get("c", 0) if s.get("objective", "thesis") == "cycle" else "– (objective thesis)"],
             ["skill level", s.get("skill", "")], ["outcome model", s.get("outcome_model", "")],
             ["variable times", "yes" if s.get("variable_times") else "no"],
             ["cobot failures", "yes" if s.get("failures") else "no"]]
@@ -87,9 +95,12 @@ def html_report(plan: Plan, product: Product, kpis_by_plan: dict[str, dict] | No
 
     names = [n for n in kpis_by_plan]
     kpi_rows = []
-    for key, label in plots.KPI_LABELS.items():
+    labels = dict(plots.KPI_LABELS)
+    for key, label in CYCLE_KPI_LABELS.items():   # hrc-plan/2's KPIs, where the dashboard has no label yet
+        labels.setdefault(key, label)
+    for key, label in labels.items():
         kpi_rows.append([label] + [kpis_by_plan[n].get(key, "–") if kpis_by_plan[n] else "–" for n in names]
-                        + ["higher" if plots.KPI_BETTER[key] > 0 else "lower"])
+                        + ["higher" if plots.KPI_BETTER.get(key, -1) > 0 else "lower"])
     comp_names = {c.id: c.name for c in product.components}
     attempt_rows = [[a.task, comp_names.get(a.task, ""), plots.OPERATOR_ROWS[a.operator], a.start, a.end,
                      a.outcome, a.quality, round(a.reward, 3), "yes" if a.tool_change else "",

@@ -16,6 +16,17 @@ rest; that is the range the thesis's trade-off study explored (α_social from
 0.1 to 50, Fig. 7.10), and the range needed to move a hazardous task whose
 other terms are worth ±10 to ±15 (SPEC §2.5). Economic drives α_t and α_tool,
 social α_H and α_E, environmental α_q and α_e. α_p is not a pillar: always 1.
+
+The cell's clock (SPEC §2.6)
+----------------------------
+Under objective ``cycle`` (the default) the episode also pays for the cell's
+cycle: ``episode reward = Σ attempt rewards − α_c · makespan_u``, where
+``makespan_u`` is the makespan on the scale of the ``t`` of eqs. 7.10/7.11
+(table units, or seconds divided by the product's mean nominal time).
+α_c is driven by the economic pillar with α_t's mapping (equal importances
+give 1) unless the run sets it on its own (``CellSettings.cycle_weight``);
+under objective ``thesis`` it is 0. :func:`cycle_cost` is the formula; the
+cell, the plan's KPIs and the exact planner all call it.
 """
 from __future__ import annotations
 
@@ -42,6 +53,8 @@ class Alphas:
     tool: float = 1.0
     e: float = 1.0
     p: float = 1.0
+    c: float = 1.0
+    """Cost of one unit of the cell's cycle time (SPEC §2.6); 0 under objective ``thesis``."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -79,7 +92,7 @@ def alphas_from_weights(weights: PillarWeights) -> Alphas:
         return BASE ** ((w - mean) / SPAN)
 
     econ, soc, env = a(weights.economic), a(weights.social), a(weights.environmental)
-    return Alphas(q=env, t=econ, H=soc, E=soc, tool=econ, e=env, p=1.0)
+    return Alphas(q=env, t=econ, H=soc, E=soc, tool=econ, e=env, p=1.0, c=econ)
 
 
 def human_reward(al: Alphas, quality: float, time: float, hazardous: float, ergonomic: float,
@@ -92,3 +105,12 @@ def human_reward(al: Alphas, quality: float, time: float, hazardous: float, ergo
 def cobot_reward(al: Alphas, quality: float, time: float, role: float) -> float:
     """Eq. 7.11 for a completed attempt of the cobot (one energy unit per task)."""
     return al.q * quality - al.t * time - al.e * 1.0 + al.p * role
+
+
+def cycle_cost(al: Alphas, makespan: float, time_unit: float = 1.0) -> float:
+    """What the cell's cycle costs an episode (SPEC §2.6): ``α_c · makespan / time_unit``.
+
+    ``time_unit`` is the product's mean nominal time when it gives durations
+    in seconds (SPEC §2.3), else 1 (table units).
+    """
+    return al.c * makespan / time_unit

@@ -13,6 +13,9 @@ from .rewards import Alphas, PillarWeights, alphas_from_weights
 
 SKILLS = ("acceptable", "medium", "high")
 OUTCOME_MODELS = ("crisp", "fuzzy")
+OBJECTIVES = ("cycle", "thesis")
+"""``cycle``: the episode also pays α_c per unit of the cell's makespan (SPEC §2.6, the
+default); ``thesis``: the thesis's model, attempt rewards only (α_c = 0)."""
 DEFAULT_TIME_VARIATIONS = (0,) * 46 + (1, 2, 3, 4)
 """Chapter 5's vector (eq. 5.20): 46 zeros and 1, 2, 3, 4, in table time units."""
 
@@ -53,6 +56,12 @@ class CellSettings:
     """The attempt fails when ``u · d / f > θ``."""
     alphas_override: Alphas | None = field(default=None)
     """Use these α instead of the ones the importances give (research use)."""
+    objective: str = "cycle"
+    """``cycle`` (the default: the cell's makespan is charged, SPEC §2.6) or ``thesis``."""
+    cycle_weight: float | None = None
+    """α_c, the cost of one unit of cycle time against one unit of quality (table units,
+    or the product's mean nominal time). None: from the economic pillar with α_t's
+    mapping (equal importances give 1). Ignored under objective ``thesis`` (α_c = 0)."""
 
     def __post_init__(self):
         if self.skill not in SKILLS:
@@ -63,6 +72,13 @@ class CellSettings:
         if not tv or any(not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0) for x in tv):
             raise ValueError("time variations must be a non-empty list of numbers >= 0")
         object.__setattr__(self, "time_variations", tv)
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be cycle or thesis, got {self.objective!r}")
+        cw = self.cycle_weight
+        if cw is not None:
+            if isinstance(cw, bool) or not (isinstance(cw, (int, float)) and math.isfinite(cw) and cw >= 0):
+                raise ValueError(f"cycle weight must be a number >= 0, got {cw!r}")
+            object.__setattr__(self, "cycle_weight", float(cw))
         for name in ("failure_a", "failure_b", "failure_theta"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -70,7 +86,15 @@ class CellSettings:
 
     @property
     def alphas(self) -> Alphas:
-        return self.alphas_override or alphas_from_weights(self.weights)
+        """The α of the run; ``c`` is 0 under objective ``thesis``, ``cycle_weight`` when set."""
+        base = self.alphas_override or alphas_from_weights(self.weights)
+        if self.objective == "thesis":
+            c = 0.0
+        elif self.cycle_weight is not None:
+            c = self.cycle_weight
+        else:
+            return base
+        return base if base.c == c else replace(base, c=c)
 
     def replace(self, **changes) -> "CellSettings":
         return replace(self, **changes)
@@ -96,11 +120,16 @@ class CellSettings:
             "time_variations": list(self.time_variations),
             "failure": {"a": self.failure_a, "b": self.failure_b, "theta": self.failure_theta},
             "alphas_override": self.alphas_override is not None,
+            "objective": self.objective,
+            "cycle_weight": self.cycle_weight,
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> "CellSettings":
-        """Read the ``settings`` of a plan file (unknown keys ignored)."""
+        """Read the ``settings`` of a plan file (unknown keys ignored).
+
+        Settings written before the objective existed (``hrc-plan/1`` plans, saved agents)
+        have no ``objective``: they were the thesis's model, and are read as ``thesis``."""
         w = d.get("weights", {})
         th = d.get("thresholds", {})
         fail = d.get("failure", {})
@@ -112,7 +141,10 @@ class CellSettings:
             outcome_model=d.get("outcome_model", "crisp"),
             variable_times=bool(d.get("variable_times", False)),
             failures=bool(d.get("failures", False)),
+            objective=d.get("objective", "thesis"),
         )
+        if d.get("cycle_weight") is not None:
+            kwargs["cycle_weight"] = d["cycle_weight"]
         if "time_variations" in d:
             kwargs["time_variations"] = tuple(d["time_variations"])
         for key, name in (("a", "failure_a"), ("b", "failure_b"), ("theta", "failure_theta")):

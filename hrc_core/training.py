@@ -304,7 +304,8 @@ class StateEncoder:
         return m
 
     def prior(self, ep: Episode, op: int, cands: list[int]) -> np.ndarray:
-        """The expected immediate shaped reward of each candidate (0 elsewhere, and for waiting)."""
+        """The expected immediate shaped reward of each candidate (0 elsewhere, and for waiting).
+        The cycle's cost (objective ``cycle``) is not in it: the agents learn it (docs/training.md)."""
         p = np.zeros(self.n_actions, np.float32)
         cell = ep.cell
         for i in cands:
@@ -425,10 +426,20 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             return 0.0
         return encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward
 
+    def clock(op: int, now: float) -> float:
+        """The cycle's cost a decision of ``op`` pays (SPEC §2.6): half of α_c · the clock time
+        until ``op`` decides again (or the episode ends); each operator pays half the clock, so
+        an episode's charges sum to the cycle cost. 0 under objective ``thesis``."""
+        share = cell.cycle_cost(now - since[op]) / 2
+        since[op] = now
+        return share
+
     for k in range(settings.episodes):
         pending: list = [None, None]          # one-step: (state, action, prior) awaiting its reward
         decisions: list[list] = []            # look-ahead: [op, state, action, prior, reward] in order
         counts = [0, 0]                       # decisions, explorer decisions
+        since = [0.0, 0.0]                    # each operator's clock share runs from 0 (its first decision
+                                              # also pays for any wait before it) to its next decision
 
         def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
             state = encoder.state(ep, op)
@@ -436,10 +447,11 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             prior = encoder.prior(ep, op, cands) if use_prior else None
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
+                r = reward_of(op, pa, ep) - clock(op, ep.time)
                 if lookahead:                 # pp is the decision's index
-                    decisions[pp][4] = reward_of(op, pa, ep)
+                    decisions[pp][4] = r
                 else:
-                    agents[op].remember(ps, pa, reward_of(op, pa, ep) - pp, state, mask, False, prior)
+                    agents[op].remember(ps, pa, r - pp, state, mask, False, prior)
                     agents[op].maybe_update()
             counts[0] += 1
             if eps > module_rng.random():
@@ -460,13 +472,17 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
 
         ep = cell.run(policy, seed=episode_seed + k)
         no_action = np.zeros(encoder.n_actions, bool)
+        end = ep.makespan
+        # an operator that never decided leaves its half of the clock to the other one's last decision
+        idle_share = [clock(op, end) if pending[op] is None else 0.0 for op in (HUMAN, COBOT)]
         for op in (HUMAN, COBOT):
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
+                r = reward_of(op, pa, ep) - clock(op, end) - idle_share[1 - op]
                 if lookahead:
-                    decisions[pp][4] = reward_of(op, pa, ep)
+                    decisions[pp][4] = r
                 else:
-                    agents[op].remember(ps, pa, reward_of(op, pa, ep) - pp, encoder.state(ep, op), no_action, True)
+                    agents[op].remember(ps, pa, r - pp, encoder.state(ep, op), no_action, True)
                     agents[op].maybe_update()
         if lookahead:
             # each decision's target: the team's rewards over the next `lookahead` decisions, less its prior
@@ -477,7 +493,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
         rh, rc = ep.rewards_by_operator()
         result.rewards_human.append(rh)
         result.rewards_cobot.append(rc)
-        result.rewards_total.append(rh + rc)
+        result.rewards_total.append(ep.total_reward)
         result.epsilons.append(eps)
         result.copilot_share.append(counts[1] / counts[0] if counts[0] else 0.0)
         result.decisions += counts[0]
@@ -488,7 +504,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             if r > best:
                 best, kept, result.kept_episode = r, [a.snapshot() for a in agents], k + 1
         if on_progress is not None:
-            info = EpisodeInfo(k + 1, settings.episodes, rh, rc, rh + rc, result.epsilons[-1],
+            info = EpisodeInfo(k + 1, settings.episodes, rh, rc, ep.total_reward, result.epsilons[-1],
                                result.copilot_share[-1], time.perf_counter() - t0)
             if on_progress(info) is False:
                 result.stopped = True

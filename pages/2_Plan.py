@@ -2,11 +2,11 @@
 import streamlit as st
 
 from hrc_core import plots
-from hrc_core.app_state import (AppState, field_doc, kpi_cards, kpi_table, settings_from_inputs, training_caption,
-                                weights_from_inputs)
+from hrc_core.app_state import (CYCLE_WEIGHT_HELP, OBJECTIVE_HELP, AppState, field_doc, kpi_cards, kpi_table,
+                                settings_from_inputs, training_caption, weights_from_inputs)
 from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob
 from hrc_core.report import html_report
-from hrc_core.settings import OUTCOME_MODELS, SKILLS, CellSettings
+from hrc_core.settings import OBJECTIVES, OUTCOME_MODELS, SKILLS, CellSettings
 from hrc_core.store import open_store
 from hrc_core.training import EXPLORATIONS, TrainingSettings
 
@@ -53,6 +53,12 @@ with left:
         c2.checkbox("Variable times", key="variable_times", help=field_doc(CellSettings, "variable_times"))
         c2.checkbox("Cobot failures", key="failures", help=field_doc(CellSettings, "failures"))
         c2.number_input("Seed", 0, 2**31 - 1, step=1, key="seed", help=field_doc(TrainingSettings, "seed"))
+        c1.selectbox("Objective", OBJECTIVES, key="objective", help=OBJECTIVE_HELP)
+        c1.checkbox("Set the cycle weight myself", key="own_cycle_weight", help=CYCLE_WEIGHT_HELP)
+        c1.number_input("Cycle weight (cost of one unit of cycle time)", 0.0, 10_000.0, step=0.5,
+                        key="cycle_weight", help=CYCLE_WEIGHT_HELP,
+                        disabled=not st.session_state["own_cycle_weight"] or st.session_state["objective"] != "cycle")
+        c1.caption("Cycle weight: how much one unit of cycle time costs against one unit of quality.")
         c2.number_input("Exact optimum: time limit (s)", 0.0, 120.0, step=5.0, key="exact_seconds",
                         help="The exact optimum is computed beside the learned plan for the crisp model "
                              "without variable times or failures, when the exact planner is installed. "

@@ -119,3 +119,27 @@ def test_optimal_bad_time_limit(tmp_path, capsys):
 def test_plan_refuses_a_missing_output_folder_before_training(tmp_path, capsys):
     code, _, err = run(["plan", DATA / "hard_disk_drive.csv", "--out", tmp_path / "none" / "p.json"], capsys)
     assert code == 2 and "folder does not exist" in err and "training" not in err
+
+
+@pytest.mark.parametrize("command", ["simulate", "optimal", "plan"])
+def test_objective_and_cycle_weight_options(tmp_path, capsys, command):
+    product = load_product(DATA / "hard_disk_drive.csv")
+    extra = ["--episodes", "2"] if command == "plan" else []
+    plans = {}
+    for name, opts in (("thesis", ["--objective", "thesis"]), ("cycle", []), ("heavy", ["--cycle-weight", "3"])):
+        out = tmp_path / f"{name}.json"
+        code, _, err = run([command, DATA / "hard_disk_drive.csv", "--out", out, *opts, *extra], capsys)
+        assert code == 0, err
+        plans[name] = plan = Plan.from_json(out.read_text())
+        assert plan.schema == "hrc-plan/2"
+        assert validate_plan(plan, product) == []
+    assert plans["thesis"].settings["objective"] == "thesis" and plans["thesis"].kpis["cycle_cost"] == 0
+    assert plans["cycle"].settings["objective"] == "cycle" and plans["cycle"].settings["alphas"]["c"] == 1
+    k = plans["heavy"].kpis
+    assert plans["heavy"].settings["cycle_weight"] == 3 and k["cycle_cost"] == pytest.approx(3 * k["makespan"])
+
+
+def test_negative_cycle_weight_exit_2(tmp_path, capsys):
+    code, _, err = run(["simulate", DATA / "hard_disk_drive.csv", "--out", tmp_path / "p.json",
+                        "--cycle-weight", "-1"], capsys)
+    assert code == 2 and "cycle weight" in err and "Traceback" not in err

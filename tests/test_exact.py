@@ -27,13 +27,16 @@ def brute_force(cell: Cell, infeasible: bool = False) -> tuple[float, float]:
 
     A depth-first search over the simulator's own states: at t = 0 and after every finish
     (ties: the person's first), each free operator either starts any task open to it or
-    waits for the next event; rewards and tool changes come from ``Episode.resolve``.
+    waits for the next event; the cobot only in collaborative mode (some open task a
+    starter, ``cell.cobot_starter``, judged before either starts at that instant); rewards and
+    tool changes come from ``Episode.resolve``, the cycle's cost from ``Cell.cycle_cost``.
     Any valid plan can be shifted left until each start is at 0 or at a finish without
     changing any operator's order, hence its reward, and without raising its makespan, so
     this covers every plan. With ``infeasible`` the search also tries attempts that do not
     complete (they only cost; slow beyond 6 components).
     """
     full = (1 << cell.n) - 1
+    per_time = cell.cycle_cost(1.0)
 
     def episode(t, removed, cur, closed, last_tool):
         ep = cell.episode()
@@ -50,7 +53,7 @@ def brute_force(cell: Cell, infeasible: bool = False) -> tuple[float, float]:
     @lru_cache(maxsize=None)
     def best(t, removed, cur, closed, last_tool):
         if removed == full:
-            return 0.0, t
+            return -per_time * t, t
         ep = episode(t, removed, cur, closed, last_tool)
         options = {}
         for op in (HUMAN, COBOT):
@@ -59,8 +62,11 @@ def brute_force(cell: Cell, infeasible: bool = False) -> tuple[float, float]:
                 options[op] += [i for i in bits(ep.open_mask(op)) if infeasible or cell.completes[op][i]]
         result = None
         for a in options[HUMAN]:
+            collaborative = bool(ep.open_mask(COBOT) & cell.cobot_starter)   # judged before either starts
             for b in options[COBOT]:
                 if a is not None and a == b:
+                    continue
+                if b is not None and not collaborative:
                     continue
                 new, gain = list(cur), 0.0
                 for op, i in ((HUMAN, a), (COBOT, b)):
@@ -103,7 +109,8 @@ def check(result: ExactResult, cell: Cell):
     assert "time_limit" in result.plan.settings
     assert all(a.decided_by == "optimal" and a.completed for a in result.attempts)
     assert sorted(a.task for a in result.attempts) == list(range(cell.n))
-    assert result.reward == pytest.approx(sum(a.reward for a in result.attempts), abs=TOL)
+    cost = cell.cycle_cost(result.makespan)
+    assert result.reward == pytest.approx(sum(a.reward for a in result.attempts) - cost, abs=TOL)
     assert result.reward == pytest.approx(result.plan.kpis["episode_reward"], abs=TOL)
     assert result.makespan == pytest.approx(result.plan.kpis["makespan"])
     assert result.bound >= result.reward - TOL
@@ -116,8 +123,10 @@ def assert_matches(cell: Cell, infeasible: bool = False):
     check(result, cell)
     assert result.status == "OPTIMAL"
     assert result.reward == pytest.approx(reward, rel=TOL, abs=TOL)
-    # the bound carries the rewards' integer rounding (docs/exact.md), at most ~1e-6 per task
-    assert result.bound == pytest.approx(reward, rel=TOL, abs=BOUND_SLACK * max(1, cell.n))
+    # the bound carries the rewards' integer rounding (docs/exact.md), at most ~1e-6 per task,
+    # and that of the cycle's cost per time step over the horizon
+    slack = result.stats["rounding_slack"]
+    assert result.bound == pytest.approx(reward, rel=TOL, abs=BOUND_SLACK * max(1, cell.n) + 2 * slack)
     assert result.makespan == pytest.approx(makespan, rel=TOL)
     assert result.makespan_bound == pytest.approx(makespan, rel=TOL)
     return result, reward
@@ -179,6 +188,25 @@ def test_matches_brute_force_property(n, seed, skill, economic, social, preceden
     product = generate_product(n, seed, precedence=precedence, nominal_times=nominal_times)
     weights = PillarWeights(economic=economic, social=social, environmental=50)
     assert_matches(Cell(product, CellSettings(weights=weights, skill=skill)))
+
+
+@pytest.mark.parametrize("n", [4, 6, 8])
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("change", [{"objective": "thesis"}, {"cycle_weight": 5.0}, {"cycle_weight": 0.25}])
+def test_matches_brute_force_on_either_objective(n, seed, change):
+    assert_matches(Cell(generate_product(n, seed), CellSettings(**change)))
+
+
+def test_the_cycle_objective_trades_reward_for_makespan():
+    """With a costly clock the optimum is a shorter plan than the thesis's optimum, and each
+    objective's optimum is at least as good as the other's plan scored on it."""
+    from hrc_core.plan import compute_kpis
+    product = generate_product(10, 3)
+    thesis, cycle = (Cell(product, CellSettings(**c)) for c in ({"objective": "thesis"}, {"cycle_weight": 5.0}))
+    rt, rc = solve(thesis, time_limit=10), solve(cycle, time_limit=10)
+    assert rc.makespan < rt.makespan
+    assert rc.reward >= compute_kpis(product, rt.plan.attempts, cycle.settings)["episode_reward"] - TOL
+    assert rt.reward >= compute_kpis(product, rc.plan.attempts, thesis.settings)["episode_reward"] - TOL
 
 
 def test_without_a_tool_cost():

@@ -35,9 +35,11 @@ def test_json_has_the_spec_shape(plan):
     assert set(d["product"]) == {"name", "sha256", "components"}
     assert set(d["settings"]) >= {"weights", "alphas", "skill", "thresholds", "outcome_model",
                                   "variable_times", "failures"}
-    assert set(d["settings"]["alphas"]) == {"q", "t", "H", "E", "tool", "e", "p"}
+    assert set(d["settings"]["alphas"]) == {"q", "t", "H", "E", "tool", "e", "p", "c"}
+    assert d["settings"]["objective"] == "cycle" and d["settings"]["alphas"]["c"] == 1.0
     assert set(d["kpis"]) == {"makespan", "total_time", "quality", "tool_changes", "cobot_tasks",
-                              "human_hazardous", "human_ergonomic", "failures", "episode_reward"}
+                              "human_hazardous", "human_ergonomic", "failures", "episode_reward",
+                              "cycle_cost", "human_idle", "cobot_idle"}
     a = d["attempts"][0]
     assert set(a) == {"task", "operator", "start", "end", "completed", "outcome", "quality", "reward",
                       "tool_change", "decided_by"}
@@ -105,7 +107,15 @@ def test_kpis_by_hand():
     ergo = {"1": 0, "2": 0, "3": 0.5, "4": 1}
     assert k["human_hazardous"] == sum(haz[a.task] for a in person)
     assert k["human_ergonomic"] == sum(ergo[a.task] for a in person)
-    assert k["episode_reward"] == pytest.approx(sum(a.reward for a in plan.attempts))
+    # objective cycle (the default): the makespan costs alpha_c = 1 per table unit
+    assert k["cycle_cost"] == pytest.approx(k["makespan"])
+    assert k["episode_reward"] == pytest.approx(sum(a.reward for a in plan.attempts) - k["makespan"])
+    for op in ("human", "cobot"):
+        busy = sum(a.end - a.start for a in plan.attempts if a.operator == op)
+        assert k[f"{op}_idle"] == pytest.approx(k["makespan"] - busy)
+    thesis = episode_plan(Cell(p, CellSettings(objective="thesis")).run(make_policy("greedy", cell)))
+    assert thesis.kpis["cycle_cost"] == 0 and thesis.settings["alphas"]["c"] == 0
+    assert thesis.kpis["episode_reward"] == pytest.approx(sum(a.reward for a in thesis.attempts))
 
 
 # ---------------------------------------------------------------- the validator catches
@@ -211,3 +221,60 @@ def test_zero_length_attempts_of_a_measured_log_validate(product):
         a = d.ep.current[op]
         d.report(("human", "cobot")[op], d.cell.task_id(a.task), "done" if a.completed else "failed", end)
     assert validate_plan(d.to_plan(), product) == []
+
+
+# ---------------------------------------------------------------- hrc-plan/2 (SPEC §2.6)
+def as_v1(plan):
+    """The plan as an hrc-plan/1 file would have it: no objective, no alpha_c, no new KPIs."""
+    d = json.loads(plan.to_json())
+    d["schema"] = "hrc-plan/1"
+    for key in ("objective", "cycle_weight"):
+        d["settings"].pop(key)
+    d["settings"]["alphas"].pop("c")
+    for key in ("cycle_cost", "human_idle", "cobot_idle"):
+        d["kpis"].pop(key)
+    return d
+
+
+def test_v1_plans_load_and_validate_as_objective_thesis(product):
+    cell = Cell(product, CellSettings(objective="thesis"))
+    thesis = episode_plan(cell.run(make_policy("greedy", cell)))
+    old = Plan.from_dict(as_v1(thesis))
+    assert old.schema == "hrc-plan/1" and old.settings["objective"] == "thesis"
+    assert validate_plan(old, product) == []
+    # a v1 file whose episode reward were charged the cycle is wrong
+    cycle = episode_plan(Cell(product).run(make_policy("greedy", cell)))
+    bad = Plan.from_dict(as_v1(cycle))
+    assert {p.column for p in validate_plan(bad, product)} == {"kpis.episode_reward"}
+
+
+def test_v2_checks_the_cycle_kpis(plan, product):
+    for key in ("cycle_cost", "human_idle", "cobot_idle"):
+        bad = replace(plan, kpis={**plan.kpis, key: plan.kpis[key] + 1})
+        assert [p.column for p in validate_plan(bad, product)] == [f"kpis.{key}"]
+    cheap = replace(plan, kpis={**plan.kpis, "episode_reward": plan.kpis["episode_reward"] + plan.kpis["cycle_cost"]})
+    assert [p.column for p in validate_plan(cheap, product)] == ["kpis.episode_reward"]
+
+
+def test_v2_plans_obey_the_cobot_mode_rule():
+    """The pcb (the only task at first) is Medium: the cobot may not start it at 0 (Algorithm 2)."""
+    from conftest import set_cell
+    rows = set_cell(mini_rows(), "4", "strength", "10")
+    p = parse_product(csv_bytes(rows))
+    cell = Cell(p)
+    ep = cell.episode()
+    ep.start(1, 3, "random")                        # the cobot, bypassing the simulator's offer
+    greedy = make_policy("greedy", cell)
+    while not ep.done:
+        ep.advance()
+        ep.offer(greedy)
+    plan = episode_plan(ep)
+    problems = validate_plan(plan, p)
+    assert [(pr.id, pr.column) for pr in problems] == [("attempt 1", "start")]
+    assert "inactive" in problems[0].message
+    # the thesis's plan files predate the rule
+    thesis = episode_plan(Cell(p, CellSettings(objective="thesis")).run(greedy))
+    assert validate_plan(thesis, p) == []
+    old = dict(as_v1(plan), kpis={**as_v1(plan)["kpis"],
+                                  "episode_reward": sum(a.reward for a in plan.attempts)})
+    assert validate_plan(Plan.from_dict(old), p) == []

@@ -80,3 +80,16 @@ def test_report_escapes_product_text():
     html = html_report(plan, product, notes=["<script>alert(2)</script>"])
     assert "<img src=x" not in html and "&lt;img src=x" in html
     assert "<b>mini</b>" not in html and "<script>alert(2)" not in html
+
+
+def test_report_carries_the_objective_and_the_cycle_kpis(trained, meter):
+    plan, cop = trained
+    html = html_report(plan, meter, {"learned plan": plan.kpis, "copilot alone": cop.kpis})
+    for text in ("objective", "cycle weight", "cost of one unit of cycle time against one unit of quality",
+                 "cycle cost", "person idle time", "cobot idle time"):
+        assert text in html, text
+    k = plan.kpis
+    assert f"<td class=\"num\">{k['cycle_cost']:g}</td>" in html
+    thesis = Cell(meter, CellSettings(objective="thesis"))
+    old = html_report(episode_plan(thesis.run(make_policy("greedy", thesis))), meter)
+    assert "– (objective thesis)" in old

@@ -7,7 +7,7 @@ from conftest import DATA
 from hrc_core import Cell, CellSettings, PillarWeights, alphas_from_weights, load_product
 from hrc_core.plan import episode_plan
 from hrc_core.policies import make_policy
-from hrc_core.rewards import cobot_reward, human_reward
+from hrc_core.rewards import cobot_reward, cycle_cost, human_reward
 
 
 @pytest.mark.parametrize("w", [0.5, 10, 50, 100])
@@ -42,6 +42,27 @@ def test_reward_formulas():
     al = alphas_from_weights(PillarWeights())
     assert human_reward(al, 7, 2, 1, 0.5, True, 10) == pytest.approx(7 - 2 - 1 - 0.5 - 1 + 10)
     assert cobot_reward(al, 10, 1, 10) == pytest.approx(10 - 1 - 1 + 10)
+    assert cycle_cost(al, 53) == 53 and cycle_cost(al, 40, time_unit=20) == 2
+
+
+def test_the_cell_charges_the_formulas_of_rewards_py():
+    """One home for the reward rule: every attempt of an episode earns what rewards.py says,
+    and the episode pays rewards.cycle_cost of its makespan."""
+    cell = Cell(load_product(DATA / "electric_meter.csv"), CellSettings(weights=PillarWeights(70, 20, 40)))
+    ep = cell.run(make_policy("greedy", cell))
+    al, comps = cell.alphas, cell.product.components
+    for a in ep.attempts:
+        t = (a.end - a.start) / cell.time_unit
+        if not a.completed:
+            continue
+        if a.operator == 0:
+            want = human_reward(al, a.quality, t, comps[a.task].hazardous, comps[a.task].ergonomic_risk,
+                                a.tool_change, cell.role[0][a.task])
+        else:
+            want = cobot_reward(al, a.quality, t, cell.role[1][a.task])
+        assert a.reward == pytest.approx(want)
+    assert ep.cycle_cost == pytest.approx(cycle_cost(al, ep.makespan, cell.time_unit)) and al.c > 1
+    assert ep.total_reward == pytest.approx(sum(a.reward for a in ep.attempts) - ep.cycle_cost)
 
 
 @pytest.mark.parametrize("policy", ["greedy", "fuzzy"])

@@ -186,12 +186,19 @@ def test_shaped_prior_puts_the_best_operator_at_zero_and_wasted_attempts_below_w
 def test_high_economic_weight_wastes_no_attempts_and_reaches_the_optimum():
     from hrc_core import PillarWeights
     from hrc_core.exact import solve
+    from hrc_core.policies import make_policy
     p = load_product(DATA / "hard_disk_drive.csv")
-    cell = Cell(p, CellSettings(weights=PillarWeights(100, 0, 60)))
+    cell = Cell(p, CellSettings(weights=PillarWeights(100, 0, 60), objective="thesis"))
     trained, res = train(cell, TrainingSettings(episodes=20))
     plan = trained_plan(trained, res)
     assert all(a.outcome == "done" for a in plan.attempts)
     assert plan.kpis["episode_reward"] == pytest.approx(solve(cell, time_limit=10).reward)
+    # objective cycle (alpha_c ~ 10 here): no wasted attempt either, and better than greedy
+    # (not the optimum: docs/benchmarks.md has the gaps)
+    cell = Cell(p, CellSettings(weights=PillarWeights(100, 0, 60)))
+    plan = trained_plan(*train(cell, TrainingSettings(episodes=20)))
+    assert all(a.outcome == "done" for a in plan.attempts)
+    assert plan.kpis["episode_reward"] > cell.run(make_policy("greedy", cell)).total_reward
 
 
 class _Recorder:
@@ -225,12 +232,31 @@ def _targets(cell, lookahead):
     _Recorder.acted, _Recorder.remembered, _Recorder.waits = [], [], 0
     _, res = train(cell, TrainingSettings(episodes=1, exploration="none", lookahead=lookahead, keep_best=False),
                    make_agent=_Recorder)
+    _Recorder.episode_rewards = [res.rewards_human[0], res.rewards_cobot[0]]
     return list(_Recorder.remembered), list(_Recorder.acted), res.rewards_total[0]
+
+
+def test_the_clock_is_charged_to_the_decisions_once():
+    """Objective cycle: each decision pays half of alpha_c times the clock until its operator
+    decides again, so the charges of an episode sum to its cycle cost, waits pay too, and the
+    whole-episode look-ahead target plus the first prior is the objective's shaped return."""
+    from hrc_core.training import StateEncoder
+    cell = Cell(load_product(DATA / "electric_meter.csv"))
+    one, priors, total = _targets(cell, 1)
+    attempts = sum(a for a in _Recorder.episode_rewards)
+    cost = attempts - total
+    assert cost > 10
+    # deterministic crisp model: the prior is the exact shaped reward, so what is left is the clock
+    assert all(r <= 1e-6 for r in one)
+    assert sum(one) == pytest.approx(-cost, abs=1e-3)
+    assert sum(1 for r, p in zip(one, priors) if p == 0 and r < -1e-6) > 0    # a wait is not free
+    whole, priors, total = _targets(cell, 10_000)
+    assert whole[0] + priors[0] == pytest.approx(total - sum(StateEncoder(cell, True, True).baseline), abs=1e-3)
 
 
 def test_lookahead_target_sums_the_teams_next_decisions():
     from hrc_core.training import StateEncoder
-    cell = Cell(load_product(DATA / "electric_meter.csv"))
+    cell = Cell(load_product(DATA / "electric_meter.csv"), CellSettings(objective="thesis"))
     one, priors, total = _targets(cell, 1)
     n = len(one)
     assert n > 10
