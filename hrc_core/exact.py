@@ -1018,21 +1018,53 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
     sol = None                      # (sequence, starts in steps) of the scheduling model
     w_bound = None                  # bound on the scaled value from the weighted model
     ms_bound = None                 # proven least makespan (steps)
-    if not cycle:
-        # least makespan among the plans of the stage-1 reward, if the mode rule allows that reward
-        tm = _TimeModel(P, H, _runs_cap(P, best1), best_scaled=best1)
-        hint_att = next((k[1] for k in known if _scaled_reward(P, _steps(P, k[1])[0]) >= best1), None)
-        tm.hint(*(_steps(P, hint_att) if hint_att else (seq1, None)))
-        solver2 = _solver(left(), workers, seed, stage=2)
-        st2 = solver2.Solve(tm.m) if left() > 0 else cp_model.UNKNOWN
-        m_status = solver2.StatusName(st2)
-        if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-            sol = (tm.sequence(solver2), tm.schedule(solver2))
-            ms_bound = (round(solver2.ObjectiveValue()) if st2 == cp_model.OPTIMAL
-                        else math.ceil(solver2.BestObjectiveBound() - 1e-9))
-        elif st2 == cp_model.INFEASIBLE:
-            weighted = True         # the mode rule cuts off the relaxed best reward
-            stats["relaxed_reward_cut"] = True
+    # least makespan among the plans of the stage-1 reward, if the mode rule allows that reward
+    # (objective thesis: the answer; objective cycle: the first candidate, value V0)
+    tm = _TimeModel(P, H, _runs_cap(P, best1), best_scaled=best1)
+    hint_att = next((k[1] for k in known if _scaled_reward(P, _steps(P, k[1])[0]) >= best1), None)
+    tm.hint(*(_steps(P, hint_att) if hint_att else (seq1, None)))
+    solver2 = _solver(left() * (STAGE1_SHARE if cycle else 1.0), workers, seed, stage=2)
+    st2 = solver2.Solve(tm.m) if left() > 0 else cp_model.UNKNOWN
+    m_status = solver2.StatusName(st2)
+    if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        sol = (tm.sequence(solver2), tm.schedule(solver2))
+        ms_bound = (round(solver2.ObjectiveValue()) if st2 == cp_model.OPTIMAL
+                    else math.ceil(solver2.BestObjectiveBound() - 1e-9))
+    elif st2 == cp_model.INFEASIBLE:
+        weighted = True         # the mode rule cuts off the relaxed best reward
+        stats["relaxed_reward_cut"] = True
+    if cycle and st2 == cp_model.OPTIMAL and stage1_status == "OPTIMAL" and P.t_exact:
+        # A plan better on the cycle objective than this one (reward at most the stage-1 best,
+        # makespan M1) must be shorter: search only those, with the value at least V0.
+        weighted = False
+        M1 = ms_bound
+        V0 = _scaled_reward(P, sol[0]) - P.ci * M1
+        m_status = "OPTIMAL"
+        w_bound = V0
+        stats["shorter_than"] = M1 / P.TS
+        if M1 - 1 >= load_lb and left() > 0:
+            person_tasks = max(1, sum(P.can[0]))
+            cap = person_tasks if P.ai <= 0 else min(person_tasks, max(1, int(math.floor(
+                (P.best_free_i - P.ci * load_lb - V0) / P.ai + 1e-9)) + 1))
+            t3 = _TimeModel(P, M1 - 1, cap, reward_ub=bound1)
+            t3.m.Add(t3.value - P.ci * t3.M >= V0)
+            solver3 = _solver(left(), workers, seed, stage=2)
+            st3 = solver3.Solve(t3.m)
+            stats["stage3_status"] = solver3.StatusName(st3)
+            if st3 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+                sol = (t3.sequence(solver3), t3.schedule(solver3))
+            if st3 == cp_model.OPTIMAL:
+                obj = round(solver3.ObjectiveValue())
+                ms_bound = (-obj) % t3.W
+                w_bound = (obj + ms_bound) // t3.W
+            elif st3 == cp_model.FEASIBLE:
+                m_status = "FEASIBLE"
+                w_bound = max(V0, int(math.floor((solver3.BestObjectiveBound() + t3.H) / t3.W + 1e-9)))
+                ms_bound = None
+            elif st3 != cp_model.INFEASIBLE:
+                m_status, w_bound, ms_bound = "UNKNOWN", None, None
+    elif cycle:
+        weighted = True
     if weighted:
         hint_att = known[0][1] if known else None
         v_hint = None
@@ -1097,10 +1129,10 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
     else:
         gap = 0.0 if reward >= bound else math.inf
     makespan_bound = ms_bound / P.TS if (ms_bound is not None and P.t_exact) else None
-    if makespan_bound is not None and makespan < makespan_bound - 1e-6 * max(1.0, makespan) and not weighted:
+    if makespan_bound is not None and makespan < makespan_bound - 1e-6 * max(1.0, makespan) and not (cycle or weighted):
         raise AssertionError(f"stage 2 claims a least makespan of {makespan_bound}, its plan takes {makespan}")
     proven = raw - reward <= slack + 1e-9 * max(1.0, abs(reward))
-    if weighted:
+    if cycle or weighted:
         reward_status = "OPTIMAL" if (m_status == "OPTIMAL" and proven and P.t_exact) else "FEASIBLE"
         makespan_status = reward_status
     else:
@@ -1112,6 +1144,7 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
         makespan_status = "FEASIBLE"
     status = "OPTIMAL" if (reward_status == "OPTIMAL" and m_ok) else "FEASIBLE"
     stats.update(time_scale=P.TS, reward_scale=P.S, exact_scale=P.exact, weighted=weighted, rounding_slack=slack)
+    stats["stage2_status"] = m_status
     return ExactResult(status=status, reward=reward, bound=bound, makespan=makespan,
                        makespan_bound=makespan_bound, gap=gap, wall_seconds=time.perf_counter() - t0,
                        plan=plan, attempts=attempts, reward_status=reward_status,
