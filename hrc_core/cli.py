@@ -87,6 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("angles", metavar="ANGLES.csv")
     e.add_argument("--cycle-time", type=float, required=True, metavar="S", help="the cycle time in seconds")
     e.add_argument("--out", required=True, metavar="RISKS.csv", help="where to write the risks per task")
+    _study_parser(sub)
     return parser
 
 
@@ -230,6 +231,49 @@ def cmd_ergonomics(args) -> int:
 
 COMMANDS = {"validate": cmd_validate, "simulate": cmd_simulate, "plan": cmd_plan, "optimal": cmd_optimal,
             "ergonomics": cmd_ergonomics}
+
+
+# ---------------------------------------------------------------- study (SPEC §8)
+def _study_parser(sub) -> None:
+    st = sub.add_parser("study", help="run a study: a grid of seeded runs, one table row each (on Ray)")
+    st.add_argument("study", metavar="STUDY.toml")
+    st.add_argument("--out", required=True, metavar="DIR", help="the folder of the table (created; resumed if there)")
+    st.add_argument("--address", metavar="RAY_ADDRESS", help="an existing Ray cluster (default: a local Ray)")
+    st.add_argument("--workers", type=int, metavar="N",
+                    help="rows at once (default: every CPU; 1 runs in this process without Ray)")
+
+
+def cmd_study(args) -> int:
+    from .study import SerialExecutor, load_study, run_study
+    if args.workers is not None and args.workers < 1:
+        raise BadInput("--workers must be >= 1")
+    study = load_study(args.study)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"cannot write {args.out}: it is a file, not a folder")
+    check_writable(str(out))
+    store = None
+    if study.history:
+        from .store import open_store
+        store = open_store()
+    if args.workers == 1 and not args.address:
+        executor = SerialExecutor()
+    else:
+        from .study_ray import RayExecutor
+        print("starting Ray..." if not args.address else f"joining the Ray cluster at {args.address}...",
+              file=sys.stderr)
+        executor = RayExecutor(args.address, args.workers)
+        print(f"Ray ready in {executor.startup_seconds:.1f} s, {executor.workers} worker(s)", file=sys.stderr)
+    try:
+        prog = run_study(study, out, executor, store=store)
+    except OSError as exc:
+        raise BadInput(str(exc)) from None
+    print(f"{study.name}: {prog.done} row(s) run, {prog.skipped} already there, "
+          f"{prog.total} in the study -> {out}")
+    return EXIT_OK
+
+
+COMMANDS["study"] = cmd_study
 
 
 def main(argv: list[str] | None = None) -> int:

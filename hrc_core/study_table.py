@@ -1,0 +1,158 @@
+"""A study's output folder: its table of rows, appended as rows finish, and each row's plan.
+
+``DIR/rows.csv`` is the table as it grows: one line per finished row, flushed
+and synced to disk before the next, so it is what a resumed study trusts.
+A line cut short by a kill (no newline at its end) is dropped on reopening.
+``DIR/rows.parquet`` holds the same table, typed; it is rewritten from the
+CSV (to a temporary file, then renamed, so it is always a whole file) at most
+every ``PARQUET_EVERY`` seconds while the study runs and when it ends.
+``DIR/plans/<row_key>.json`` is each row's plan (``hrc-plan`` JSON), written
+before its line. ``DIR/study.json`` names the study and its row keys.
+
+pyarrow is imported here only, when the Parquet file is written.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import time
+from pathlib import Path
+
+from .plan import safe_cell
+
+CSV_NAME, PARQUET_NAME, PLANS_DIR, MANIFEST = "rows.csv", "rows.parquet", "plans", "study.json"
+PARQUET_EVERY = 5.0
+"""Seconds between rewrites of the Parquet file while a study runs."""
+TEXT_COLUMNS = ("row_key", "study", "label", "product", "product_sha256", "planner", "preset", "status",
+                "worker", "finished_at", "settings.skill", "settings.outcome_model", "settings.objective")
+"""Columns read back as text even when empty or numeric-looking."""
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class StudyTable:
+    """The output folder of one study (created if missing)."""
+
+    def __init__(self, out: str | os.PathLike):
+        self.dir = Path(out)
+        try:
+            (self.dir / PLANS_DIR).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OSError(f"cannot create {self.dir}: {exc.strerror or exc}") from None
+        self.csv_path = self.dir / CSV_NAME
+        self.parquet_path = self.dir / PARQUET_NAME
+        self.header: list[str] | None = None
+        self._last_parquet = 0.0
+        self._dirty = False
+        self._repair()
+
+    def _repair(self) -> None:
+        """Drop a last line cut short by a kill; read the header."""
+        if not self.csv_path.exists():
+            return
+        data = self.csv_path.read_bytes()
+        if data and not data.endswith(b"\n"):
+            cut = data.rfind(b"\n") + 1
+            with open(self.csv_path, "r+b") as f:
+                f.truncate(cut)
+            data = data[:cut]
+        if data:
+            self.header = next(csv.reader(io.StringIO(data.decode("utf-8"))))
+            self._dirty = True  # the Parquet file may lag the CSV after a kill
+
+    def rows(self) -> list[dict]:
+        """The finished rows as text, in the order they finished."""
+        if not self.csv_path.exists():
+            return []
+        with open(self.csv_path, newline="", encoding="utf-8") as f:
+            return list(csv.DictReader(f))
+
+    def keys(self) -> set[str]:
+        return {r["row_key"] for r in self.rows()}
+
+    def write_manifest(self, study, keys: list[str]) -> None:
+        doc = {"study": study.name, "planner": study.planner, "products": [n for n, _ in study.products],
+               "rows": len(keys), "row_keys": keys}
+        _atomic_write(self.dir / MANIFEST, json.dumps(doc, indent=1).encode("utf-8"))
+
+    def plan_path(self, key: str) -> Path:
+        return self.dir / PLANS_DIR / f"{key}.json"
+
+    def append(self, result) -> None:
+        """The row's plan, then its line (synced): a row is in the table once its line is."""
+        _atomic_write(self.plan_path(result.key), result.plan_json.encode("utf-8"))
+        row = {k: (safe_cell(v.replace("\n", " ")) if isinstance(v, str) else v) for k, v in result.row.items()}
+        if self.header is None:
+            self.header = list(row)
+            self._write_lines([self.header], mode="w")
+        missing = [k for k in row if k not in self.header]
+        if missing:  # a column this table had not seen: rewrite it whole with the wider header
+            old = self.rows()
+            self.header = self.header + missing
+            buf = io.StringIO()
+            w = csv.DictWriter(buf, self.header, lineterminator="\n", restval="")
+            w.writeheader()
+            w.writerows(old)
+            _atomic_write(self.csv_path, buf.getvalue().encode("utf-8"))
+        self._write_lines([[row.get(k, "") for k in self.header]], mode="a")
+        self._dirty = True
+        if time.monotonic() - self._last_parquet >= PARQUET_EVERY:
+            self.write_parquet()
+
+    def _write_lines(self, lines, mode: str) -> None:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerows(lines)
+        with open(self.csv_path, mode + "b") as f:
+            f.write(buf.getvalue().encode("utf-8"))
+            f.flush()
+            os.fsync(f.fileno())
+
+    def write_parquet(self) -> None:
+        """Rewrite the Parquet file from the CSV (whole file, renamed into place)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        df = read_table(self.dir, prefer_parquet=False)
+        sink = io.BytesIO()
+        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), sink)
+        _atomic_write(self.parquet_path, sink.getvalue())
+        self._last_parquet = time.monotonic()
+        self._dirty = False
+
+    def close(self) -> None:
+        if self._dirty and self.csv_path.exists():
+            self.write_parquet()
+
+
+def read_table(out: str | os.PathLike, prefer_parquet: bool = True):
+    """The study's rows as a pandas DataFrame (empty when none): the Parquet file when it is
+    up to date with the CSV, else the CSV."""
+    import pandas as pd
+    d = Path(out)
+    csv_path, pq_path = d / CSV_NAME, d / PARQUET_NAME
+    if not csv_path.exists():
+        return pd.DataFrame()
+    if prefer_parquet and pq_path.exists() and pq_path.stat().st_mtime >= csv_path.stat().st_mtime:
+        return pd.read_parquet(pq_path)
+    with open(csv_path, encoding="utf-8") as f:
+        header = next(csv.reader(f), [])
+    if not header:
+        return pd.DataFrame()
+    df = pd.read_csv(csv_path, dtype={c: str for c in TEXT_COLUMNS if c in header})
+    for c in TEXT_COLUMNS:
+        if c in df.columns:
+            df[c] = df[c].fillna("")
+    return df
+
+
+def read_plan(out: str | os.PathLike, key: str) -> str:
+    """The plan JSON of one row."""
+    return (Path(out) / PLANS_DIR / f"{key}.json").read_text(encoding="utf-8")
