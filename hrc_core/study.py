@@ -65,6 +65,16 @@ class StudyError(InputError):
     def __init__(self, problems, title: str = "the study was refused"):
         super().__init__(problems, title)
 
+    def report(self, limit: int = 50) -> str:
+        def where(p: Problem) -> str:
+            parts = ([f"[{p.id}]"] if p.id else []) + ([f"key {p.column!r}"] if p.column else [])
+            return (" ".join(parts) + ": ") if parts else ""
+        lines = [f"{self.title}: {len(self.problems)} problem(s)"]
+        lines += [f"  - {where(p)}{p.message}" for p in self.problems[:limit]]
+        if len(self.problems) > limit:
+            lines.append(f"  ... and {len(self.problems) - limit} more")
+        return "\n".join(lines)
+
 
 def _cell_fields() -> set[str]:
     return {f.name for f in fields(CellSettings)}
@@ -286,6 +296,7 @@ def _build(values: dict, seed: int = 0):
     for k, v in values.items():
         if k in ("planner", "preset", "time_limit", "label"):
             continue
+        v = _as_float_field(k, v)
         if k in NESTED:
             cell_kw[k] = _nested(k, v)
         elif k in cell:
@@ -309,6 +320,22 @@ def _build(values: dict, seed: int = 0):
             raise ValueError(f"DQN settings: {exc}") from None
     ts = base.replace(**train_kw, seed=seed)
     return cs, ts
+
+
+def _float_fields() -> set[str]:
+    from .agents import DQNConfig
+    from .training import TrainingSettings
+    out = set()
+    for cls in (CellSettings, TrainingSettings, DQNConfig):
+        out |= {f.name for f in fields(cls) if isinstance(f.default, float)}
+    return out
+
+
+def _as_float_field(key: str, value):
+    """``epsilon = 0`` in TOML is an integer; a float setting gets a float (one row key for 0 and 0.0)."""
+    if isinstance(value, int) and not isinstance(value, bool) and key in _float_fields():
+        return float(value)
+    return value
 
 
 def _dqn_dict(c) -> dict:

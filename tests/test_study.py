@@ -277,3 +277,21 @@ def test_the_simplex_preset_has_66_rows_on_the_meter():
     rows = expand(load_study(ROOT / "studies" / "weights_simplex.toml"))
     assert len(rows) == 66 and {r.product_name for r in rows} == {"electric_meter"}
     assert {r.planner for r in rows} == {"trained"} and {r.seed for r in rows} == {0}
+
+
+_HAS_OBJECTIVE = "objective" in {f.name for f in __import__("dataclasses").fields(__import__("hrc_core").CellSettings)}
+
+
+@pytest.mark.skipif(not _HAS_OBJECTIVE, reason="CellSettings.objective is not in this branch yet (issue 12)")
+def test_the_thesis_presets_expand_on_objective_thesis():
+    from hrc_core.study import _build
+    t76 = expand(load_study(ROOT / "studies" / "table_7_6.toml"))
+    assert len(t76) == 26 * 10 and len({r.values["label"] for r in t76}) == 26
+    c18 = [r for r in t76 if r.values["label"] == "configuration 18"][0]
+    cs, ts = _build(c18.values, c18.seed)
+    assert cs.objective == "thesis" and ts.human.hidden == (8, 8, 8, 8)
+    assert (ts.epsilon, ts.epsilon_decay, ts.exploration, ts.episodes) == (0.1, 0.975, "fuzzy", 300)
+    social = expand(load_study(ROOT / "studies" / "alpha_social.toml"))
+    assert len(social) == 30
+    assert sorted({_build(r.values)[0].alphas.H for r in social}) == [0.1, 10.0, 50.0]
+    assert {_build(r.values)[0].objective for r in social} == {"thesis"}
