@@ -553,6 +553,7 @@ def run_study(study: Study, out: str | os.PathLike, executor=None, *, store=None
     report = progress or (lambda p: print(p.line(), file=sys.stderr, flush=True))
     executor = executor or SerialExecutor()
     table.write_manifest(study, [s.key for s in specs])
+    table.save_products(study.products)
     report(prog)
     try:
         for res in executor.run(todo):

@@ -23,6 +23,8 @@ from pathlib import Path
 from .plan import safe_cell
 
 CSV_NAME, PARQUET_NAME, PLANS_DIR, MANIFEST = "rows.csv", "rows.parquet", "plans", "study.json"
+PRODUCTS_DIR = "products"
+"""``DIR/products/<sha256>.csv``: each product of the study, so that a row's plan can be reopened."""
 PARQUET_EVERY = 5.0
 """Seconds between rewrites of the Parquet file while a study runs."""
 TEXT_COLUMNS = ("row_key", "study", "label", "product", "product_sha256", "planner", "preset", "status",
@@ -83,6 +85,15 @@ class StudyTable:
         doc = {"study": study.name, "planner": study.planner, "products": [n for n, _ in study.products],
                "rows": len(keys), "row_keys": keys}
         _atomic_write(self.dir / MANIFEST, json.dumps(doc, indent=1).encode("utf-8"))
+
+    def save_products(self, products) -> None:
+        """Keep a copy of each product's CSV bytes under its sha256."""
+        import hashlib
+        (self.dir / PRODUCTS_DIR).mkdir(exist_ok=True)
+        for _, data in products:
+            path = self.dir / PRODUCTS_DIR / f"{hashlib.sha256(data).hexdigest()}.csv"
+            if not path.exists():
+                _atomic_write(path, data)
 
     def plan_path(self, key: str) -> Path:
         return self.dir / PLANS_DIR / f"{key}.json"
@@ -156,3 +167,9 @@ def read_table(out: str | os.PathLike, prefer_parquet: bool = True):
 def read_plan(out: str | os.PathLike, key: str) -> str:
     """The plan JSON of one row."""
     return (Path(out) / PLANS_DIR / f"{key}.json").read_text(encoding="utf-8")
+
+
+def read_product_csv(out: str | os.PathLike, sha256: str) -> bytes | None:
+    """The CSV bytes of a study's product by its sha256 (None when the folder has no copy)."""
+    path = Path(out) / PRODUCTS_DIR / f"{sha256}.csv"
+    return path.read_bytes() if path.exists() else None

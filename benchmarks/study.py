@@ -1,0 +1,104 @@
+"""Speed of a study (SPEC §8): rows per second with 1 and 2 Ray workers, Ray's start-up, the simplex study.
+
+All in one run, so that the ratios compare like with like on a shared machine:
+
+1. the same batch of rows (the first ``--rows`` of ``studies/weights_simplex.toml``, trained
+   planner, 300 episodes, the electric meter) in this process without Ray (the baseline),
+   then on a local Ray with 1 worker and with 2; rows/s of each and the 2-worker speed-up
+   over 1 worker (target >= 1.7 on a 2-core machine);
+2. Ray's start-up cost (``ray.init`` of a local Ray until it answers), per start;
+3. the whole simplex study (66 rows) with 2 workers, wall time including Ray's start
+   (target <= 2 min here), unless ``--no-simplex``.
+
+The machine's load (``os.getloadavg``) is printed before and after: other work on the cores
+slows the 2-worker figure first. Writes ``benchmarks/results/study.md``.
+
+Run: python benchmarks/study.py [--rows 12] [--no-simplex]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from hrc_core.study import SerialExecutor, expand, load_study, run_study  # noqa: E402
+from hrc_core.study_ray import RayExecutor  # noqa: E402
+
+SIMPLEX = ROOT / "studies" / "weights_simplex.toml"
+RESULTS = ROOT / "benchmarks" / "results" / "study.md"
+
+
+def load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def timed_rows(executor, specs) -> float:
+    """Seconds to run ``specs`` on ``executor`` (start-up excluded), rows drained as they finish."""
+    t0 = time.perf_counter()
+    n = sum(1 for _ in executor.run(specs))
+    assert n == len(specs)
+    return time.perf_counter() - t0
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rows", type=int, default=12, help="rows in the speed batch (default 12)")
+    ap.add_argument("--no-simplex", action="store_true", help="skip the whole simplex study")
+    args = ap.parse_args(argv)
+    study = load_study(SIMPLEX)
+    specs = expand(study)[: args.rows]
+    lines = [f"# Speed of a study (benchmarks/study.py)", "",
+             f"{os.cpu_count()} CPUs; load average before: {load()}", ""]
+    print(lines[2], flush=True)
+
+    serial = timed_rows(SerialExecutor(), specs)
+    rates, starts = {}, []
+    for workers in (1, 2):
+        ex = RayExecutor(workers=workers)
+        starts.append(ex.startup_seconds)
+        try:
+            timed_rows(ex, specs[:workers])          # warm the workers (imports, first row)
+            rates[workers] = len(specs) / timed_rows(ex, specs)
+        finally:
+            ex.close()
+    base = len(specs) / serial
+    lines += [f"Speed batch: the first {len(specs)} rows of the simplex study (trained, 300 episodes, "
+              f"electric meter), workers warmed first.", "",
+              "| run | rows/s | vs. in-process |", "|---|---|---|",
+              f"| in process, no Ray | {base:.3f} | 1.00 |",
+              f"| Ray, 1 worker | {rates[1]:.3f} | {rates[1] / base:.2f} |",
+              f"| Ray, 2 workers | {rates[2]:.3f} | {rates[2] / base:.2f} |", "",
+              f"**2 workers / 1 worker: {rates[2] / rates[1]:.2f}x** (target >= 1.7)", "",
+              f"Ray start-up (local, ray.init until ready): "
+              + ", ".join(f"{s:.1f} s" for s in starts), ""]
+    print("\n".join(lines[4:]), flush=True)
+
+    if not args.no_simplex:
+        out = Path(tempfile.mkdtemp(prefix="study-bench-"))
+        try:
+            t0 = time.perf_counter()
+            ex = RayExecutor(workers=2)
+            prog = run_study(study, out, ex, progress=lambda p: None)
+            wall = time.perf_counter() - t0
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+        line = (f"Simplex study (studies/weights_simplex.toml, {prog.total} rows, 2 workers): "
+                f"**{wall:.0f} s** wall, Ray's start included (target <= 120 s)")
+        lines += [line, ""]
+        print(line, flush=True)
+    lines += [f"Load average after: {load()}", ""]
+    print(lines[-2])
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text("\n".join(lines), encoding="utf-8")
+    print(f"-> {RESULTS.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,104 @@
+"""Figures of a study's table (the Trade-offs page): pure functions ``DataFrame -> plotly Figure``.
+
+The table is :func:`hrc_core.study_table.read_table`'s. Every point carries its
+row's ``row_key`` in ``customdata``, so a page can open the plan behind a
+clicked point. :func:`pareto_mask` finds the rows that no other row beats on
+every trade-off objective at once: makespan, the person's exposure
+(hazardous + ergonomic), cobot energy (its completed tasks, eq. 5.5) lower is
+better; quality higher is better.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+WEIGHT_COLUMNS = ("settings.weights.economic", "settings.weights.social", "settings.weights.environmental")
+KPIS = {
+    "kpi.makespan": "makespan",
+    "kpi.human_exposure": "person's exposure (hazardous + ergonomic)",
+    "kpi.cobot_tasks": "cobot energy (tasks)",
+    "kpi.quality": "quality",
+    "kpi.episode_reward": "episode reward",
+    "kpi.tool_changes": "tool changes",
+    "kpi.total_time": "total time",
+    "kpi.human_hazardous": "person's hazardous tasks",
+    "kpi.human_ergonomic": "person's ergonomic risk",
+}
+"""KPI column -> what it is called on the page."""
+MINIMIZE = ("kpi.makespan", "kpi.human_exposure", "kpi.cobot_tasks")
+MAXIMIZE = ("kpi.quality",)
+IMAGE_FORMATS = ("png", "svg")
+
+
+def pareto_mask(df, minimize=MINIMIZE, maximize=MAXIMIZE) -> np.ndarray:
+    """True for each row that no other row dominates (as good on every objective, better on one)."""
+    if len(df) == 0:
+        return np.zeros(0, dtype=bool)
+    cost = np.column_stack([df[c].to_numpy(float) for c in minimize] + [-df[c].to_numpy(float) for c in maximize])
+    n = len(cost)
+    keep = np.ones(n, dtype=bool)
+    for i in range(n):
+        no_worse = (cost <= cost[i]).all(axis=1)
+        better = (cost < cost[i]).any(axis=1)
+        keep[i] = not (no_worse & better).any()
+    return keep
+
+
+def _hover(df) -> list[str]:
+    out = []
+    for _, r in df.iterrows():
+        w = "/".join(f"{r[c]:g}" for c in WEIGHT_COLUMNS) if all(c in df.columns for c in WEIGHT_COLUMNS) else ""
+        out.append(f"weights E/S/Env {w}<br>seed {r.get('seed', '')}<br>makespan {r['kpi.makespan']:g}, "
+                   f"exposure {r['kpi.human_exposure']:g}, cobot {r['kpi.cobot_tasks']:g}, "
+                   f"quality {r['kpi.quality']:g}")
+    return out
+
+
+def ternary_figure(df, kpi: str = "kpi.makespan"):
+    """The rows on the triangle of pillar weights, coloured by ``kpi``."""
+    import plotly.graph_objects as go
+    if kpi not in df.columns:
+        raise ValueError(f"the table has no column {kpi!r}")
+    e, s, v = (df[c].to_numpy(float) for c in WEIGHT_COLUMNS)
+    fig = go.Figure(go.Scatterternary(
+        a=e, b=s, c=v, mode="markers", customdata=df["row_key"].tolist(), text=_hover(df),
+        hovertemplate="%{text}<extra></extra>",
+        marker=dict(size=11, color=df[kpi].to_numpy(float), colorscale="Viridis", showscale=True,
+                    colorbar=dict(title=KPIS.get(kpi, kpi)), line=dict(width=0.5, color="#333"))))
+    fig.update_layout(ternary=dict(sum=1, aaxis=dict(title="economic"), baxis=dict(title="social"),
+                                   caxis=dict(title="environmental")),
+                      title=f"Pillar weights coloured by {KPIS.get(kpi, kpi)}", height=520,
+                      margin=dict(l=40, r=40, t=60, b=40))
+    return fig
+
+
+def pareto_figure(df):
+    """Makespan against the person's exposure, cobot energy and quality; the Pareto front marked."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+    front = pareto_mask(df)
+    others = ["kpi.human_exposure", "kpi.cobot_tasks", "kpi.quality"]
+    fig = make_subplots(rows=1, cols=3, shared_yaxes=True, horizontal_spacing=0.04)
+    hover = np.array(_hover(df), dtype=object)
+    keys = df["row_key"].to_numpy(object)
+    for col, x in enumerate(others, start=1):
+        for on_front, name, colour, size in ((False, "dominated", "#b0b0b0", 7), (True, "Pareto front", "#d62728", 11)):
+            m = front == on_front
+            fig.add_trace(go.Scatter(x=df[x].to_numpy(float)[m], y=df["kpi.makespan"].to_numpy(float)[m],
+                                     mode="markers", name=name, legendgroup=name, showlegend=col == 1,
+                                     customdata=keys[m].tolist(), text=hover[m].tolist(),
+                                     hovertemplate="%{text}<extra></extra>",
+                                     marker=dict(color=colour, size=size, line=dict(width=0.5, color="#333"))),
+                          row=1, col=col)
+        fig.update_xaxes(title_text=KPIS[x], row=1, col=col)
+    fig.update_yaxes(title_text="makespan", row=1, col=1)
+    fig.update_layout(title=f"Trade-offs: {int(front.sum())} of {len(df)} rows on the Pareto front "
+                            f"(lower makespan, exposure and cobot energy; higher quality)",
+                      height=420, margin=dict(l=50, r=20, t=60, b=50))
+    return fig
+
+
+def figure_image(fig, fmt: str = "png") -> bytes:
+    """The figure as PNG or SVG bytes (kaleido, which drives a Chrome/Chromium it finds on the PATH)."""
+    if fmt not in IMAGE_FORMATS:
+        raise ValueError(f"format must be png or svg, got {fmt!r}")
+    return fig.to_image(format=fmt, width=1000, height=int(fig.layout.height or 500), scale=1)
