@@ -128,16 +128,20 @@ class StudyJob:
         return None if self.proc is None else self.proc.poll()
 
     def stop(self, timeout: float = 20.0) -> None:
-        """Interrupt the study (Ray shuts down, finished rows stay); kill it if it does not end in time."""
+        """Interrupt the study (Ray shuts down, finished rows stay); then SIGTERM, then kill, if it does
+        not end within ``timeout`` seconds each."""
         if not self.running:
             return
         self.stopped = True
-        self.proc.send_signal(signal.SIGINT)
-        try:
-            self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+                return
+            except subprocess.TimeoutExpired:
+                pass
+        self.proc.kill()
+        self.proc.wait()
 
     def progress(self) -> str:
         """The command's last progress line (rows done, rate, time left), else its last line."""

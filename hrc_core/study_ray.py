@@ -65,7 +65,8 @@ class RayExecutor:
         fill()
         try:
             while in_flight:
-                ready, _ = ray.wait(in_flight, num_returns=1)
+                # a timeout, so that an interrupt (Ctrl-C, the page's Stop) is handled within a second
+                ready, _ = ray.wait(in_flight, num_returns=1, timeout=1.0)
                 for ref in ready:
                     in_flight.remove(ref)
                     yield ray.get(ref)

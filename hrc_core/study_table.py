@@ -56,6 +56,9 @@ class StudyTable:
         self._last_parquet = 0.0
         self._dirty = False
         self._repair()
+        # imported now, not in the middle of a row: an interrupt should not land in an import
+        import pandas  # noqa: F401
+        import pyarrow.parquet  # noqa: F401
 
     def _repair(self) -> None:
         """Drop a last line cut short by a kill; read the header."""
