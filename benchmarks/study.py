@@ -4,16 +4,18 @@ All in one run, so that the ratios compare like with like on a shared machine:
 
 1. the same batch of rows (the first ``--rows`` of ``studies/weights_simplex.toml``, trained
    planner, 300 episodes, the electric meter) in this process without Ray (the baseline),
-   then on a local Ray with 1 worker and with 2; rows/s of each and the 2-worker speed-up
-   over 1 worker (target >= 1.7 on a 2-core machine);
+   then on one local Ray of 2 CPUs with 1 row and with 2 rows in flight, alternately
+   (``--rounds``); rows/s of each and the 2-worker speed-up over 1 worker (target >= 1.7 on
+   a 2-core machine);
 2. Ray's start-up cost (``ray.init`` of a local Ray until it answers), per start;
 3. the whole simplex study (66 rows) with 2 workers, wall time including Ray's start
    (target <= 2 min here), unless ``--no-simplex``.
 
 The machine's load (``os.getloadavg``) is printed before and after: other work on the cores
-slows the 2-worker figure first. Writes ``benchmarks/results/study.md``.
+slows the 2-worker figure first. Ray runs its workers at niceness 15, so this script runs at
+15 too. Writes ``benchmarks/results/study.md``.
 
-Run: python benchmarks/study.py [--rows 12] [--no-simplex]
+Run: python benchmarks/study.py [--rows 8] [--rounds 2] [--no-simplex]
 """
 from __future__ import annotations
 
@@ -49,35 +51,49 @@ def timed_rows(executor, specs) -> float:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rows", type=int, default=12, help="rows in the speed batch (default 12)")
+    ap.add_argument("--rows", type=int, default=8, help="rows in the speed batch (default 8)")
+    ap.add_argument("--rounds", type=int, default=2, help="alternate 1 and 2 workers this many times (default 2)")
     ap.add_argument("--no-simplex", action="store_true", help="skip the whole simplex study")
     args = ap.parse_args(argv)
+    # Ray runs its workers at niceness 15 (its default, kept by hrc_core.study_ray); the in-process
+    # baseline runs at the same niceness, so that other work on the machine slows both alike
+    os.nice(15 - os.nice(0)) if os.nice(0) < 15 else None
     study = load_study(SIMPLEX)
     specs = expand(study)[: args.rows]
     lines = [f"# Speed of a study (benchmarks/study.py)", "",
              f"{os.cpu_count()} CPUs; load average before: {load()}", ""]
     print(lines[2], flush=True)
 
+    # one local Ray of 2 CPUs; "1 worker" = one row in flight at a time. The two are measured
+    # alternately, twice, so that a change of the machine's load hits both alike.
     serial = timed_rows(SerialExecutor(), specs)
-    rates, starts = {}, []
-    for workers in (1, 2):
-        ex = RayExecutor(workers=workers)
-        starts.append(ex.startup_seconds)
-        try:
-            timed_rows(ex, specs[:workers])          # warm the workers (imports, first row)
-            rates[workers] = len(specs) / timed_rows(ex, specs)
-        finally:
-            ex.close()
+    starts = []
+    ex = RayExecutor(workers=2)
+    starts.append(ex.startup_seconds)
+    seconds = {1: 0.0, 2: 0.0}
+    try:
+        timed_rows(ex, specs[:2])                    # warm both workers (imports, first row)
+        for _ in range(args.rounds):
+            for workers in (1, 2):
+                ex.limit = workers
+                seconds[workers] += timed_rows(ex, specs)
+    finally:
+        ex.close()
+    rates = {w: args.rounds * len(specs) / seconds[w] for w in seconds}
     base = len(specs) / serial
     lines += [f"Speed batch: the first {len(specs)} rows of the simplex study (trained, 300 episodes, "
-              f"electric meter), workers warmed first.", "",
+              f"electric meter) on one local Ray of 2 CPUs, workers warmed first; 1 and 2 rows in flight "
+              f"measured alternately, {args.rounds} rounds each.", "",
               "| run | rows/s | vs. in-process |", "|---|---|---|",
               f"| in process, no Ray | {base:.3f} | 1.00 |",
               f"| Ray, 1 worker | {rates[1]:.3f} | {rates[1] / base:.2f} |",
               f"| Ray, 2 workers | {rates[2]:.3f} | {rates[2] / base:.2f} |", "",
-              f"**2 workers / 1 worker: {rates[2] / rates[1]:.2f}x** (target >= 1.7)", "",
-              f"Ray start-up (local, ray.init until ready): "
-              + ", ".join(f"{s:.1f} s" for s in starts), ""]
+              f"**2 workers / 1 worker: {rates[2] / rates[1]:.2f}x** (target >= 1.7)", ""]
+    t0 = time.perf_counter()
+    ex = RayExecutor(workers=2)
+    starts.append(time.perf_counter() - t0)
+    ex.close()
+    lines += [f"Ray start-up (local, ray.init until ready): " + ", ".join(f"{s:.1f} s" for s in starts), ""]
     print("\n".join(lines[4:]), flush=True)
 
     if not args.no_simplex:
