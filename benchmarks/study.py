@@ -12,8 +12,8 @@ All in one run, so that the ratios compare like with like on a shared machine:
    (target <= 2 min here), unless ``--no-simplex``.
 
 The machine's load (``os.getloadavg``) is printed before and after: other work on the cores
-slows the 2-worker figure first. Ray runs its workers at niceness 15, so this script runs at
-15 too. Writes ``benchmarks/results/study.md``.
+slows the 2-worker figure first. Ray runs its workers at niceness 15 by default; this script
+runs them at the driver's (normal) priority, as the in-process baseline. Writes ``benchmarks/results/study.md``.
 
 Run: python benchmarks/study.py [--rows 8] [--rounds 2] [--no-simplex]
 """
@@ -55,9 +55,11 @@ def main(argv=None) -> None:
     ap.add_argument("--rounds", type=int, default=2, help="alternate 1 and 2 workers this many times (default 2)")
     ap.add_argument("--no-simplex", action="store_true", help="skip the whole simplex study")
     args = ap.parse_args(argv)
-    # Ray runs its workers at niceness 15 (its default, kept by hrc_core.study_ray); the in-process
-    # baseline runs at the same niceness, so that other work on the machine slows both alike
-    os.nice(15 - os.nice(0)) if os.nice(0) < 15 else None
+    # Ray runs its workers 15 nicer than the driver (its default, kept by hrc_core.study_ray). At
+    # niceness 15 a row gets only what other work leaves idle, so neither the baseline nor a second
+    # worker could show anything on a shared machine: here the workers keep the driver's priority
+    # (RAY_worker_niceness=0), the in-process baseline's.
+    os.environ["RAY_worker_niceness"] = "0"
     study = load_study(SIMPLEX)
     specs = expand(study)[: args.rows]
     lines = [f"# Speed of a study (benchmarks/study.py)", "",

@@ -36,11 +36,10 @@ from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 from .errors import InputError, Problem
-from .product import DifficultyWeights, Thresholds, load_product, parse_product
+from .product import DifficultyWeights, Thresholds, completion_problems, load_product, parse_product
 from .rewards import Alphas, PillarWeights
 from .settings import CellSettings
 
-BASELINES_NOTE = "a baseline policy of `simulate` (random, greedy, fuzzy, ...)"
 TRAINED, EXACT = "trained", "exact"
 MAX_ROWS = 1_000_000
 """A grid larger than this is refused before anything runs (a typo in an axis, most likely)."""
@@ -218,6 +217,7 @@ def _axis(key: str, values, problems: list[Problem]) -> list:
 def check_study(study: Study) -> None:
     """Build every distinct setting once so that a bad value is found before any run (names the key)."""
     problems: list[Problem] = []
+    checked: set = set()
     for r in _combinations(study):
         where, values = r
         for key, value in values.items():
@@ -227,10 +227,22 @@ def check_study(study: Study) -> None:
         if problems:
             break
         try:
-            _build(values)
+            cs, _ = _build(values)
         except (ValueError, TypeError) as exc:
-            problems.append(Problem(", ".join(sorted(set(where.values()))) or "settings", "", str(exc)))
+            tables = {t for k, t in where.items() if k not in PLANNER_KEYS}
+            problems.append(Problem(", ".join(sorted(tables)) or "settings", "", str(exc)))
             break
+        tag = (cs.thresholds, cs.difficulty_weights)
+        if tag not in checked:
+            checked.add(tag)
+            for name, data in study.products:
+                found = completion_problems(_product_of(name, data), cs.difficulty_weights, cs.thresholds)
+                if found:
+                    problems.append(Problem(where.get("thresholds", where.get("difficulty_weights", "settings")),
+                                            "thresholds", f"{name} cannot run with thresholds {cs.thresholds} "
+                                            f"and {cs.difficulty_weights}: component {found[0].id}: "
+                                            f"{found[0].message}"))
+                    break
     n = len(study.products) * len(study.seeds) * len(study.configurations) * math.prod(
         len(v) for v in study.grid.values())
     if n > MAX_ROWS:
@@ -417,12 +429,17 @@ class RowResult:
 _PRODUCTS: dict[str, object] = {}
 
 
-def _product(spec: RowSpec):
-    sha = hashlib.sha256(spec.product_csv).hexdigest()
+def _product_of(name: str, data: bytes):
+    """The parsed product of these bytes (parsed once per process)."""
+    sha = hashlib.sha256(data).hexdigest()
     p = _PRODUCTS.get(sha)
     if p is None:
-        p = _PRODUCTS[sha] = parse_product(spec.product_csv, name=spec.product_name)
+        p = _PRODUCTS[sha] = parse_product(data, name=name)
     return p
+
+
+def _product(spec: RowSpec):
+    return _product_of(spec.product_name, spec.product_csv)
 
 
 def plan_of_row(spec: RowSpec):
@@ -549,6 +566,7 @@ def run_study(study: Study, out: str | os.PathLike, executor=None, *, store=None
     table = StudyTable(out)
     have = table.keys()
     todo = [s for s in specs if s.key not in have]
+    csv_of = {s.key: s.product_csv for s in todo}
     prog = StudyProgress(total=len(specs), skipped=len(specs) - len(todo), started=time.perf_counter())
     report = progress or (lambda p: print(p.line(), file=sys.stderr, flush=True))
     executor = executor or SerialExecutor()
@@ -559,8 +577,7 @@ def run_study(study: Study, out: str | os.PathLike, executor=None, *, store=None
         for res in executor.run(todo):
             run_id = None
             if store is not None:
-                spec_csv = next(s.product_csv for s in todo if s.key == res.key)
-                run_id = store.add_run(product_name=res.row["product"], product_csv=spec_csv,
+                run_id = store.add_run(product_name=res.row["product"], product_csv=csv_of[res.key],
                                        cell_settings=res.cell_settings, training_settings=res.training_settings,
                                        plan_json=res.plan_json, kpis=json.loads(res.plan_json)["kpis"],
                                        wall_seconds=float(res.row["wall_seconds"]))

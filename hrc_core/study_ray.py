@@ -41,7 +41,8 @@ class RayExecutor:
             kwargs.pop("include_dashboard")
             ray.init(address=address, **kwargs)
         else:
-            ray.init(num_cpus=workers or os.cpu_count() or 1, **kwargs)
+            # "local": a new Ray of its own, even when this machine runs a cluster (ray start)
+            ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, **kwargs)
         self.startup_seconds = time.perf_counter() - t0
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = max(1, min(workers or cpus, cpus))

@@ -124,10 +124,12 @@ key = clicked(ev_p) or clicked(ev_t)
 if key in row_labels and key != st.session_state.get("to_clicked"):
     st.session_state["to_clicked"] = key
     st.session_state["to_row"] = key
+    st.session_state["to_apply"] = True
 if st.session_state.get("to_row") not in row_labels:
     st.session_state["to_row"] = keys[int(front.argmax())]
 st.subheader("The plan of a point")
-key = st.selectbox("Row (* on the Pareto front)", keys, format_func=row_labels.get, key="to_row")
+key = st.selectbox("Row (* on the Pareto front)", keys, format_func=row_labels.get, key="to_row",
+                   on_change=lambda: st.session_state.update(to_apply=True))
 row = df[df["row_key"] == key].iloc[0]
 try:
     plan = Plan.from_json(read_plan(folder, key))
@@ -136,13 +138,15 @@ except (OSError, ValueError) as exc:
     st.stop()
 weights = {name: int(row[c]) if float(row[c]).is_integer() else float(row[c])
            for name, c in zip(("economic", "social", "environmental"), WEIGHT_COLUMNS)}
-if st.session_state.get("to_applied") != key:
+if st.session_state.pop("to_apply", False):     # a click on a point or a row chosen: use its weights
     state.inputs.update(weights)
-    for name, v in weights.items():
+    for name in weights:
         st.session_state.pop(name, None)  # the Plan page's sliders take the new inputs
-    st.session_state["to_applied"] = key
-st.caption(f"The Plan page's weights are now economic {weights['economic']}, social {weights['social']}, "
-           f"environmental {weights['environmental']}.")
+if all(state.inputs.get(n) == v for n, v in weights.items()):
+    st.caption(f"The Plan page's weights are this point's: economic {weights['economic']}, social "
+               f"{weights['social']}, environmental {weights['environmental']}.")
+else:
+    st.caption("Click a point, or choose its row here, to use its weights on the Plan page.")
 cards = kpi_cards(plan.kpis)
 for col, card in zip(st.columns(len(cards)), cards):
     col.metric(card.label, card.value, border=True)

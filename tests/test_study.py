@@ -295,3 +295,11 @@ def test_the_thesis_presets_expand_on_objective_thesis():
     assert len(social) == 30
     assert sorted({_build(r.values)[0].alphas.H for r in social}) == [0.1, 10.0, 50.0]
     assert {_build(r.values)[0].objective for r in social} == {"thesis"}
+
+
+def test_thresholds_that_leave_a_task_undoable_are_refused_before_any_run():
+    doc = study_doc()
+    doc["grid"] = {"thresholds": [{"TF1": 1.0}, {"TF1": 1000.0, "TF2": 2000.0}]}   # nobody is feasible
+    with pytest.raises(StudyError) as e:
+        parse_study(doc)
+    assert "cannot run with thresholds" in e.value.report() and "[grid] key 'thresholds'" in e.value.report()

@@ -64,7 +64,8 @@ def test_a_finished_study_shows_ternary_pareto_and_the_plan_of_a_row(folders):
     assert len(at.metric) >= 9
     labels = {b.label for b in at.download_button}
     assert {"Ternary (PNG)", "Ternary (SVG)", "Pareto (PNG)", "Pareto (SVG)", "Table (CSV)"} <= labels
-    # choosing a row sets the Plan page's weights to it
+    # opening the page leaves the Plan page's weights alone; choosing a row sets them to its weights
+    assert at.session_state["hrc"].inputs["economic"] == 50 and at.session_state["hrc"].inputs["social"] == 50
     key = df[(df["settings.weights.economic"] == 0) & (df["settings.weights.social"] == 100)]["row_key"].iloc[0]
     at.selectbox(key="to_row").set_value(key).run()
     _no_exception(at)
