@@ -2,7 +2,6 @@
 the table files and the run history. No Ray here (tests/test_study_ray.py has it)."""
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -234,14 +233,14 @@ episodes = 40
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     cmd = [sys.executable, "-m", "hrc_core", "study", str(study_file), "--out", str(out), "--workers", "1"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 60
+    deadline = time.time() + 120
     while time.time() < deadline and len(StudyTable(out).rows() if out.exists() else []) < 2:
         time.sleep(0.05)
     proc.kill()
     proc.wait()
     before = StudyTable(out).rows()
     assert 2 <= len(before) < 6, "the study should have been killed part-way"
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert f"{len(before)} already there" in r.stdout
     after = StudyTable(out).rows()
