@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from hrc_core.study import SerialExecutor, expand, load_study, run_study  # noqa: E402
 from hrc_core.study_ray import RayExecutor  # noqa: E402
+from hrc_core.study_table import read_table  # noqa: E402
 
 SIMPLEX = ROOT / "studies" / "weights_simplex.toml"
 RESULTS = ROOT / "benchmarks" / "results" / "study.md"
@@ -105,10 +106,12 @@ def main(argv=None) -> None:
             ex = RayExecutor(workers=2)
             prog = run_study(study, out, ex, progress=lambda p: None)
             wall = time.perf_counter() - t0
+            cpu = float(read_table(out)["cpu_seconds"].sum())
         finally:
             shutil.rmtree(out, ignore_errors=True)
         line = (f"Simplex study (studies/weights_simplex.toml, {prog.total} rows, 2 workers): "
-                f"**{wall:.0f} s** wall, Ray's start included (target <= 120 s)")
+                f"**{wall:.0f} s** wall, Ray's start included (target <= 120 s). The rows' own CPU time "
+                f"adds up to {cpu:.0f} s: {cpu / 2:.0f} s on two otherwise idle cores.")
         lines += [line, ""]
         print(line, flush=True)
     lines += [f"Load average after: {load()}", ""]

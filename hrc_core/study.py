@@ -483,9 +483,9 @@ def flat(d: dict, prefix: str = "") -> dict:
 
 def run_row(spec: RowSpec) -> RowResult:
     """Run one row here and now (one thread: rows run side by side, not their insides)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     plan, training, status = plan_of_row(spec)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     row = {"row_key": spec.key, "study": spec.study, "label": spec.values.get("label", ""),
            "product": spec.product_name, "product_sha256": plan.product.get("sha256", ""),
            "planner": spec.planner, "seed": spec.seed, "preset": spec.values.get("preset", "default")
@@ -497,6 +497,7 @@ def run_row(spec: RowSpec) -> RowResult:
     row.update(flat(plan.kpis, "kpi."))
     row["kpi.human_exposure"] = float(plan.kpis.get("human_hazardous", 0)) + float(plan.kpis.get("human_ergonomic", 0))
     row["wall_seconds"] = round(wall, 4)
+    row["cpu_seconds"] = round(cpu, 4)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     return RowResult(key=spec.key, row=row, plan_json=plan.to_json(),

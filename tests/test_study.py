@@ -195,7 +195,7 @@ def test_run_study_writes_csv_parquet_plans_and_resumes_without_doubling(tmp_pat
     # every row's plan is beside the table and matches its KPIs
     for _, r in df.iterrows():
         assert Plan.from_json(read_plan(out, r["row_key"])).kpis["makespan"] == r["kpi.makespan"]
-    assert {"worker", "wall_seconds", "settings.skill", "kpi.human_exposure", "kpi.episode_reward"} <= set(df.columns)
+    assert {"worker", "wall_seconds", "cpu_seconds", "settings.skill", "kpi.human_exposure", "kpi.episode_reward"} <= set(df.columns)
     assert "rows 8/8 done (3 already there)" in lines[-1]
     # a third run has nothing to do
     assert run_study(study, out, SerialExecutor(), progress=lambda p: None).done == 0
