@@ -1,8 +1,10 @@
 """Trade-offs page: the pillar-weight simplex of a product, run here or opened; ternary plot and Pareto front."""
+from pathlib import Path
+
 import streamlit as st
 
 from hrc_core import plots
-from hrc_core.app_state import AppState, kpi_cards
+from hrc_core.app_state import CASE_STUDIES, DATA_DIR, AppState, kpi_cards
 from hrc_core.plan import Plan
 from hrc_core.product import parse_product
 from hrc_core.study_job import StudyJob, list_studies
@@ -17,7 +19,7 @@ product = state.product.product
 
 st.title("Trade-offs")
 st.caption("Which pillar weights to choose: every economic/social/environmental combination on a grid of 10 "
-           "(66 trained plans of the current product), the Pareto front of makespan against the person's "
+           "(66 trained plans of a product), the Pareto front of makespan against the person's "
            "exposure, cobot energy and quality. Click a point to open its plan and use its weights.")
 
 # ---------------------------------------------------------------- run the simplex study
@@ -25,14 +27,19 @@ job: StudyJob | None = st.session_state.get("study_job")
 with st.container(border=True):
     st.subheader("Run the simplex study")
     c1, c2, c3 = st.columns([2, 1, 1])
-    c1.markdown(f"Product: **{product.name}**, {product.n} components ({state.product.source}).")
+    current = f"the current product: {product.name} ({product.n} components)"
+    pick = c1.selectbox("Product", [current, *CASE_STUDIES], key="to_product")
+    if pick == current:
+        study_name, study_data = product.name, state.product.data
+    else:
+        study_name, study_data = Path(CASE_STUDIES[pick]).stem, (DATA_DIR / CASE_STUDIES[pick]).read_bytes()
     episodes = c2.number_input("Training episodes per row", 10, 5000, 300, step=50, key="to_episodes")
     workers = c3.number_input("Workers (cores)", 1, 64, 2, key="to_workers")
     running = job is not None and job.running
     b1, b2 = st.columns(2)
     if b1.button("Run (or resume) the simplex study", disabled=running, type="primary", key="to_run"):
         options = {"episodes": int(episodes)} if int(episodes) != 300 else {}
-        job = StudyJob.simplex(product.name, state.product.data, workers=int(workers), **options).start()
+        job = StudyJob.simplex(study_name, study_data, workers=int(workers), **options).start()
         st.session_state["study_job"] = job
         st.session_state["to_open"] = str(job.folder)
         st.rerun()

@@ -82,11 +82,13 @@ def test_a_finished_study_shows_ternary_pareto_and_the_plan_of_a_row(folders):
 
 def test_run_then_stop_from_the_page(folders):
     at = _page()
-    at.number_input(key="to_episodes").set_value(10)
+    at.selectbox(key="to_product").set_value("Hard disk drive (15 components, thesis Table 5.3)")
+    at.number_input(key="to_episodes").set_value(60)
     at.number_input(key="to_workers").set_value(1)
     at.button(key="to_run").click().run()
     _no_exception(at)
     job = at.session_state["study_job"]
+    assert (job.folder / "product.csv").read_bytes() == (DATA / "hard_disk_drive.csv").read_bytes()
     assert job.running and at.button(key="to_stop").disabled is False
     deadline = time.time() + 90
     while time.time() < deadline and job.fraction() == 0:
