@@ -12,8 +12,9 @@ DQN is trained on the objective of its row.
 
 Part 2, robustness (objective ``cycle`` unless ``--robust-objectives`` says
 otherwise): seeded episodes with variable times and cobot failures; the
-real-time policies (trained agents, copilot, greedy) against the exact
-nominal plan executed as fixed per-operator lists with repair. Mean and 5th/95th
+real-time policies (trained agents: by default they learn on the nominal cell,
+``nominal_training``; and agents that learn on the uncertain cell; copilot, greedy)
+against the exact nominal plan executed as fixed per-operator lists with repair. Mean and 5th/95th
 percentile of reward and makespan, mean idle times; invalid or stuck episodes
 (must be 0).
 
@@ -110,8 +111,10 @@ def robustness(episodes_train, n_episodes, seed, objective="cycle") -> list[dict
         ex = solve(nominal, time_limit=20.0)
         cell = Cell(product, settings)
         trained, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed))
+        on_cell, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed, nominal_training=False))
         fixed = FixedListPolicy(optimal_lists(ex))
-        policies = {"trained agents": trained.policy, "copilot alone": make_policy("fuzzy", cell),
+        policies = {"trained agents": trained.policy,
+                    "agents trained on the uncertain cell": on_cell.policy, "copilot alone": make_policy("fuzzy", cell),
                     "greedy": make_policy("greedy", cell), "exact plan, fixed lists + repair": fixed}
         for label, pol in policies.items():
             rewards, spans, idle_h, idle_c, bad, stuck, repairs = [], [], [], [], 0, 0, 0

@@ -76,6 +76,12 @@ class TrainingSettings:
     ``r + γ max Q(s')``, with each agent's γ. ``None`` (the default) is 8 in a cell without
     uncertainty and 0 with variable times or failures: each planned best there in
     ``benchmarks/train.py`` and ``benchmarks/compare.py`` (docs/training.md)."""
+    nominal_training: bool = True
+    """With variable times or failures, learn on the nominal cell (the same product and settings
+    without them: the look-ahead target and the kept best plan of a deterministic cell) and play
+    the plan, and dispatch, on the uncertain one. Measured better than learning on the uncertain
+    cell, whose one-step target does not see what a wait costs the cell's clock
+    (``benchmarks/compare.py``, docs/training.md). Off in ``thesis``, which learns on the cell."""
     keep_best: bool = True
     """In a cell without uncertainty, play the plan's greedy episode after every training
     episode and keep the agents whose plan earned most, the untrained ones included, so that
@@ -104,6 +110,12 @@ class TrainingSettings:
                                                and 0 <= self.lookahead <= 10_000):
             raise ValueError(f"lookahead must be None or an integer from 0 to 10000, got {self.lookahead!r}")
 
+    def learns_on(self, cell_settings):
+        """The cell settings the agents learn on (the nominal ones, see ``nominal_training``)."""
+        if self.nominal_training and cell_settings.uncertain:
+            return cell_settings.replace(variable_times=False, failures=False)
+        return cell_settings
+
     def keep_best_for(self, cell_settings) -> bool:
         """Whether the best plan's agents are kept on a cell with these settings."""
         return self.keep_best and not cell_settings.uncertain
@@ -129,10 +141,12 @@ class TrainingSettings:
         ``keep_best`` existed gets 0 and False, what those agents were trained with; this is
         not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
-                                "reward_prior", "wait_action", "lookahead", "keep_best") if k in d}
-        # saved before these settings existed: the one-step target, the last agents kept
+                                "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training")
+              if k in d}
+        # saved before these settings existed: the one-step target, the last agents kept, the cell learned on
         kw.setdefault("lookahead", 0)
         kw.setdefault("keep_best", False)
+        kw.setdefault("nominal_training", False)
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -150,6 +164,7 @@ def _config_dict(c: DQNConfig) -> dict:
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
     "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, lookahead=0, keep_best=False,
+                               nominal_training=False,
                                human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
 }
 
@@ -407,9 +422,12 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     # ----
     agents = (human, cobot)
     trained = TrainedAgents(cell, settings, human, cobot)
-    copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
     use_prior = settings.reward_prior
-    cs = cell.settings
+    cs = settings.learns_on(cell.settings)
+    play = cell                               # the agents are returned for the run's cell ...
+    if cs != cell.settings:
+        cell = Cell(cell.product, cs)         # ... and learn on the nominal one (nominal_training)
+    copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
     lookahead = settings.lookahead_for(cs)
     keep_best = settings.keep_best_for(cs)
     result = TrainingResult()
@@ -514,6 +532,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             agent.restore(snap)
     result.wall_seconds = time.perf_counter() - t0
     result.converged_episode = convergence_episode(result.rewards_total)
+    assert trained.cell is play
     return trained, result
 
 
@@ -525,6 +544,8 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
            "reward_prior": st.reward_prior, "wait_action": st.wait_action,
-           "lookahead": st.lookahead_for(trained.cell.settings), "keep_best": st.keep_best_for(trained.cell.settings),
+           "lookahead": st.lookahead_for(st.learns_on(trained.cell.settings)),
+           "keep_best": st.keep_best_for(st.learns_on(trained.cell.settings)),
+           "nominal_training": st.learns_on(trained.cell.settings) != trained.cell.settings,
            "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

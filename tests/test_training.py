@@ -292,8 +292,25 @@ def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
     assert any(not np.array_equal(trained.agents[op].snapshot()[0], last.agents[op].snapshot()[0]) for op in (0, 1))
     _, off = train(cell, TrainingSettings(episodes=5, keep_best=False))
     assert off.plan_rewards == [] and off.kept_episode is None
-    _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=5))
+    _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=5, nominal_training=False))
     assert noisy.plan_rewards == [] and noisy.kept_episode is None
+
+
+def test_with_uncertainty_the_agents_learn_on_the_nominal_cell(hdd):
+    """nominal_training (the default): the episodes are the nominal cell's (no failure, no time
+    draw), the best plan is kept, and the agents are returned for the uncertain cell."""
+    cell = Cell(hdd, CellSettings(failures=True, variable_times=True))
+    trained, res = train(cell, TrainingSettings(episodes=5))
+    assert trained.cell is cell and len(res.plan_rewards) == 6
+    # the very episodes of training on the nominal cell
+    again, res_nominal = train(Cell(hdd, CellSettings()), TrainingSettings(episodes=5))
+    assert res.rewards_total == res_nominal.rewards_total and res.plan_rewards == res_nominal.plan_rewards
+    assert np.array_equal(trained.agents[0].snapshot()[0], again.agents[0].snapshot()[0])
+    plan = trained_plan(trained, res)
+    assert plan.settings["failures"] and plan.settings["nominal_training"] and plan.settings["lookahead"] == 8
+    assert validate_plan(plan, hdd) == []
+    assert TrainingSettings.from_dict({"episodes": 3}).nominal_training is False   # saved before it existed
+    assert PRESETS["thesis"].nominal_training is False
 
 
 def test_learned_tool_grouping_beats_greedy_and_reaches_the_optimum():
