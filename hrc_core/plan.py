@@ -151,16 +151,26 @@ class Plan:
 
     # ---------------------------------------------------------------- CSV
     def to_csv(self, product: Product | None = None) -> str:
-        """One row per attempt; text a spreadsheet would run as a formula is neutralised."""
+        """One row per attempt; text a spreadsheet would run as a formula is neutralised.
+
+        ``idle_before`` (hrc-plan/2's idle times, per attempt) is how long the operator waited
+        before this attempt since its previous one ended (since 0 for its first); with the wait
+        after its last attempt until the makespan, an operator's rows sum to its idle KPI."""
         names = {c.id: c.name for c in product.components} if product else {}
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(["task", "name", "operator", "start", "end", "duration", "completed", "outcome",
-                    "quality", "reward", "tool_change", "decided_by"])
-        for a in self.attempts:
+                    "quality", "reward", "tool_change", "decided_by", "idle_before"])
+        free = {op: 0.0 for op in OPERATORS}     # when each operator's previous attempt ended
+        idle = {}
+        for k in sorted(range(len(self.attempts)), key=lambda k: (self.attempts[k].start, self.attempts[k].end)):
+            a = self.attempts[k]
+            idle[k] = a.start - free.get(a.operator, 0.0)
+            free[a.operator] = a.end
+        for k, a in enumerate(self.attempts):
             w.writerow([safe_cell(a.task), safe_cell(names.get(a.task, "")), a.operator, _num(a.start),
                         _num(a.end), _num(a.duration), a.completed, a.outcome, _num(a.quality),
-                        _num(a.reward), a.tool_change, a.decided_by])
+                        _num(a.reward), a.tool_change, a.decided_by, _num(idle[k])])
         return buf.getvalue()
 
 

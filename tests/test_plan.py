@@ -278,3 +278,13 @@ def test_v2_plans_obey_the_cobot_mode_rule():
     old = dict(as_v1(plan), kpis={**as_v1(plan)["kpis"],
                                   "episode_reward": sum(a.reward for a in plan.attempts)})
     assert validate_plan(Plan.from_dict(old), p) == []
+
+
+def test_csv_idle_before_sums_to_the_idle_kpis(plan, product):
+    rows = list(csv.DictReader(io.StringIO(plan.to_csv(product))))
+    assert len(rows) == len(plan.attempts)
+    for op in ("human", "cobot"):
+        mine = [r for r in rows if r["operator"] == op]
+        tail = plan.kpis["makespan"] - max(float(r["end"]) for r in mine)
+        assert sum(float(r["idle_before"]) for r in mine) + tail == pytest.approx(plan.kpis[f"{op}_idle"])
+    assert any(float(r["idle_before"]) > 0 for r in rows)
