@@ -16,6 +16,10 @@ Sections (each can be chosen with --only):
                (Table 7.6, configurations 18 and 12)? Spread of the last 50 episodes'
                rewards over 5 seeds (--finding-seeds for more)
 
+The sections that reproduce the thesis's figures (convergence, finding: Table 7.6) and the
+sweep docs/training.md reports (quality) run on objective ``thesis``, the model those
+figures were measured on (SPEC §2.6); benchmarks/compare.py measures the default ``cycle``.
+
 Run: python benchmarks/train.py [--only quality,speed] [--seeds 3]
 """
 from __future__ import annotations
@@ -97,7 +101,7 @@ def section_quality(seeds: int) -> None:
     ratios_g, ratios_o = [], []
     for name, p in products():
         for skill in ("acceptable", "medium", "high"):
-            cell = Cell(p, CellSettings(skill=skill))
+            cell = Cell(p, CellSettings(skill=skill, objective="thesis"))
             g = cell.run(make_policy("greedy", cell)).total_reward
             f = cell.run(make_policy("fuzzy", cell)).total_reward
             learned = [trained_plan(*train(cell, TrainingSettings(seed=s))).kpis["episode_reward"] for s in range(seeds)]
@@ -115,7 +119,7 @@ def section_quality(seeds: int) -> None:
 
 def section_convergence(seeds: int) -> None:
     print("\n## Convergence episode on the electric meter (window 10, band 2 %)")
-    cell = Cell(load_product(DATA / "electric_meter.csv"))
+    cell = Cell(load_product(DATA / "electric_meter.csv"), CellSettings(objective="thesis"))
     for preset in ("default", "thesis"):
         eps = [train(cell, PRESETS[preset].replace(seed=s))[1].converged_episode for s in range(seeds)]
         print(f"{preset:8}: {eps}  (median {statistics.median([e for e in eps if e is not None] or [0])})")
@@ -223,7 +227,8 @@ def section_finding(seeds: int) -> None:
                            cobot=DQNConfig.thesis(hidden=(8, 8, 8))),
     }
     for fail in (False, True):
-        cell = Cell(load_product(DATA / "electric_meter.csv"), CellSettings(failures=fail, variable_times=fail))
+        cell = Cell(load_product(DATA / "electric_meter.csv"), CellSettings(failures=fail, variable_times=fail,
+                                                                                   objective="thesis"))
         print(f"\nuncertainty {'on (variable times, failures)' if fail else 'off'}; {seeds} seeds, 300 episodes")
         print("| configuration | mean std of last 50 ± standard error | per-seed std | mean of last 50 |")
         print("|---|---|---|---|")
