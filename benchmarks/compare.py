@@ -178,6 +178,29 @@ def summary(rows: list[dict], objective: str = "cycle") -> str:
     return "\n".join(lines)
 
 
+def short_summary(rows: list[dict], skill: str = "medium") -> str:
+    """The README's table: one line per product at one skill, both objectives, the DQN (fuzzy
+    exploration) and greedy against the proven optimum, with the makespans."""
+    cols = ["product", "cycle optimum (makespan)", "DQN gap % (makespan)", "greedy gap % (makespan)",
+            "thesis optimum (makespan)", "DQN gap % (makespan)", "greedy gap % (makespan)"]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    cases: dict = {}
+    for r in rows:
+        if r["skill"] == skill:
+            cases.setdefault(r["product"], {})[(r["objective"], r["method"])] = r
+    for product, by in cases.items():
+        cells = [product]
+        for objective in ("cycle", "thesis"):
+            ex, dqn, gr = (by.get((objective, m)) for m in ("exact", "DQN fuzzy", "greedy"))
+            if ex is None:
+                cells += ["–"] * 3
+                continue
+            cells += [f"{ex['reward']} ({ex['makespan']})", f"{dqn['gap_%']} ({dqn['makespan']})",
+                      f"{gr['gap_%']} ({gr['makespan']})"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def targets(rows: list[dict], robust: list[dict]) -> list[str]:
     """Issue 12's targets, each as one line saying met or NOT met, with the numbers."""
     out = []
@@ -247,6 +270,8 @@ def main() -> None:
         for objective in args.objectives.split(","):
             print(f"\n## Summary, objective {objective}\n")
             print(summary(rows, objective))
+        print("\n## Short summary (README), skill medium\n")
+        print(short_summary(rows))
         print("\n## Targets (issue 12)\n")
         print("\n".join(targets(rows, robust)))
         return

@@ -415,3 +415,33 @@ def test_history_page_reopens_a_product():
     at.button(key="h_use_product").click().run()
     _no_exception(at)
     assert _state(at).product.product.n == 15 and _state(at).product.data == DISK
+
+
+def test_objective_and_cycle_weight_inputs_reach_the_settings():
+    from hrc_core.app_state import CYCLE_WEIGHT_HELP, default_inputs, settings_from_inputs
+    inputs = default_inputs()
+    assert inputs["objective"] == "cycle" and inputs["own_cycle_weight"] is False
+    cell, _ = settings_from_inputs(inputs)
+    assert cell.objective == "cycle" and cell.cycle_weight is None and cell.alphas.c == 1
+    cell, _ = settings_from_inputs({**inputs, "own_cycle_weight": True, "cycle_weight": 4.0})
+    assert cell.alphas.c == 4.0
+    cell, _ = settings_from_inputs({**inputs, "objective": "thesis", "own_cycle_weight": True, "cycle_weight": 4.0})
+    assert cell.alphas.c == 0.0
+    assert "one unit of cycle time costs against one unit of quality" in CYCLE_WEIGHT_HELP
+    with pytest.raises(ValueError, match="cycle weight"):
+        settings_from_inputs({**inputs, "own_cycle_weight": True, "cycle_weight": -1.0})
+
+
+def test_plan_page_has_the_objective_and_the_cycle_weight():
+    at = _app().run()
+    at.switch_page("pages/2_Plan.py").run()
+    _no_exception(at)
+    assert at.selectbox(key="objective").value == "cycle"
+    weight = at.number_input(key="cycle_weight")
+    assert weight.disabled and "one unit of cycle time costs against one unit of quality" in weight.help
+    assert any("one unit of cycle time costs against one unit of quality" in c.value for c in at.caption)
+    at.checkbox(key="own_cycle_weight").check().run()
+    assert not at.number_input(key="cycle_weight").disabled
+    at.number_input(key="cycle_weight").set_value(3.0).run()
+    _no_exception(at)
+    assert _state(at).inputs["cycle_weight"] == 3.0 and _state(at).inputs["own_cycle_weight"] is True
