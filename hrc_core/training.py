@@ -76,6 +76,12 @@ class TrainingSettings:
     ``r + γ max Q(s')``, with each agent's γ. ``None`` (the default) is 8 in a cell without
     uncertainty and 0 with variable times or failures: each planned best there in
     ``benchmarks/train.py`` and ``benchmarks/compare.py`` (docs/training.md)."""
+    nominal_training: bool = True
+    """With variable times or failures, learn on the nominal cell (the same product and settings
+    without them: the look-ahead target and the kept best plan of a deterministic cell) and play
+    the plan, and dispatch, on the uncertain one. Measured better than learning on the uncertain
+    cell, whose one-step target does not see what a wait costs the cell's clock
+    (``benchmarks/compare.py``, docs/training.md). Off in ``thesis``, which learns on the cell."""
     keep_best: bool = True
     """In a cell without uncertainty, play the plan's greedy episode after every training
     episode and keep the agents whose plan earned most, the untrained ones included, so that
@@ -104,6 +110,12 @@ class TrainingSettings:
                                                and 0 <= self.lookahead <= 10_000):
             raise ValueError(f"lookahead must be None or an integer from 0 to 10000, got {self.lookahead!r}")
 
+    def learns_on(self, cell_settings):
+        """The cell settings the agents learn on (the nominal ones, see ``nominal_training``)."""
+        if self.nominal_training and cell_settings.uncertain:
+            return cell_settings.replace(variable_times=False, failures=False)
+        return cell_settings
+
     def keep_best_for(self, cell_settings) -> bool:
         """Whether the best plan's agents are kept on a cell with these settings."""
         return self.keep_best and not cell_settings.uncertain
@@ -129,10 +141,12 @@ class TrainingSettings:
         ``keep_best`` existed gets 0 and False, what those agents were trained with; this is
         not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
-                                "reward_prior", "wait_action", "lookahead", "keep_best") if k in d}
-        # saved before these settings existed: the one-step target, the last agents kept
+                                "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training")
+              if k in d}
+        # saved before these settings existed: the one-step target, the last agents kept, the cell learned on
         kw.setdefault("lookahead", 0)
         kw.setdefault("keep_best", False)
+        kw.setdefault("nominal_training", False)
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -150,6 +164,7 @@ def _config_dict(c: DQNConfig) -> dict:
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
     "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, lookahead=0, keep_best=False,
+                               nominal_training=False,
                                human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
 }
 
@@ -304,7 +319,8 @@ class StateEncoder:
         return m
 
     def prior(self, ep: Episode, op: int, cands: list[int]) -> np.ndarray:
-        """The expected immediate shaped reward of each candidate (0 elsewhere, and for waiting)."""
+        """The expected immediate shaped reward of each candidate (0 elsewhere, and for waiting).
+        The cycle's cost (objective ``cycle``) is not in it: the agents learn it (docs/training.md)."""
         p = np.zeros(self.n_actions, np.float32)
         cell = ep.cell
         for i in cands:
@@ -406,9 +422,12 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     # ----
     agents = (human, cobot)
     trained = TrainedAgents(cell, settings, human, cobot)
-    copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
     use_prior = settings.reward_prior
-    cs = cell.settings
+    cs = settings.learns_on(cell.settings)
+    play = cell                               # the agents are returned for the run's cell ...
+    if cs != cell.settings:
+        cell = Cell(cell.product, cs)         # ... and learn on the nominal one (nominal_training)
+    copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
     lookahead = settings.lookahead_for(cs)
     keep_best = settings.keep_best_for(cs)
     result = TrainingResult()
@@ -425,10 +444,20 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             return 0.0
         return encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward
 
+    def clock(op: int, now: float) -> float:
+        """The cycle's cost a decision of ``op`` pays (SPEC §2.6): half of α_c · the clock time
+        until ``op`` decides again (or the episode ends); each operator pays half the clock, so
+        an episode's charges sum to the cycle cost. 0 under objective ``thesis``."""
+        share = cell.cycle_cost(now - since[op]) / 2
+        since[op] = now
+        return share
+
     for k in range(settings.episodes):
         pending: list = [None, None]          # one-step: (state, action, prior) awaiting its reward
         decisions: list[list] = []            # look-ahead: [op, state, action, prior, reward] in order
         counts = [0, 0]                       # decisions, explorer decisions
+        since = [0.0, 0.0]                    # each operator's clock share runs from 0 (its first decision
+                                              # also pays for any wait before it) to its next decision
 
         def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
             state = encoder.state(ep, op)
@@ -436,10 +465,11 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             prior = encoder.prior(ep, op, cands) if use_prior else None
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
+                r = reward_of(op, pa, ep) - clock(op, ep.time)
                 if lookahead:                 # pp is the decision's index
-                    decisions[pp][4] = reward_of(op, pa, ep)
+                    decisions[pp][4] = r
                 else:
-                    agents[op].remember(ps, pa, reward_of(op, pa, ep) - pp, state, mask, False, prior)
+                    agents[op].remember(ps, pa, r - pp, state, mask, False, prior)
                     agents[op].maybe_update()
             counts[0] += 1
             if eps > module_rng.random():
@@ -460,13 +490,17 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
 
         ep = cell.run(policy, seed=episode_seed + k)
         no_action = np.zeros(encoder.n_actions, bool)
+        end = ep.makespan
+        # an operator that never decided leaves its half of the clock to the other one's last decision
+        idle_share = [clock(op, end) if pending[op] is None else 0.0 for op in (HUMAN, COBOT)]
         for op in (HUMAN, COBOT):
             if pending[op] is not None:
                 ps, pa, pp = pending[op]
+                r = reward_of(op, pa, ep) - clock(op, end) - idle_share[1 - op]
                 if lookahead:
-                    decisions[pp][4] = reward_of(op, pa, ep)
+                    decisions[pp][4] = r
                 else:
-                    agents[op].remember(ps, pa, reward_of(op, pa, ep) - pp, encoder.state(ep, op), no_action, True)
+                    agents[op].remember(ps, pa, r - pp, encoder.state(ep, op), no_action, True)
                     agents[op].maybe_update()
         if lookahead:
             # each decision's target: the team's rewards over the next `lookahead` decisions, less its prior
@@ -477,7 +511,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
         rh, rc = ep.rewards_by_operator()
         result.rewards_human.append(rh)
         result.rewards_cobot.append(rc)
-        result.rewards_total.append(rh + rc)
+        result.rewards_total.append(ep.total_reward)
         result.epsilons.append(eps)
         result.copilot_share.append(counts[1] / counts[0] if counts[0] else 0.0)
         result.decisions += counts[0]
@@ -488,7 +522,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             if r > best:
                 best, kept, result.kept_episode = r, [a.snapshot() for a in agents], k + 1
         if on_progress is not None:
-            info = EpisodeInfo(k + 1, settings.episodes, rh, rc, rh + rc, result.epsilons[-1],
+            info = EpisodeInfo(k + 1, settings.episodes, rh, rc, ep.total_reward, result.epsilons[-1],
                                result.copilot_share[-1], time.perf_counter() - t0)
             if on_progress(info) is False:
                 result.stopped = True
@@ -498,6 +532,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
             agent.restore(snap)
     result.wall_seconds = time.perf_counter() - t0
     result.converged_episode = convergence_episode(result.rewards_total)
+    assert trained.cell is play
     return trained, result
 
 
@@ -509,6 +544,8 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
            "reward_prior": st.reward_prior, "wait_action": st.wait_action,
-           "lookahead": st.lookahead_for(trained.cell.settings), "keep_best": st.keep_best_for(trained.cell.settings),
+           "lookahead": st.lookahead_for(st.learns_on(trained.cell.settings)),
+           "keep_best": st.keep_best_for(st.learns_on(trained.cell.settings)),
+           "nominal_training": st.learns_on(trained.cell.settings) != trained.cell.settings,
            "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)
