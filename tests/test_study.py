@@ -302,3 +302,16 @@ def test_thresholds_that_leave_a_task_undoable_are_refused_before_any_run():
     with pytest.raises(StudyError) as e:
         parse_study(doc)
     assert "cannot run with thresholds" in e.value.report() and "[grid] key 'thresholds'" in e.value.report()
+
+
+@pytest.mark.skipif(not _HAS_OBJECTIVE, reason="CellSettings.objective is not in this branch yet (issue 12)")
+def test_a_row_on_objective_thesis_equals_the_cli_with_objective_thesis(tmp_path, capsys):
+    doc = {"study": {"name": "t", "products": [HDD], "planner": "trained", "seeds": [2], "history": False},
+           "settings": {"objective": "thesis"}, "training": {"episodes": 10}}
+    (spec,) = expand(parse_study(doc))
+    res = run_row(spec)
+    out = tmp_path / "p.json"
+    code, _, err = run_cli(["plan", HDD, "--out", out, "--episodes", 10, "--seed", 2, "--objective", "thesis"], capsys)
+    assert code == 0, err
+    assert _kpis_and_attempts(Plan.from_json(res.plan_json)) == _kpis_and_attempts(Plan.from_json(out.read_text()))
+    assert res.row["settings.objective"] == "thesis"
