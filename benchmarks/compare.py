@@ -12,8 +12,9 @@ DQN is trained on the objective of its row.
 
 Part 2, robustness (objective ``cycle`` unless ``--robust-objectives`` says
 otherwise): seeded episodes with variable times and cobot failures; the
-real-time policies (trained agents, copilot, greedy) against the exact
-nominal plan executed as fixed per-operator lists with repair. Mean and 5th/95th
+real-time policies (trained agents: by default they learn on the nominal cell,
+``nominal_training``; and agents that learn on the uncertain cell; copilot, greedy)
+against the exact nominal plan executed as fixed per-operator lists with repair. Mean and 5th/95th
 percentile of reward and makespan, mean idle times; invalid or stuck episodes
 (must be 0).
 
@@ -110,8 +111,10 @@ def robustness(episodes_train, n_episodes, seed, objective="cycle") -> list[dict
         ex = solve(nominal, time_limit=20.0)
         cell = Cell(product, settings)
         trained, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed))
+        on_cell, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed, nominal_training=False))
         fixed = FixedListPolicy(optimal_lists(ex))
-        policies = {"trained agents": trained.policy, "copilot alone": make_policy("fuzzy", cell),
+        policies = {"trained agents": trained.policy,
+                    "agents trained on the uncertain cell": on_cell.policy, "copilot alone": make_policy("fuzzy", cell),
                     "greedy": make_policy("greedy", cell), "exact plan, fixed lists + repair": fixed}
         for label, pol in policies.items():
             rewards, spans, idle_h, idle_c, bad, stuck, repairs = [], [], [], [], 0, 0, 0
@@ -172,6 +175,29 @@ def summary(rows: list[dict], objective: str = "cycle") -> str:
                                         str(ex["wall_s"])]
                                        + [str(by[m]["gap_%"]) for m in methods]
                                        + [str(dqn["makespan"]), f"{above:+g}", str(dqn["wall_s"])]) + " |")
+    return "\n".join(lines)
+
+
+def short_summary(rows: list[dict], skill: str = "medium") -> str:
+    """The README's table: one line per product at one skill, both objectives, the DQN (fuzzy
+    exploration) and greedy against the proven optimum, with the makespans."""
+    cols = ["product", "cycle optimum (makespan)", "DQN gap % (makespan)", "greedy gap % (makespan)",
+            "thesis optimum (makespan)", "DQN gap % (makespan)", "greedy gap % (makespan)"]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    cases: dict = {}
+    for r in rows:
+        if r["skill"] == skill:
+            cases.setdefault(r["product"], {})[(r["objective"], r["method"])] = r
+    for product, by in cases.items():
+        cells = [product]
+        for objective in ("cycle", "thesis"):
+            ex, dqn, gr = (by.get((objective, m)) for m in ("exact", "DQN fuzzy", "greedy"))
+            if ex is None:
+                cells += ["–"] * 3
+                continue
+            cells += [f"{ex['reward']} ({ex['makespan']})", f"{dqn['gap_%']} ({dqn['makespan']})",
+                      f"{gr['gap_%']} ({gr['makespan']})"]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -244,6 +270,8 @@ def main() -> None:
         for objective in args.objectives.split(","):
             print(f"\n## Summary, objective {objective}\n")
             print(summary(rows, objective))
+        print("\n## Short summary (README), skill medium\n")
+        print(short_summary(rows))
         print("\n## Targets (issue 12)\n")
         print("\n".join(targets(rows, robust)))
         return
