@@ -5,12 +5,12 @@ one :class:`hrc_core.app_state.AppState` under ``st.session_state["hrc"]``.
 """
 import streamlit as st
 
+import page_session
+
 from hrc_core.app_state import AppState
 
 st.set_page_config(page_title="HRC disassembly planner", layout="wide")
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 
 st.title("Human-robot collaborative disassembly planner")
 st.markdown(

@@ -121,7 +121,10 @@ class ProductSlot:
     """The valid product's CSV bytes (what is downloaded and stored, sha256 of the plan)."""
     source: str = ""
     base_table: pd.DataFrame | None = None
-    """The table the editor starts from; replaced only when a product is opened."""
+    """The table of the opened file; replaced only when a product is opened."""
+    editor_table: pd.DataFrame | None = None
+    """The table the editor widget starts from: the opened file's, or the draft with the user's edits
+    when the editor is drawn afresh (after a page change or a reload), so that no edit is lost."""
     editor_version: int = 0
     """Bumped when a product is opened, so the editor's pending edits start afresh."""
     base_data: bytes = b""
@@ -152,8 +155,35 @@ class ProductSlot:
 
     def _set_base(self, table: pd.DataFrame, data: bytes, name: str, source: str) -> None:
         self.base_table, self.base_data, self.base_name, self.base_source = table, data, name, source
+        self.editor_table = table
         self.editor_version += 1
         self.draft_data = csv_from_table(table)
+
+    def restart_editor(self) -> None:
+        """The editor widget is drawn afresh (its own state is gone): start it from the draft.
+
+        Streamlit forgets a widget's edits when its page is left; the draft
+        (``draft_data``) holds them, valid or not, until another product is
+        opened.
+        """
+        try:
+            self.editor_table = table_from_csv(self.draft_data) if self.draft_data else self.base_table
+        except ProductError:
+            self.editor_table = self.base_table
+
+    @property
+    def has_edits(self) -> bool:
+        """The draft differs from the opened file."""
+        return self.base_table is not None and self.draft_data != csv_from_table(self.base_table)
+
+    def reset_edits(self) -> None:
+        """Throw the edits away: the editor starts again from the opened file."""
+        if self.base_table is None:
+            return
+        problems = self.open(self.base_data, self.base_name, self.base_source)
+        if problems:  # the opened file is a refused upload being fixed: back to its own problems
+            self._set_base(self.base_table, self.base_data, self.base_name, self.base_source)
+            self.draft_problems = problems
 
     def set_cells(self, column: str, values: dict[str, str], source: str) -> list[Problem]:
         """Set ``column`` of some components ({component id: text}) in the valid product and open it.

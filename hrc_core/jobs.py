@@ -164,6 +164,8 @@ class Progress:
     rewards_total: list[float]
     stop_requested: bool
     error: str | None = None
+    exact_seconds: float = 0.0
+    """The exact optimum's time limit, spent after training (said in the time left)."""
 
     @property
     def fraction(self) -> float:
@@ -172,8 +174,10 @@ class Progress:
     def text(self) -> str:
         """A line for people: where the run is and about how long it has left."""
         if self.phase == "training":
-            left = (f", about {_duration(self.seconds_left)} left" if self.seconds_left is not None
+            left = (f", about {_duration(self.seconds_left)} of training left" if self.seconds_left is not None
                     else "")
+            if left and self.exact_seconds > 0:
+                left += f" (then up to {_duration(self.exact_seconds)} for the exact optimum)"
             stop = " (stopping after this episode)" if self.stop_requested else ""
             return (f"Episode {self.episode} of {self.episodes}{left}; "
                     f"{self.elapsed:.1f} s elapsed{stop}")
@@ -185,6 +189,24 @@ class Progress:
         if self.phase == "failed":
             return f"The run failed: {self.error}"
         return f"Done: {self.episode} episodes in {self.elapsed:.1f} s"
+
+
+RATE_WINDOW = 0.5
+"""The time-left estimate uses the rate of the latest half of the episodes done: episodes slow down
+as the replay memory fills and learning starts, so the first episodes' rate is too optimistic."""
+
+
+def seconds_left(times: list[float], done: int, total: int, elapsed: float) -> float:
+    """Seconds until ``total`` episodes, from the rate of the latest episodes (``times``: their ends)."""
+    if done >= total:
+        return 0.0
+    times = times[-done:] if done else []
+    first = int(len(times) * (1 - RATE_WINDOW))
+    if len(times) - first >= 2 and times[-1] > times[first]:
+        rate = (times[-1] - times[first]) / (len(times) - 1 - first)
+    else:
+        rate = elapsed / max(done, 1)
+    return rate * (total - done)
 
 
 def _duration(s: float) -> str:
@@ -218,6 +240,9 @@ class TrainingJob:
         self._t0 = 0.0
         self._t_end: float | None = None
         self._thread: threading.Thread | None = None
+        self._exact_expected = exact_applies(cell_settings)
+        self.cancelled = False
+        """True once :meth:`cancel` was called (its browser session was gone)."""
         self.progress_times: list[float] = []
         """perf_counter() of every on_progress call (for the latency benchmark)."""
 
@@ -230,6 +255,15 @@ class TrainingJob:
 
     def stop(self) -> None:
         """Ask the run to stop after the episode in hand (its plan is still built)."""
+        self._stop.set()
+
+    def cancel(self) -> None:
+        """Stop for good, nobody watching: after the episode in hand, without the exact optimum.
+
+        The plan of the agents so far is still built and stored (marked stopped early).
+        """
+        self.exact_seconds = 0.0
+        self.cancelled = True
         self._stop.set()
 
     def join(self, timeout: float | None = None) -> bool:
@@ -260,10 +294,11 @@ class TrainingJob:
             k = self._episode
             left = None
             if self._phase == "training" and k > 0:
-                left = (elapsed / k) * (n - k)
+                left = seconds_left(self.progress_times, k, n, elapsed)
             r = [list(x) for x in self._rewards] if rewards else [[], [], []]
+            exact = self.exact_seconds if self._exact_expected else 0.0
             return Progress(self._phase, k, n, elapsed, left, r[0], r[1], r[2], self._stop.is_set(),
-                            self._error)
+                            self._error, exact)
 
     # ------------------------------------------------------------ the thread
     def _on_progress(self, info: EpisodeInfo) -> bool:

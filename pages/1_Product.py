@@ -2,14 +2,14 @@
 import pandas as pd
 import streamlit as st
 
+import page_session
+
 from hrc_core.app_state import CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, problem_rows
 from hrc_core.plots import product_graph_figure
 from hrc_core.product import CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds
 
 st.set_page_config(page_title="Product · HRC planner", layout="wide")
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 slot = state.product
 
 st.title("Product")
@@ -48,7 +48,10 @@ st.subheader("Component table")
 status = st.container()
 config = {c: st.column_config.TextColumn(c, help=COLUMN_HELP.get(c, "An extra column (kept, not used)."))
           for c in slot.base_table.columns}
-edited = st.data_editor(slot.base_table, key=f"editor-{slot.editor_version}", num_rows="dynamic",
+editor_key = f"editor-{slot.editor_version}"
+if editor_key not in st.session_state:  # drawn afresh (page change, reload): start from the draft, edits kept
+    slot.restart_editor()
+edited = st.data_editor(slot.editor_table, key=editor_key, num_rows="dynamic",
                         hide_index=True, column_config=config, width="stretch")
 problems = slot.apply_edits(edited)
 p = slot.product
@@ -63,13 +66,19 @@ with status:
         order = "explicit precedence" if p.uses_precedence else f"{max(p.levels)} levels"
         st.success(f"**{p.name}** is valid: {p.n} components, {order}, difficulty {cls} "
                    f"({slot.source}).")
+page_session.save()  # edits, uploads and opened products survive a reload
 
-d1, d2, _ = st.columns([1, 1, 2])
+d1, d2, d3, _ = st.columns([1, 1, 1, 1])
 d1.download_button("Download this table (CSV)", slot.draft_data, file_name=f"{p.name}.csv", mime="text/csv",
                    key="download_table", on_click="ignore",
                    help="The table as it is in the editor, problems included.")
 d2.download_button("Download the template (CSV)", (DATA_DIR / "template.csv").read_bytes(),
                    file_name="template.csv", mime="text/csv", key="download_template", on_click="ignore")
+if slot.has_edits and d3.button("Discard my edits", key="reset_edits",
+                                help="Edits are kept across pages and reloads until another product is opened "
+                                     "or they are discarded here: back to the opened file."):
+    slot.reset_edits()
+    st.rerun()
 
 # ---------------------------------------------------------------- the graph
 st.subheader("Liaison graph")

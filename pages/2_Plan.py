@@ -1,9 +1,12 @@
 """Plan page: importances and settings in, one button trains, the plan and its comparisons out."""
 import streamlit as st
 
+import page_session
+
 from hrc_core import plots
 from hrc_core.app_state import (AppState, field_doc, kpi_cards, kpi_table, settings_from_inputs, training_caption,
                                 weights_from_inputs)
+from hrc_core.job_registry import JobLimitReached, registry
 from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob
 from hrc_core.report import html_report
 from hrc_core.settings import OUTCOME_MODELS, SKILLS, CellSettings
@@ -11,9 +14,7 @@ from hrc_core.store import open_store
 from hrc_core.training import EXPLORATIONS, TrainingSettings
 
 st.set_page_config(page_title="Plan · HRC planner", layout="wide")
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 product = state.product.product
 
 st.title("Plan")
@@ -76,7 +77,9 @@ if job is not None and job.finished:
         state.outcome = job.outcome
     state.last_error = job.error
     state.job = None
+    registry().release(page_session.key())
 running = state.job is not None
+page_session.save()  # the inputs and the latest result survive a reload
 if state.last_error:
     st.error(f"The last run failed: {state.last_error}")
 
@@ -92,10 +95,15 @@ if st.button("Train and plan", type="primary", disabled=running or weights_error
         except Exception as exc:  # noqa: BLE001 - the run goes on without history
             store_error = f"the history database could not be opened, so this run is not kept: {exc}"
         state.last_error = None
-        state.job = TrainingJob(product, state.product.data, cell_settings, training_settings, store=store,
-                                exact_seconds=float(state.inputs["exact_seconds"]),
-                                store_error=store_error).start()
-        st.rerun()  # redraw with the button disabled and the progress panel
+        job = TrainingJob(product, state.product.data, cell_settings, training_settings, store=store,
+                          exact_seconds=float(state.inputs["exact_seconds"]), store_error=store_error)
+        try:
+            state.job = registry().start(page_session.key(), job, page_session.session_id(),
+                                         page_session.is_alive)
+        except JobLimitReached as exc:
+            st.error(f"Training cannot start now: {exc}.")
+        else:
+            st.rerun()  # redraw with the button disabled and the progress panel
 
 
 # How often the progress line redraws during training (benchmarks/app_latency.py measures it), and

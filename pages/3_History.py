@@ -1,6 +1,8 @@
 """History page: every stored run; reopen one, compare two side by side, delete one."""
 import streamlit as st
 
+import page_session
+
 from hrc_core import plots
 from hrc_core.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows
 from hrc_core.errors import InputError
@@ -8,9 +10,7 @@ from hrc_core.report import html_report
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="History · HRC planner", layout="wide")
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 
 st.title("History")
 try:
@@ -82,6 +82,7 @@ if mode == "Open a run":
         a1, a2 = st.columns(2)
         if a1.button("Open this run's product on the Product page", key="h_use_product"):
             state.product.open(run.product_csv, product.name, f"history: run #{run.id}")
+            page_session.save()
             st.success(f"{product.name} is now the current product.")
         with a2:
             sure = st.checkbox(f"Yes, delete run #{run.id}", key="h_confirm_delete")

@@ -7,6 +7,8 @@ server restart resumes it with ``Dispatcher.resume``.
 import pandas as pd
 import streamlit as st
 
+import page_session
+
 from hrc_core import live
 from hrc_core.app_state import AppState, kpi_cards, settings_from_inputs
 from hrc_core.dispatch import DispatchError
@@ -16,9 +18,7 @@ from hrc_core.product import parse_product
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="Live cell · HRC planner", layout="wide")
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 
 LIVE = "hrc_live"  # this browser session's hrc_core.live.LiveSession (kept beside the AppState)
 MESSAGE = "hrc_live_message"

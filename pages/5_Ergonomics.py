@@ -2,6 +2,8 @@
 import pandas as pd
 import streamlit as st
 
+import page_session
+
 from hrc_core import ergonomics as E
 from hrc_core.app_state import AppState, problem_rows
 from hrc_core.errors import Problem
@@ -9,9 +11,7 @@ from hrc_core.plots import cumulative_verdict_figure, ergonomic_heatmap_figure
 from hrc_core.product import ProductError, with_ergonomic_risks
 
 st.set_page_config(page_title="Ergonomics · HRC planner", layout="wide")
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 slot = state.product
 
 # The page's own data (kept across reruns and page changes; widget state is not):
@@ -186,4 +186,5 @@ if st.button(f"Apply {len(changes)} change(s) to {p.name}", key="erg_apply", typ
                           + ", ".join(f"{cid} {old} → {new}" for cid, old, new in changes[:10])
                           + (f" and {len(changes) - 10} more" if len(changes) > 10 else "")
                           + ". The Product and Plan pages now use these values.")
+        page_session.save()
         st.rerun()

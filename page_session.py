@@ -1,0 +1,39 @@
+"""The pages' one way into their browser session (the Streamlit side of :mod:`hrc_core.browser_session`).
+
+Every page starts with ``state = page_session.state()`` and calls
+``page_session.save()`` where its work may have changed: the working product,
+the Plan page's inputs and the latest result are kept on the server under the
+key in the URL (``?s=...``), so a reload finds them again.
+"""
+import streamlit as st
+from streamlit.runtime.scriptrunner_utils.script_run_context import get_script_run_ctx
+
+from hrc_core import browser_session
+from hrc_core.app_state import AppState
+
+
+def session_id() -> str | None:
+    ctx = get_script_run_ctx(suppress_warning=True)
+    return ctx.session_id if ctx is not None else None
+
+
+def is_alive(sid: str) -> bool:
+    """Whether a browser session is still connected to this server."""
+    try:
+        return st.runtime.get_instance().is_active_session(sid)
+    except RuntimeError:  # no runtime (AppTest): nobody can tell, so alive
+        return True
+
+
+def state() -> AppState:
+    return browser_session.attach(st.session_state, st.query_params, session_id())
+
+
+def key() -> str:
+    return st.session_state[browser_session.KEY]
+
+
+def save() -> None:
+    problem = browser_session.persist(st.session_state)
+    if problem:
+        st.warning(problem)
