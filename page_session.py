@@ -26,7 +26,10 @@ def is_alive(sid: str) -> bool:
 
 
 def state() -> AppState:
-    return browser_session.attach(st.session_state, st.query_params, session_id())
+    """This browser's AppState (restored from the URL's key after a reload), written when changed."""
+    s = browser_session.attach(st.session_state, st.query_params, session_id())
+    save()  # a new session is written at once, so that its key is known on a reload
+    return s
 
 
 def key() -> str:

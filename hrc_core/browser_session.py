@@ -171,14 +171,14 @@ def attach(session_state: MutableMapping, query_params: MutableMapping, session_
     state = session_state.get(STATE)
     if state is None:
         key = query_params.get(QUERY_KEY)
-        state = None
+        state = restored = None
         if isinstance(key, str) and _KEY_RE.match(key):
-            state = _restore(key, store_factory)
+            state = restored = _restore(key, store_factory)
         if state is None:
             key = new_key()
             state = AppState.new()
         session_state[STATE], session_state[KEY] = state, key
-        session_state[SAVED] = (_digest(work_doc(state)), id(state.outcome))
+        session_state[SAVED] = (None, None) if restored is None else (_digest(work_doc(state)), id(state.outcome))
         if state.job is None:
             state.job = registry().find(key, session_id)
     key = session_state.get(KEY)
