@@ -14,18 +14,20 @@ from __future__ import annotations
 
 import ast
 import csv
+import datetime as dt
 import inspect
 import io
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
+from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import pandas as pd
 
 from .errors import Problem
 from .jobs import COPILOT, LEARNED, OPTIMUM
 from .plan import Plan
-from .plots import KPI_BETTER, KPI_LABELS
+from . import kpi_info
 from .product import MAX_BYTES, Product, ProductError, parse_product
 from .rewards import PillarWeights
 from .settings import CellSettings
@@ -336,14 +338,21 @@ def settings_from_inputs(inputs: dict) -> tuple[CellSettings, TrainingSettings]:
 
 
 def training_caption(product_name: str, training: dict | None, stopped: bool = False,
-                     run_id: int | None = None) -> str:
-    """The one line under the Plan page's *Result*: how the plan's agents were trained."""
+                     run_id: int | None = None, equals_optimum: bool = False) -> str:
+    """The one line under the Plan page's *Result*: how the plan's agents were trained.
+
+    ``equals_optimum``: the plan scores as much as the proven optimum.
+    """
     tr = training or {}
     line = (f"{product_name}: trained for {len(tr.get('episode_rewards', []))} episodes in "
             f"{float(tr.get('wall_seconds', 0)):.1f} s")
     kept = tr.get("kept_episode")
-    if kept == 0:
-        line += "; no training episode improved on the untrained agents' plan, so that plan is kept"
+    if kept == 0 and equals_optimum:
+        line += ("; the plan the agents played before training already equals the proven optimum, "
+                 "so training had nothing to improve and that plan is kept")
+    elif kept == 0:
+        line += ("; no episode of training found a better plan than the one the agents played before "
+                 "training, so that plan is kept")
     elif kept is not None:
         line += f"; the plan comes from the agents after episode {kept}, the best plan seen in training"
     if stopped:
@@ -354,16 +363,60 @@ def training_caption(product_name: str, training: dict | None, stopped: bool = F
     return line + "."
 
 
+def result_notes(plan: Plan) -> list[str]:
+    """Plain statements about a plan that its KPIs alone would not explain."""
+    k, w = plan.kpis, (plan.settings or {}).get("weights", {})
+    notes = []
+    hazardous = float(k.get("human_hazardous", 0) or 0)
+    if k.get("cobot_tasks") == 0 and hazardous > 0:
+        why = ""
+        env = float(w.get("environmental", 0) or 0)
+        if env and env >= max(float(w.get("economic", 0) or 0), float(w.get("social", 0) or 0)):
+            why = (f" The environmental importance ({env:g}) makes every cobot task cost energy, so the "
+                   f"plan leaves all tasks to the person; raise the social importance to move hazardous "
+                   f"tasks to the cobot.")
+        notes.append(f"The cobot does no task in this plan: the person does all of them, "
+                     f"{hazardous:g} of them hazardous.{why}")
+    return notes
+
+
+def result_staleness(outcome, product: Product | None, inputs: dict) -> str | None:
+    """Why a finished run's result no longer matches the page (another product or other settings), or None."""
+    reasons = []
+    if product is not None and product.sha256 != outcome.plan.product.get("sha256"):
+        if product.name != outcome.product.name:
+            reasons.append(f"it is for {outcome.product.name}, not for the current product {product.name}")
+        else:
+            reasons.append(f"it is for an earlier version of {product.name} (the table changed since)")
+    try:
+        cell, training = settings_from_inputs(inputs)
+    except (ValueError, TypeError, KeyError):
+        cell = training = None
+    if cell is not None:
+        was_c, now_c = outcome.cell_settings.to_dict(), cell.to_dict()
+        was_t, now_t = outcome.training_settings.to_dict(), training.to_dict()
+        changed = [k for k in now_c if now_c.get(k) != was_c.get(k) and k != "alphas"]
+        changed += [k for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed")
+                    if now_t.get(k) != was_t.get(k)]
+        if changed:
+            reasons.append("the settings changed since (" + ", ".join(c.replace("_", " ") for c in changed) + ")")
+    if not reasons:
+        return None
+    return "Out of date: " + "; ".join(reasons) + ". Press Train and plan for a result that matches."
+
+
 # ---------------------------------------------------------------- KPIs for people
 @dataclass(frozen=True)
 class KpiCard:
     key: str
     label: str
     value: str
+    """The value with its unit."""
     delta: str | None
     """Against the reference plan (the copilot alone), or None."""
     delta_color: str
     """``normal`` when more is better, ``inverse`` when less is better (Streamlit's convention)."""
+    help: str = ""
 
 
 def _fmt(v) -> str:
@@ -375,26 +428,37 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def kpi_cards(kpis: dict, reference: dict | None = None) -> list[KpiCard]:
-    """One card per SPEC §5 KPI; the delta is against ``reference`` when given."""
+def kpi_cards(kpis: dict, reference: dict | None = None, seconds: bool = False) -> list[KpiCard]:
+    """One card per KPI the plan has, in display order; the delta is against ``reference`` when given.
+
+    ``seconds``: the product gives times, so time KPIs are in seconds (else in time units).
+    """
     cards = []
-    for key, label in KPI_LABELS.items():
-        if key not in kpis:
-            continue
+    for key in kpi_info.keys_of(kpis):
+        k = kpi_info.info(key)
         delta = None
         if reference is not None and key in reference:
             d = float(kpis[key]) - float(reference[key])
             delta = ("+" if d > 0 else "") + _fmt(round(d, 2)) if d else "0"
-        cards.append(KpiCard(key, label, _fmt(kpis[key]), delta,
-                             "normal" if KPI_BETTER[key] > 0 else "inverse"))
+        unit = kpi_info.unit_text(k, seconds)
+        help_text = k.help + (f" In {unit}." if unit else "")
+        cards.append(KpiCard(key, k.label, f"{_fmt(kpis[key])} {unit}".strip(), delta,
+                             "normal" if k.better > 0 else "inverse" if k.better < 0 else "off", help_text))
     return cards
 
 
-def kpi_table(kpis_by_plan: dict[str, dict]) -> pd.DataFrame:
-    """KPIs as rows, one column per plan (for a side-by-side table)."""
+def kpi_table(kpis_by_plan: dict[str, dict], seconds: bool = False, rewards: bool = True) -> pd.DataFrame:
+    """KPIs as rows, one column per plan (for a side-by-side table), with the unit and which way is better.
+
+    ``rewards=False`` leaves out the KPIs that depend on the importances (runs of other importances).
+    """
     rows = []
-    for key, label in KPI_LABELS.items():
-        row = {"KPI": label, "better": "higher" if KPI_BETTER[key] > 0 else "lower"}
+    for key in kpi_info.keys_of(*kpis_by_plan.values()):
+        if not rewards and key in kpi_info.REWARD_KEYS:
+            continue
+        k = kpi_info.info(key)
+        row = {"KPI": k.label, "unit": kpi_info.unit_text(k, seconds),
+               "better": "higher" if k.better > 0 else "lower" if k.better < 0 else ""}
         for name, kpis in kpis_by_plan.items():
             v = kpis.get(key) if kpis else None
             row[name] = _fmt(v) if v is not None else "–"
@@ -463,16 +527,38 @@ def reopen_run(record, label: str = "") -> ReopenedRun:
                        exact.get("message", "not recorded"), record.agents, record.product_csv)
 
 
-def run_rows(summaries) -> pd.DataFrame:
-    """The history as a table (one row per stored run, newest first)."""
+def same_importances(a: Plan, b: Plan) -> bool:
+    """Whether two plans were made with the same pillar importances (so their rewards compare)."""
+    wa, wb = (a.settings or {}).get("weights", {}), (b.settings or {}).get("weights", {})
+    return ({k: float(v) for k, v in wa.items()} == {k: float(v) for k, v in wb.items()}
+            and (a.settings or {}).get("objective") == (b.settings or {}).get("objective"))
+
+
+def run_rows(summaries, timezone: str | None = None) -> pd.DataFrame:
+    """The history as a table (one row per stored run, newest first).
+
+    Times are shown in ``timezone`` (the browser's, an IANA name) when it is
+    known, else in UTC; the column says which.
+    """
+    zone, zone_name = dt.timezone.utc, "UTC"
+    if timezone:
+        try:
+            zone, zone_name = ZoneInfo(timezone), timezone
+        except (ZoneInfoNotFoundError, ValueError):
+            pass
+    when = f"when ({zone_name})"
     rows = []
     for s in summaries:
         w = s.weights
-        rows.append({"run": s.id, "when (UTC)": f"{s.created_at:%Y-%m-%d %H:%M:%S}", "product": s.product_name,
-                     "components": s.components,
+        rows.append({"run": s.id, when: f"{s.created_at.astimezone(zone):%Y-%m-%d %H:%M:%S}",
+                     "product": s.product_name, "components": s.components,
                      "economic / social / environmental": f"{w.get('economic', '?')} / {w.get('social', '?')} / "
                                                           f"{w.get('environmental', '?')}",
                      "skill": s.skill, "episodes": s.episodes,
-                     "makespan": s.kpis.get("makespan"), "reward": round(float(s.kpis.get("episode_reward", 0)), 2),
+                     "makespan": s.kpis.get("makespan"),
+                     "person idle": s.kpis.get("human_idle"), "cobot idle": s.kpis.get("cobot_idle"),
+                     "quality": s.kpis.get("quality"), "person's hazardous": s.kpis.get("human_hazardous"),
+                     "reward (own importances)": round(float(s.kpis.get("episode_reward", 0)), 2),
                      "stopped early": "yes" if s.stopped else ""})
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    return table.dropna(axis=1, how="all") if len(table) else table

@@ -12,6 +12,7 @@ from html import escape
 
 import plotly.graph_objects as go
 
+from . import kpi_info
 from .plan import Plan
 from .product import CLASS_NAMES, DifficultyWeights, Product, Thresholds, classify
 from .rewards import PillarWeights
@@ -23,7 +24,8 @@ OUTCOME_LABELS = {"done": "done", "failed": "failed (cobot failure)", "infeasibl
 CLASS_COLOURS = {"Low": "#56B4E9", "Medium": "#E69F00", "High": "#D55E00"}
 """Product-graph node colour by difficulty class."""
 PILLAR_COLOURS = {"economic": "#0072B2", "social": "#E69F00", "environmental": "#009E73"}
-REWARD_COLOURS = {"person": "#0072B2", "cobot": "#E69F00", "total": "#333333"}
+REWARD_COLOURS = {"person": "#0072B2", "cobot": "#E69F00", "total": "#CC79A7"}
+"""The total is reddish purple, not black or white, so that it shows on a light and a dark theme."""
 LEVEL_PALETTE = ("#4E79A7", "#F28E2B", "#59A14F", "#E15759", "#76B7B2", "#EDC948",
                  "#B07AA1", "#FF9DA7", "#9C755F", "#BAB0AC")
 OPERATOR_ROWS = {"human": "Person", "cobot": "Cobot"}
@@ -215,15 +217,9 @@ def plan_reward_curves(plan: Plan, title: str = "Reward per training episode") -
                                 plan.settings.get("episodes"), title)
 
 
-KPI_LABELS = {
-    "makespan": "Makespan", "total_time": "Total time", "quality": "Quality",
-    "tool_changes": "Tool changes", "cobot_tasks": "Cobot tasks",
-    "human_hazardous": "Person's hazardous tasks", "human_ergonomic": "Person's ergonomic risk",
-    "failures": "Cobot failures", "episode_reward": "Reward",
-}
-"""People's names of the SPEC §5 KPIs, in display order."""
-KPI_BETTER = {"makespan": -1, "total_time": -1, "quality": 1, "tool_changes": -1, "cobot_tasks": -1,
-              "human_hazardous": -1, "human_ergonomic": -1, "failures": -1, "episode_reward": 1}
+KPI_LABELS = {k.key: k.label for k in kpi_info.KPIS}
+"""People's names of the KPIs, in display order (from :mod:`hrc_core.kpi_info`, their one home)."""
+KPI_BETTER = {k.key: k.better for k in kpi_info.KPIS}
 """+1 where more is better, -1 where less is better (cobot tasks cost energy)."""
 
 
@@ -233,12 +229,12 @@ def kpi_comparison_figure(kpis_by_plan: dict[str, dict], title: str = "KPIs side
     The bars' hover gives the real values; scaling keeps a makespan of 50 and
     a tool-change count of 3 readable on one axis.
     """
-    keys = [k for k in KPI_LABELS if any(k in v for v in kpis_by_plan.values())]
+    keys = kpi_info.keys_of(*kpis_by_plan.values())
     fig = go.Figure()
     for name, kpis in kpis_by_plan.items():
         vals = [float(kpis.get(k, 0) or 0) for k in keys]
         tops = [max((abs(float(v.get(k, 0) or 0)) for v in kpis_by_plan.values()), default=0) or 1.0 for k in keys]
-        fig.add_trace(go.Bar(x=[KPI_LABELS[k] for k in keys], y=[v / t for v, t in zip(vals, tops)],
+        fig.add_trace(go.Bar(x=[kpi_info.info(k).label for k in keys], y=[v / t for v, t in zip(vals, tops)],
                              name=name, customdata=vals,
                              hovertemplate=f"{escape(name)}: %{{customdata:g}}<extra>%{{x}}</extra>"))
     fig.update_yaxes(title="share of the largest value", range=[-1.05, 1.05])

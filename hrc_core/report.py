@@ -11,7 +11,7 @@ from html import escape
 
 import plotly.graph_objects as go
 
-from . import plots
+from . import kpi_info, plots
 from .plan import Plan
 from .product import Product
 from .rewards import PillarWeights
@@ -87,9 +87,10 @@ def html_report(plan: Plan, product: Product, kpis_by_plan: dict[str, dict] | No
 
     names = [n for n in kpis_by_plan]
     kpi_rows = []
-    for key, label in plots.KPI_LABELS.items():
-        kpi_rows.append([label] + [kpis_by_plan[n].get(key, "–") if kpis_by_plan[n] else "–" for n in names]
-                        + ["higher" if plots.KPI_BETTER[key] > 0 else "lower"])
+    for key in kpi_info.keys_of(*kpis_by_plan.values()):
+        k = kpi_info.info(key)
+        kpi_rows.append([k.label] + [kpis_by_plan[n].get(key, "–") if kpis_by_plan[n] else "–" for n in names]
+                        + ["higher" if k.better > 0 else "lower"])
     comp_names = {c.id: c.name for c in product.components}
     attempt_rows = [[a.task, comp_names.get(a.task, ""), plots.OPERATOR_ROWS[a.operator], a.start, a.end,
                      a.outcome, a.quality, round(a.reward, 3), "yes" if a.tool_change else "",

@@ -4,8 +4,8 @@ import streamlit as st
 import page_session
 
 from hrc_core import plots
-from hrc_core.app_state import (AppState, field_doc, kpi_cards, kpi_table, settings_from_inputs, training_caption,
-                                weights_from_inputs)
+from hrc_core.app_state import (AppState, field_doc, kpi_cards, kpi_table, result_notes, result_staleness,
+                                settings_from_inputs, training_caption, weights_from_inputs)
 from hrc_core.job_registry import JobLimitReached, registry
 from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob
 from hrc_core.report import html_report
@@ -109,6 +109,7 @@ if st.button("Train and plan", type="primary", disabled=running or weights_error
 # How often the progress line redraws during training (benchmarks/app_latency.py measures it), and
 # how often the live reward curve does: a plotly redraw costs the browser and the server far more
 # than the progress line, and training shares the two cores with both.
+CARDS_PER_ROW = 5
 PROGRESS_SECONDS = 0.25
 CURVE_SECONDS = 1.0
 
@@ -146,19 +147,32 @@ if outcome is None:
     st.stop()
 
 st.divider()
-st.header("Result")
-st.caption(training_caption(outcome.product.name, outcome.plan.training, outcome.stopped, outcome.run_id))
+st.header(f"Result for {outcome.product.name}")
+stale = result_staleness(outcome, product, state.inputs)
+if stale:
+    st.warning(stale)
+equals_optimum = (outcome.exact.status.lower() == "optimal" and outcome.exact.plan is not None
+                  and abs(outcome.exact.plan.kpis.get("episode_reward", 0)
+                          - outcome.plan.kpis.get("episode_reward", 0)) < 1e-6)
+st.caption(training_caption(outcome.product.name, outcome.plan.training, outcome.stopped, outcome.run_id,
+                            equals_optimum))
 if outcome.store_error:
     st.warning(outcome.store_error)
 if outcome.plan_problems:
     st.warning("The plan did not pass validation: " + "; ".join(str(p) for p in outcome.plan_problems[:5]))
+for note in result_notes(outcome.plan):
+    st.info(note)
 
+seconds = outcome.product.has_nominal_times
 st.subheader("KPIs of the learned plan")
-st.caption("The small figures compare with the copilot alone.")
-cards = kpi_cards(outcome.plan.kpis, outcome.copilot_plan.kpis)
-for row in (cards[:5], cards[5:]):
-    for col, card in zip(st.columns(5), row):
-        col.metric(card.label, card.value, card.delta, delta_color=card.delta_color, border=True)
+st.caption("The small figures compare with the copilot alone. The makespan is when the last task ends; the "
+           "total time adds up both operators' work, so it is larger when they work at the same time. "
+           + ("Times are in seconds (the product gives task times)." if seconds else
+              "Times are in the model's time units (the product gives no task times)."))
+cards = kpi_cards(outcome.plan.kpis, outcome.copilot_plan.kpis, seconds=seconds)
+for i in range(0, len(cards), CARDS_PER_ROW):
+    for col, card in zip(st.columns(CARDS_PER_ROW), cards[i:i + CARDS_PER_ROW]):
+        col.metric(card.label, card.value, card.delta, delta_color=card.delta_color, border=True, help=card.help)
 
 plans = {LEARNED: outcome.plan, COPILOT: outcome.copilot_plan}
 if outcome.exact.plan is not None:
@@ -171,7 +185,7 @@ for tab, (name, plan) in zip(tabs, plans.items()):
 st.subheader("Compared")
 kpis = outcome.kpis_by_plan()
 c1, c2 = st.columns([2, 3])
-c1.dataframe(kpi_table(kpis), hide_index=True, key="kpi_table")
+c1.dataframe(kpi_table(kpis, seconds), hide_index=True, key="kpi_table")
 c2.plotly_chart(plots.kpi_comparison_figure(kpis), key="kpi_compare")
 st.caption(f"Exact optimum: {outcome.exact.message}.")
 
@@ -180,16 +194,20 @@ if curves is not None:
     st.plotly_chart(curves, key="reward_curves")
 
 st.subheader("Downloads")
-stem = f"{outcome.product.name}-plan"
+name = outcome.product.name
+st.caption(f"Every file below is the result for **{name}** ({outcome.product.n} components, product "
+           f"sha256 {outcome.plan.product.get('sha256', '')[:12]}…)" + (", not the current product." if stale and
+                                                                         "not for the current" in stale else "."))
+stem = f"{name}-plan"
 d1, d2, d3, d4 = st.columns(4)
-d1.download_button("Plan (CSV)", outcome.plan.to_csv(outcome.product), f"{stem}.csv", "text/csv",
+d1.download_button(f"Plan (CSV) · {name}", outcome.plan.to_csv(outcome.product), f"{stem}.csv", "text/csv",
                    key="dl_csv", on_click="ignore")
-d2.download_button("Plan (JSON)", outcome.plan.to_json(), f"{stem}.json", "application/json",
+d2.download_button(f"Plan (JSON) · {name}", outcome.plan.to_json(), f"{stem}.json", "application/json",
                    key="dl_json", on_click="ignore")
-d3.download_button("Report (HTML)", lambda: html_report(outcome.plan, outcome.product, kpis,
-                                                        [f"Exact optimum: {outcome.exact.message}."]),
+d3.download_button(f"Report (HTML) · {name}", lambda: html_report(outcome.plan, outcome.product, kpis,
+                                                                  [f"Exact optimum: {outcome.exact.message}."]),
                    f"{stem}-report.html", "text/html", key="dl_report", on_click="ignore",
                    help="Settings, charts and KPIs in one file that opens offline.")
-d4.download_button("Trained agents", outcome.agents, f"{outcome.product.name}-agents.pt",
+d4.download_button(f"Trained agents · {name}", outcome.agents, f"{name}-agents.pt",
                    "application/octet-stream", key="dl_agents", on_click="ignore",
                    help="Both DQN agents (torch); they load only with the same product.")

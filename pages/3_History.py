@@ -4,13 +4,15 @@ import streamlit as st
 import page_session
 
 from hrc_core import plots
-from hrc_core.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows
+from hrc_core.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows, same_importances
+from hrc_core.kpi_info import REWARD_KEYS
 from hrc_core.errors import InputError
 from hrc_core.report import html_report
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="History · HRC planner", layout="wide")
 state: AppState = page_session.state()
+CARDS_PER_ROW = 5
 
 st.title("History")
 try:
@@ -24,7 +26,7 @@ if not runs:
     st.info("No runs yet. Every finished run of the Plan page is kept here.")
     st.stop()
 
-st.dataframe(run_rows(runs), hide_index=True, key="runs_table")
+st.dataframe(run_rows(runs, st.context.timezone), hide_index=True, key="runs_table")
 labels = {r.id: r.label() for r in runs}
 ids = list(labels)
 
@@ -57,12 +59,14 @@ if mode == "Open a run":
                    f"{s.get('outcome_model')}, variable times {'on' if s.get('variable_times') else 'off'}, "
                    f"failures {'on' if s.get('failures') else 'off'}, {s.get('episodes')} episodes, "
                    f"seed {s.get('seed')}. Exact optimum: {run.exact_message}.")
-        cards = kpi_cards(plan.kpis)
-        for col, card in zip(st.columns(len(cards)), cards):
-            col.metric(card.label, card.value, border=True)
+        seconds = product.has_nominal_times
+        cards = kpi_cards(plan.kpis, seconds=seconds)
+        for i in range(0, len(cards), CARDS_PER_ROW):   # a few per row, so that no card is cut short
+            for col, card in zip(st.columns(CARDS_PER_ROW), cards[i:i + CARDS_PER_ROW]):
+                col.metric(card.label, card.value, border=True, help=card.help)
         st.plotly_chart(plots.gantt_figure(plan, product, f"Run #{run.id}"), key="history_gantt")
         c1, c2 = st.columns([2, 3])
-        c1.dataframe(kpi_table(run.kpis_by_plan), hide_index=True, key="history_kpis")
+        c1.dataframe(kpi_table(run.kpis_by_plan, seconds), hide_index=True, key="history_kpis")
         curves = plots.plan_reward_curves(plan)
         if curves is not None:
             c2.plotly_chart(curves, key="history_curves")
@@ -101,8 +105,14 @@ else:
         b_id = c2.selectbox("Second run", ids, index=0, format_func=labels.get, key="cmp_b")
         a, b = load(a_id), load(b_id)
         if a is not None and b is not None:
-            kpis = {f"run #{a.id}": a.plan.kpis, f"run #{b.id}": b.plan.kpis}
-            st.dataframe(kpi_table(kpis), hide_index=True, key="cmp_table")
+            same = same_importances(a.plan, b.plan)
+            kpis = {f"run #{r.id}": {k: v for k, v in r.plan.kpis.items() if same or k not in REWARD_KEYS}
+                    for r in (a, b)}
+            seconds = a.product.has_nominal_times and b.product.has_nominal_times
+            st.dataframe(kpi_table(kpis, seconds), hide_index=True, key="cmp_table")
+            if not same:
+                st.caption(f"Rewards are not compared: runs #{a.id} and #{b.id} used different importances, and "
+                           "a reward compares only plans made with the same importances. Compare the KPIs above.")
             st.plotly_chart(plots.kpi_comparison_figure(kpis, "The two runs' KPIs"), key="cmp_figure")
             for col, run in ((c1, a), (c2, b)):
                 w = run.plan.settings.get("weights", {})

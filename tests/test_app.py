@@ -118,7 +118,9 @@ def test_training_caption_says_which_agents_made_the_plan():
     line = training_caption("meter", tr, run_id=4)
     assert line.startswith("meter: trained for 30 episodes in 2.0 s")
     assert "after episode 12" in line and "run #4" in line
-    assert "untrained" in training_caption("meter", {**tr, "kept_episode": 0})
+    assert "before training" in training_caption("meter", {**tr, "kept_episode": 0})
+    assert "already equals the proven optimum" in training_caption("meter", {**tr, "kept_episode": 0},
+                                                                   equals_optimum=True)
     plain = training_caption("meter", {**tr, "kept_episode": None}, stopped=True)
     assert "episode 12" not in plain and "untrained" not in plain and "trained so far" in plain
     assert "best agents so far" in training_caption("meter", tr, stopped=True)
@@ -128,9 +130,24 @@ def test_training_caption_says_which_agents_made_the_plan():
 def test_kpi_cards_and_table():
     cards = kpi_cards({"makespan": 40.0, "quality": 200.0}, {"makespan": 50.0, "quality": 190.0})
     assert [(c.label, c.value, c.delta, c.delta_color) for c in cards] == [
-        ("Makespan", "40", "-10", "inverse"), ("Quality", "200", "+10", "normal")]
-    t = kpi_table({"a": {"makespan": 1.5}, "b": {"makespan": 2}})
-    assert list(t.columns) == ["KPI", "better", "a", "b"] and t.iloc[0].tolist() == ["Makespan", "lower", "1.5", "2"]
+        ("Makespan", "40 time units", "-10", "inverse"), ("Quality", "200 points", "+10", "normal")]
+    assert all(c.help and "§" not in c.help for c in cards)
+    t = kpi_table({"a": {"makespan": 1.5}, "b": {"makespan": 2}}, seconds=True)
+    assert list(t.columns) == ["KPI", "unit", "better", "a", "b"]
+    assert t.iloc[0].tolist() == ["Makespan", "s", "lower", "1.5", "2"]
+
+
+def test_kpis_show_makespan_and_idle_first_and_any_key_a_plan_has():
+    kpis = {"episode_reward": 3.0, "quality": 1, "cobot_idle": 4, "makespan": 9, "human_idle": 2,
+            "cycle_cost": 9.0, "something_new": 1}
+    cards = kpi_cards(kpis, seconds=True)
+    assert [c.key for c in cards][:3] == ["makespan", "human_idle", "cobot_idle"]
+    assert cards[0].value == "9 s" and cards[1].value == "2 s"
+    assert [c.key for c in cards][-1] == "something_new" and cards[-1].label == "Something new"
+    from hrc_core.kpi_info import KPIS
+    assert all(k.help and "§" not in k.help and "α" not in k.help for k in KPIS)
+    no_rewards = kpi_table({"a": kpis}, rewards=False)
+    assert "Reward" not in set(no_rewards["KPI"]) and "Cycle cost" not in set(no_rewards["KPI"])
 
 
 def test_job_trains_in_a_thread_and_builds_every_plan():
@@ -328,16 +345,30 @@ def test_plan_page_trains_and_shows_the_result():
     out = _state(at).outcome
     assert out is not None and out.plan.settings["weights"]["social"] == 90
     assert len(out.plan.training["episode_rewards"]) == 5
-    assert [m.label for m in at.metric][:3] == ["Makespan", "Total time", "Quality"]
+    assert [m.label for m in at.metric][:3] in (["Makespan", "Total time", "Quality"],
+                                                ["Makespan", "Person idle", "Cobot idle"])
     assert len(at.metric) == 9
     assert not any("redraw" in m.value for m in at.markdown)     # no stray text from Streamlit's magic
     specs = _plotly_specs(at)
     gantts = [s for s in specs if s["layout"]["title"]["text"].startswith(("Learned", "Copilot"))]
     assert len(gantts) >= 2 and {y for t in gantts[0]["data"] for y in t["y"]} <= {"Person", "Cobot"}
     assert any([t.get("name") for t in s["data"]] == ["person", "cobot", "total"] for s in specs)
-    assert {b.label for b in at.download_button} == {"Plan (CSV)", "Plan (JSON)", "Report (HTML)",
-                                                     "Trained agents"}
+    assert {b.label for b in at.download_button} == {"Plan (CSV) · electric_meter", "Plan (JSON) · electric_meter",
+                                                     "Report (HTML) · electric_meter",
+                                                     "Trained agents · electric_meter"}
+    assert all(m.help for m in at.metric) and "time units" in at.metric[0].value
     assert "kept in the history as run #1" in " ".join(c.value for c in at.caption)
+    assert not [w for w in at.warning if "Out of date" in w.value]
+    # another product, and another setting: the result is marked out of date, in one line
+    at.switch_page("pages/1_Product.py").run()
+    at.selectbox(key="case_study").select_index(1)
+    at.button(key="open_case").click().run()
+    at.switch_page("pages/2_Plan.py").run()
+    stale = [w.value for w in at.warning if "Out of date" in w.value]
+    assert len(stale) == 1 and "for electric_meter, not for the current product hard_disk_drive" in stale[0]
+    assert at.header[0].value == "Result for electric_meter"
+    assert any("result for **electric_meter**" in c.value and "not the current product" in c.value
+               for c in at.caption)
     table = _table(at, "KPI")
     assert {"learned plan", "copilot alone"} <= set(table.columns)
     if importlib.util.find_spec("hrc_core.exact") is not None:   # the exact planner, when installed
@@ -391,7 +422,9 @@ def test_history_page_lists_reopens_compares_and_deletes():
     at.segmented_control(key="history_view").set_value("Compare two runs").run()
     _no_exception(at)
     cmp = _table(at, "KPI")
-    assert list(cmp.columns) == ["KPI", "better", "run #1", "run #2"]
+    assert list(cmp.columns) == ["KPI", "unit", "better", "run #1", "run #2"]
+    assert "Reward" not in set(cmp["KPI"]) and "Makespan" in set(cmp["KPI"])   # other importances
+    assert any("Rewards are not compared" in c.value for c in at.caption)
     assert len([s for s in _plotly_specs(at) if s["layout"]["title"]["text"].startswith("Run #")]) == 2
     at.segmented_control(key="history_view").set_value("Open a run").run()
     at.selectbox(key="open_run").set_value(1).run()
@@ -415,3 +448,38 @@ def test_history_page_reopens_a_product():
     at.button(key="h_use_product").click().run()
     _no_exception(at)
     assert _state(at).product.product.n == 15 and _state(at).product.data == DISK
+
+
+def test_result_staleness_names_the_product_and_the_settings_that_changed():
+    from hrc_core.app_state import result_staleness
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=2), exact_seconds=0).start()
+    assert job.join(60)
+    out, inputs = job.outcome, {**default_inputs(), "episodes": 2}
+    assert result_staleness(out, product, inputs) is None
+    line = result_staleness(out, product, {**inputs, "social": 80, "skill": "high"})
+    assert line.startswith("Out of date") and "weights" in line and "skill" in line
+    edited = load_product(METER.replace(b"current bus bars", b"bus bars"))
+    assert "earlier version of product" in result_staleness(out, edited, inputs)
+
+
+def test_result_notes_explain_a_plan_where_the_cobot_does_nothing():
+    from hrc_core.app_state import result_notes
+    from hrc_core.plan import Plan
+    plan = Plan.from_json(json.dumps({"schema": "hrc-plan/1", "product": {"name": "m", "sha256": "", "components": 0},
+                                      "settings": {"weights": {"economic": 0, "social": 0, "environmental": 100}},
+                                      "attempts": [], "kpis": {"cobot_tasks": 0, "human_hazardous": 8}}))
+    notes = result_notes(plan)
+    assert len(notes) == 1 and "8 of them hazardous" in notes[0] and "environmental importance (100)" in notes[0]
+    plan.kpis["cobot_tasks"] = 3
+    assert result_notes(plan) == []
+
+
+def test_time_left_follows_the_recent_rate_not_the_first_episodes():
+    from hrc_core.jobs import seconds_left
+    # 10 fast episodes (0.1 s) then 10 slow ones (1 s): 20 done of 40
+    times = [0.1 * i for i in range(1, 11)] + [1.0 + 1.0 * i for i in range(1, 11)]
+    left = seconds_left(times, 20, 40, times[-1])
+    assert 18 <= left <= 22          # the slow rate; the average (0.55 s/episode) would say 11 s
+    assert seconds_left([], 0, 10, 0.0) == 0.0 * 10 or seconds_left([], 0, 10, 0.0) >= 0
+    assert seconds_left(times, 40, 40, 5.0) == 0.0

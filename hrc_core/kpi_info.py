@@ -1,0 +1,85 @@
+"""The KPIs in people's words: label, unit, help text, which way is better, display order.
+
+The one home of the KPI vocabulary: the Plan, History and Live cell pages'
+cards and tables, the comparison figure and the HTML report all read it.
+Keys follow SPEC §5 and §2.6 (``cycle_cost``, ``human_idle``, ``cobot_idle``);
+a plan shows whichever of them it has, in this order, and an unknown key
+after them under its own name. Help texts are plain words; the model's
+symbols and section numbers stay in docs/model.md.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class KpiInfo:
+    key: str
+    label: str
+    unit: str
+    """``time`` (table time units, or seconds when the product gives times) or a word for a count."""
+    better: int
+    """+1 where more is better, -1 where less is better."""
+    help: str
+
+
+TIME = "time"
+
+KPIS: tuple[KpiInfo, ...] = (
+    KpiInfo("makespan", "Makespan", TIME, -1,
+            "When the last task ends: how long the cell takes to take this product apart (its cycle time). "
+            "Less is better. Unlike the total time, time when both operators work at once counts once."),
+    KpiInfo("human_idle", "Person idle", TIME, -1,
+            "How long the person waits while the cell is still on this product: the makespan minus the time "
+            "the person spends on tasks."),
+    KpiInfo("cobot_idle", "Cobot idle", TIME, -1,
+            "How long the cobot waits while the cell is still on this product: the makespan minus the time "
+            "the cobot spends on tasks (the cobot also waits while no task suits it)."),
+    KpiInfo("total_time", "Total time", TIME, -1,
+            "The durations of all attempts added up, both operators, finished or not: the work put in. "
+            "It is larger than the makespan when the person and the cobot work at the same time."),
+    KpiInfo("quality", "Quality", "points", 1,
+            "The quality of the removed parts added up (each finished task scores 2, 7 or 10). More is better."),
+    KpiInfo("tool_changes", "Tool changes", "changes", -1,
+            "How often the person has to pick up another tool between two finished tasks."),
+    KpiInfo("cobot_tasks", "Cobot tasks", "tasks", -1,
+            "Tasks the cobot finishes; each costs one unit of energy. Fewer saves energy, but every task the "
+            "cobot does not take falls to the person."),
+    KpiInfo("human_hazardous", "Person's hazardous tasks", "tasks", -1,
+            "Tasks the person finishes that expose them to hazardous substances."),
+    KpiInfo("human_ergonomic", "Person's ergonomic risk", "risk points", -1,
+            "The ergonomic risk of the person's finished tasks added up: Low counts 0, Medium 0.5, High 1."),
+    KpiInfo("failures", "Cobot failures", "attempts", -1,
+            "Cobot attempts that failed and went back to the person (only with cobot failures switched on)."),
+    KpiInfo("cycle_cost", "Cycle cost", "reward points", -1,
+            "What the cell's clock costs in the reward: the makespan weighted by the economic importance."),
+    KpiInfo("episode_reward", "Reward", "reward points", 1,
+            "The score the agents learn to raise, for these importances. It compares plans made with the "
+            "same importances only: other importances score the same plan differently."),
+)
+BY_KEY = {k.key: k for k in KPIS}
+REWARD_KEYS = ("episode_reward", "cycle_cost")
+"""KPIs whose value depends on the importances: compared only between runs of the same importances."""
+
+
+def info(key: str) -> KpiInfo:
+    """The vocabulary of ``key``; an unknown key gets its own name, no unit, and 'less is better' unknown (0)."""
+    return BY_KEY.get(key) or KpiInfo(key, key.replace("_", " ").capitalize(), "", 0, "")
+
+
+def keys_of(*kpi_dicts: dict | None) -> list[str]:
+    """The keys any of the dicts has, known ones in display order first, then the others as found."""
+    present: list[str] = []
+    for d in kpi_dicts:
+        for k in d or {}:
+            if k not in present:
+                present.append(k)
+    known = [k.key for k in KPIS if k.key in present]
+    return known + [k for k in present if k not in BY_KEY]
+
+
+def unit_text(kpi: KpiInfo, seconds: bool) -> str:
+    """The unit as shown: time KPIs in seconds where the product gives times, else in time units."""
+    if kpi.unit == TIME:
+        return "s" if seconds else "time units"
+    return kpi.unit
