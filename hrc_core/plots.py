@@ -154,16 +154,57 @@ def _classes_for(plan: Plan, product: Product) -> dict[str, str]:
             for c, d in zip(product.components, product.difficulties(weights))}
 
 
+IDLE_NAME = "idle"
+IDLE_COLOUR = "rgba(150, 150, 150, 0.25)"
+"""The Gantt's idle gaps: a light hatched grey, behind nothing (gaps never overlap an attempt)."""
+GANTT_LABEL_CHARS = 20
+"""Bar labels are the component's name cut to this many characters (the hover has it whole)."""
+
+
+def idle_gaps(plan: Plan) -> dict[str, list[tuple[float, float]]]:
+    """Each operator's idle spans between 0 and the makespan, from the attempts (no attempt: all of it)."""
+    makespan = max((a.end for a in plan.attempts), default=0.0)
+    gaps: dict[str, list[tuple[float, float]]] = {}
+    for op in OPERATOR_ROWS:
+        t, spans = 0.0, []
+        for a in sorted((a for a in plan.attempts if a.operator == op), key=lambda a: a.start):
+            if a.start > t + 1e-9:
+                spans.append((t, a.start))
+            t = max(t, a.end)
+        if makespan > t + 1e-9:
+            spans.append((t, makespan))
+        gaps[op] = spans
+    return gaps
+
+
+def _bar_label(task: str, name: str) -> str:
+    text = name.strip() or task
+    return text if len(text) <= GANTT_LABEL_CHARS else text[:GANTT_LABEL_CHARS - 1] + "…"
+
+
 def gantt_figure(plan: Plan, product: Product, title: str = "Plan") -> go.Figure:
-    """One row per operator, one block per attempt, coloured by outcome.
+    """One row per operator, one block per attempt, coloured by outcome, idle gaps marked.
 
     One bar trace per outcome that occurs (``done``, ``failed``,
-    ``infeasible``). Hover shows the component, its difficulty class, the
-    time span, the quality and who decided.
+    ``infeasible``), labelled with the component's name (labels too small
+    to read are hidden: the hover has them); hover shows the id and name,
+    the difficulty class, the time span, the quality and who decided. One
+    more trace, ``idle``, marks each operator's gaps, so an operator that does
+    nothing keeps its row.
     """
     names = {c.id: c.name for c in product.components}
     classes = _classes_for(plan, product)
+    unit = "s" if product.has_nominal_times else "time units"
     fig = go.Figure()
+    gaps = [(op, a, b) for op, spans in idle_gaps(plan).items() for a, b in spans]
+    if gaps:
+        fig.add_trace(go.Bar(
+            y=[OPERATOR_ROWS[op] for op, _, _ in gaps], x=[b - a for _, a, b in gaps],
+            base=[a for _, a, _ in gaps], orientation="h", name=IDLE_NAME,
+            marker=dict(color=IDLE_COLOUR, pattern=dict(shape="/", fgcolor="rgba(120,120,120,0.6)"),
+                        line=dict(width=0)),
+            hovertext=[f"{OPERATOR_ROWS[op]} idle from {a:g} to {b:g} ({b - a:g} {unit})" for op, a, b in gaps],
+            hoverinfo="text", customdata=[OPERATOR_ROWS[op] for op, _, _ in gaps]))
     for outcome in ("done", "failed", "infeasible"):
         atts = [a for a in plan.attempts if a.outcome == outcome]
         if not atts:
@@ -178,12 +219,12 @@ def gantt_figure(plan: Plan, product: Product, title: str = "Plan") -> go.Figure
             y=[OPERATOR_ROWS[a.operator] for a in atts], x=[a.duration for a in atts],
             base=[a.start for a in atts], orientation="h", name=OUTCOME_LABELS[outcome],
             marker=dict(color=OUTCOME_COLOURS[outcome], line=dict(color="white", width=1)),
-            text=[a.task for a in atts], textposition="inside", insidetextanchor="middle",
+            text=[escape(_bar_label(a.task, names.get(a.task, ""))) for a in atts], textposition="inside",
+            insidetextanchor="middle", textangle=0, constraintext="inside",
             hovertext=hover, hoverinfo="text", customdata=[a.task for a in atts]))
-    unit = "s" if product.has_nominal_times else "time units"
-    fig.update_layout(barmode="overlay", bargap=0.35)
+    fig.update_layout(barmode="overlay", bargap=0.35, uniformtext=dict(minsize=9, mode="hide"))
     fig.update_yaxes(categoryorder="array", categoryarray=list(OPERATOR_ROWS.values())[::-1],
-                     type="category")
+                     type="category", range=[-0.5, len(OPERATOR_ROWS) - 0.5])
     fig.update_xaxes(title=f"time ({unit})", rangemode="tozero")
     mk = plan.kpis.get("makespan", 0)
     return _layout(fig, f"{escape(title)}: makespan {mk:g} {unit}", height=300)

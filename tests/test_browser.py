@@ -7,6 +7,7 @@ test-artifacts/ (gitignored).
 from __future__ import annotations
 
 import os
+from html import escape
 import shutil
 import socket
 import subprocess
@@ -18,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from conftest import DATA
+from hrc_core import plots
 from hrc_core.plan import Plan, validate_plan
 from hrc_core.product import load_product
 
@@ -199,7 +201,9 @@ def test_upload_set_importances_train_and_download(server, browser):
     assert gantts, [f["title"] for f in figs]
     gantt = gantts[0]
     assert {y for t in gantt["data"] for y in t["y"]} <= {"Person", "Cobot"}
-    assert {x for t in gantt["data"] for x in t["text"]} == {str(i) for i in range(1, 16)}
+    disk = load_product(DATA / "hard_disk_drive.csv")
+    bars = [t for t in gantt["data"] if t["name"] != plots.IDLE_NAME]          # labelled with names
+    assert {x for t in bars for x in t["text"]} == {escape(plots._bar_label(c.id, c.name)) for c in disk.components}
     assert any(f["data"][0]["type"] == "pie" for f in figs)
     ARTIFACTS.mkdir(exist_ok=True)
     page.set_viewport_size({"width": 1400, "height": 3400})   # the app scrolls inside its own container

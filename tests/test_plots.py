@@ -97,13 +97,17 @@ def test_donut_follows_the_weights():
 
 
 # ---------------------------------------------------------------- Gantt
+def _attempt_traces(fig):
+    return [t for t in fig.data if t.name != plots.IDLE_NAME]
+
+
 def test_gantt_has_one_row_per_operator_and_one_block_per_attempt(failing_plan, meter):
     fig = plots.gantt_figure(failing_plan, meter)
     assert all(t.type == "bar" and t.orientation == "h" for t in fig.data)
     rows = {y for t in fig.data for y in t.y}
     assert rows == {"Person", "Cobot"}
-    assert sum(len(t.x) for t in fig.data) == len(failing_plan.attempts)
-    for t in fig.data:
+    assert sum(len(t.x) for t in _attempt_traces(fig)) == len(failing_plan.attempts)
+    for t in _attempt_traces(fig):
         for y, base, dur, task in zip(t.y, t.base, t.x, t.customdata):
             match = [a for a in failing_plan.attempts
                      if a.task == task and a.start == base and plots.OPERATOR_ROWS[a.operator] == y]
@@ -114,22 +118,50 @@ def test_gantt_colours_blocks_by_outcome(failing_plan, meter):
     fig = plots.gantt_figure(failing_plan, meter)
     outcomes = {a.outcome for a in failing_plan.attempts}
     assert "failed" in outcomes  # the fixture must exercise a failure
-    by_name = {t.name: t for t in fig.data}
+    by_name = {t.name: t for t in _attempt_traces(fig)}
     for outcome in outcomes:
         t = by_name[plots.OUTCOME_LABELS[outcome]]
         assert t.marker.color == plots.OUTCOME_COLOURS[outcome]
         assert len(t.x) == sum(1 for a in failing_plan.attempts if a.outcome == outcome)
-    assert len({t.marker.color for t in fig.data}) == len(outcomes)
+    assert len({t.marker.color for t in _attempt_traces(fig)}) == len(outcomes)
 
 
 def test_gantt_hover_shows_component_class_and_decider(failing_plan, meter):
     fig = plots.gantt_figure(failing_plan, meter)
-    hover = [h for t in fig.data for h in t.hovertext]
+    hover = [h for t in _attempt_traces(fig) for h in t.hovertext]
     first = next(a for a in failing_plan.attempts if a.task == "10")
     h = next(h for h in hover if h.startswith("<b>10</b>"))
     assert "terminal cover seal" in h and "difficulty Low" in h and "decided by fuzzy copilot" in h
     assert f"{first.start:g} to {first.end:g}" in h
     assert all("decided by" in h and "difficulty " in h for h in hover)
+
+
+def test_gantt_marks_each_operators_idle_gaps_from_the_attempts(failing_plan, meter):
+    fig = plots.gantt_figure(failing_plan, meter)
+    idle = next(t for t in fig.data if t.name == plots.IDLE_NAME)
+    makespan = max(a.end for a in failing_plan.attempts)
+    for op, row in plots.OPERATOR_ROWS.items():
+        busy = sorted((a.start, a.end) for a in failing_plan.attempts if a.operator == op)
+        gaps = [(b, d) for y, b, d in zip(idle.y, idle.base, idle.x) if y == row]
+        # busy spans and idle gaps tile 0..makespan without overlap
+        spans = sorted(busy + [(b, b + d) for b, d in gaps])
+        assert spans[0][0] == pytest.approx(0) and spans[-1][1] == pytest.approx(makespan)
+        assert all(x[1] == pytest.approx(y[0]) for x, y in zip(spans, spans[1:]))
+        if "human_idle" in failing_plan.kpis and op == "human":
+            assert sum(d for _, d in gaps) == pytest.approx(failing_plan.kpis["human_idle"])
+
+
+def test_gantt_keeps_the_row_of_an_operator_that_does_nothing_and_labels_bars_with_names(meter):
+    from hrc_core.plan import Plan, PlanAttempt as Attempt
+    plan = Plan(product={"name": "m"}, settings={}, attempts=[
+        Attempt("10", "human", 0, 3, True, "done", 7, 1.0, False, "rl"),
+        Attempt("2", "human", 3, 5, True, "done", 7, 1.0, False, "rl")], kpis={"makespan": 5})
+    fig = plots.gantt_figure(plan, meter)
+    idle = next(t for t in fig.data if t.name == plots.IDLE_NAME)
+    assert list(idle.y) == ["Cobot"] and list(idle.x) == [5]
+    done = next(t for t in fig.data if t.name == plots.OUTCOME_LABELS["done"])
+    assert list(done.text) == ["terminal cover seal", "terminal cover seal…"] and list(done.customdata) == ["10", "2"]
+    assert fig.layout.uniformtext.mode == "hide"
 
 
 def test_gantt_rows_are_person_then_cobot(failing_plan, meter):
