@@ -103,7 +103,7 @@ def outcome_doc(outcome: RunOutcome) -> dict:
             "exact": {"status": ex.status, "message": ex.message, "bound": ex.bound, "reward": ex.reward,
                       "plan": ex.plan.to_json() if ex.plan is not None else None},
             "plan_problems": [str(p) for p in outcome.plan_problems],
-            "run_id": outcome.run_id, "store_error": outcome.store_error}
+            "run_id": outcome.run_id, "store_error": outcome.store_error, "agents_source": outcome.agents_source}
 
 
 def restore_outcome(doc: dict, agents: bytes | None) -> RunOutcome:
@@ -117,7 +117,7 @@ def restore_outcome(doc: dict, agents: bytes | None) -> RunOutcome:
                       plan=Plan.from_json(doc["plan"]), agents=agents or b"",
                       copilot_plan=Plan.from_json(doc["copilot_plan"]), exact=exact,
                       plan_problems=list(doc.get("plan_problems") or []), run_id=doc.get("run_id"),
-                      store_error=doc.get("store_error"))
+                      store_error=doc.get("store_error"), agents_source=doc.get("agents_source"))
 
 
 # ---------------------------------------------------------------- the table

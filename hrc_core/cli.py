@@ -61,7 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("product", metavar="PRODUCT.csv")
     s.add_argument("--out", required=True, metavar="PLAN.json", help="where to write the plan (JSON)")
     s.add_argument("--csv", metavar="PLAN.csv", help="also write the attempts as CSV")
-    s.add_argument("--policy", choices=POLICIES, default="greedy", help="random, greedy or fuzzy (default greedy)")
+    s.add_argument("--policy", choices=POLICIES, default=None, help="random, greedy or fuzzy (default greedy)")
+    s.add_argument("--agents", metavar="AGENTS.pt",
+                   help="play these saved trained agents instead of a built-in policy (decided_by rl); "
+                        "refused when they were trained on another product")
     _cell_options(s)
 
     t = sub.add_parser("plan", help="train the fuzzy-guided dual DQN and write its plan")
@@ -73,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--episodes", type=int, help="training episodes (default 300)")
     t.add_argument("--exploration", choices=EXPLORATIONS, help="fuzzy, random or none (default fuzzy)")
     t.add_argument("--save-agents", metavar="AGENTS.pt", help="also save the trained agents")
+    t.add_argument("--agents", metavar="AGENTS.pt",
+                   help="plan with these saved trained agents, without training; refused when they were "
+                        "trained on another product")
     _cell_options(t)
 
     o = sub.add_parser("optimal", help="the proven-optimal plan of the deterministic crisp model (CP-SAT)")
@@ -137,14 +143,34 @@ def cmd_validate(args) -> int:
     return EXIT_OK
 
 
+def load_agents(path: str, cell: Cell):
+    """Saved agents for ``cell``'s product, played in ``cell`` (the command's settings); exit 2 if refused."""
+    from .training import TrainedAgents   # torch: only when agents are used
+    p = Path(path)
+    if not p.is_file():
+        raise BadInput(f"cannot read {path}: no such file")
+    saved = TrainedAgents.load(p.read_bytes(), cell.product)   # AgentsError (exit 2) for another product
+    return TrainedAgents(cell, saved.settings, *saved.agents)
+
+
 def cmd_simulate(args) -> int:
+    if args.agents and args.policy:
+        raise BadInput("give --policy or --agents, not both")
+    check_writable(args.out, args.csv)
     product = load_product(args.product)
     settings = settings_from_args(args)
     cell = Cell(product, settings)
-    policy = make_policy(args.policy, cell, args.seed)
-    print(f"simulating {product.name} with the {args.policy} policy...", file=sys.stderr)
-    ep = cell.run(policy, seed=args.seed)
-    plan = episode_plan(ep, {"policy": args.policy, "exploration": "none", "episodes": 0, "seed": args.seed})
+    if args.agents:
+        trained = load_agents(args.agents, cell)
+        print(f"simulating {product.name} with the saved agents of {args.agents}...", file=sys.stderr)
+        plan = trained_plan(trained, seed=args.seed)
+        plan.settings["policy"] = "agents"
+    else:
+        args.policy = args.policy or "greedy"
+        policy = make_policy(args.policy, cell, args.seed)
+        print(f"simulating {product.name} with the {args.policy} policy...", file=sys.stderr)
+        ep = cell.run(policy, seed=args.seed)
+        plan = episode_plan(ep, {"policy": args.policy, "exploration": "none", "episodes": 0, "seed": args.seed})
     write_plan(args, plan, product)
     k = plan.kpis
     print(f"episode reward {k['episode_reward']:.2f}, makespan {k['makespan']:g}, "
@@ -166,6 +192,18 @@ def cmd_plan(args) -> int:
         training = PRESETS[args.preset].replace(**changes)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
+    if args.agents:
+        if args.save_agents:
+            raise BadInput("--save-agents saves trained agents; with --agents nothing is trained")
+        trained = load_agents(args.agents, cell)
+        print(f"planning {product.name} with the saved agents of {args.agents} (no training)...",
+              file=sys.stderr)
+        plan = trained_plan(trained, seed=args.seed)
+        write_plan(args, plan, product)
+        k = plan.kpis
+        print(f"episode reward {k['episode_reward']:.2f}, makespan {k['makespan']:g}, saved agents, "
+              f"no training -> {args.out}")
+        return EXIT_OK
     every = max(1, training.episodes // 10)
 
     def progress(info) -> None:

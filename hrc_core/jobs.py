@@ -64,6 +64,8 @@ class RunOutcome:
     """validate_plan's findings on the learned plan (empty when valid)."""
     run_id: int | None = None
     store_error: str | None = None
+    agents_source: str | None = None
+    """Where saved agents came from when the plan was made with them, without training (else None)."""
 
     @property
     def stopped(self) -> bool:
@@ -136,6 +138,29 @@ def finish_run(product: Product, product_data: bytes, cell: Cell, trained, resul
                       copilot_plan=copilot_plan(cell, training_settings.seed),
                       exact=exact_optimum(cell, exact_seconds),
                       plan_problems=validate_plan(plan, product))
+
+
+def plan_with_agents(product: Product, product_data: bytes, agents_bytes: bytes, cell_settings: CellSettings,
+                     exact_seconds: float = 0.0, store=None, source: str = "a saved agents file") -> RunOutcome:
+    """The plan of saved agents on ``product`` under ``cell_settings``, without training, and its comparisons.
+
+    Raises :class:`hrc_core.training.AgentsError` when the file is not saved
+    agents or they were trained on another product. Stored like a run when
+    ``store`` is given (``store_error`` says why not, when it fails).
+    """
+    from .training import TrainedAgents
+    saved = TrainedAgents.load(agents_bytes, product)
+    cell = Cell(product, cell_settings)
+    trained = TrainedAgents(cell, saved.settings, *saved.agents)
+    outcome = finish_run(product, product_data, cell, trained, None, saved.settings, exact_seconds)
+    outcome.agents_source = source
+    if store is not None:
+        try:
+            outcome.run_id = store_outcome(store, outcome)
+        except Exception as exc:  # noqa: BLE001 - the plan stays on screen; say why it was not kept
+            log.exception("storing the run failed")
+            outcome.store_error = f"the run could not be saved in the history: {exc}"
+    return outcome
 
 
 def store_outcome(store, outcome: RunOutcome) -> int:

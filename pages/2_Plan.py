@@ -7,7 +7,8 @@ from hrc_core import plots
 from hrc_core.app_state import (AppState, field_doc, kpi_cards, kpi_table, result_notes, result_staleness,
                                 settings_from_inputs, training_caption, weights_from_inputs)
 from hrc_core.job_registry import JobLimitReached, registry
-from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob
+from hrc_core.errors import InputError
+from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob, plan_with_agents
 from hrc_core.report import html_report
 from hrc_core.settings import OUTCOME_MODELS, SKILLS, CellSettings
 from hrc_core.store import open_store
@@ -105,6 +106,31 @@ if st.button("Train and plan", type="primary", disabled=running or weights_error
         else:
             st.rerun()  # redraw with the button disabled and the progress panel
 
+with st.expander("Or plan with saved agents, without training"):
+    agents_file = st.file_uploader("Saved agents (the Trained agents download, .pt)", type=["pt"], key="agents_upload",
+                                   help="Agents trained on this same product: they plan with the settings above, "
+                                        "nothing is trained. Agents of another product are refused.")
+    if st.button("Plan with these agents", key="plan_agents", disabled=agents_file is None or running
+                 or weights_error is not None):
+        try:
+            cell_settings, _ = settings_from_inputs(state.inputs)
+        except ValueError as exc:
+            st.error(f"The settings cannot be used: {exc}")
+        else:
+            try:
+                store = open_store()
+            except Exception as exc:  # noqa: BLE001 - the plan goes on without history
+                store = None
+                st.warning(f"The history database could not be opened, so this plan is not kept: {exc}")
+            try:
+                with st.spinner("Planning with the saved agents..."):
+                    state.outcome = plan_with_agents(product, state.product.data, agents_file.getvalue(),
+                                                     cell_settings, float(state.inputs["exact_seconds"]), store,
+                                                     f"the file {agents_file.name}")
+                state.last_error = None
+                page_session.save()
+            except InputError as exc:
+                st.error(f"These agents cannot plan {product.name}: {exc.report(5)}")
 
 # How often the progress line redraws during training (benchmarks/app_latency.py measures it), and
 # how often the live reward curve does: a plotly redraw costs the browser and the server far more
@@ -154,8 +180,13 @@ if stale:
 equals_optimum = (outcome.exact.status.lower() == "optimal" and outcome.exact.plan is not None
                   and abs(outcome.exact.plan.kpis.get("episode_reward", 0)
                           - outcome.plan.kpis.get("episode_reward", 0)) < 1e-6)
-st.caption(training_caption(outcome.product.name, outcome.plan.training, outcome.stopped, outcome.run_id,
-                            equals_optimum))
+if outcome.agents_source:
+    st.caption(f"{outcome.product.name}: planned with the saved agents of {outcome.agents_source} (trained "
+               f"for {outcome.training_settings.episodes} episodes when they were saved), no training here"
+               + (f"; kept in the history as run #{outcome.run_id}." if outcome.run_id is not None else "."))
+else:
+    st.caption(training_caption(outcome.product.name, outcome.plan.training, outcome.stopped, outcome.run_id,
+                                equals_optimum))
 if outcome.store_error:
     st.warning(outcome.store_error)
 if outcome.plan_problems:

@@ -24,6 +24,7 @@ LIVE = "hrc_live"  # this browser session's hrc_core.live.LiveSession (kept besi
 MESSAGE = "hrc_live_message"
 CLOCK_SECONDS = 1.0  # how often the clock redraws (and checks whether another window reported)
 COPILOT_SOURCE, RUN_SOURCE = "The copilot alone, on the current product", "The trained agents of a stored run"
+FILE_SOURCE = "Saved agents (a file), on the current product"
 
 st.title("Live cell")
 try:
@@ -82,7 +83,8 @@ def start_panel():
     st.markdown("The cell on the floor does the work; this page says who takes which task next, and you "
                 "report each task as **done** or **failed** when it ends. Every report is stored at once, so a "
                 "reload or a server restart carries on where it was.")
-    source = st.radio("Who dispatches", [COPILOT_SOURCE, RUN_SOURCE], key="live_source")
+    source = st.radio("Who dispatches", [COPILOT_SOURCE, RUN_SOURCE, FILE_SOURCE], key="live_source")
+    agents_file = None
     runs = []
     if source == RUN_SOURCE:
         try:
@@ -94,11 +96,18 @@ def start_panel():
         else:
             labels = {r.id: r.label() for r in runs}
             st.selectbox("Run", list(labels), format_func=labels.get, key="live_run")
+    elif source == FILE_SOURCE:
+        p = state.product.product
+        agents_file = st.file_uploader("Saved agents (the Trained agents download, .pt)", type=["pt"],
+                                       key="live_agents_upload",
+                                       help=f"Agents trained on the current product ({p.name}); agents of another "
+                                            "product are refused.")
     else:
         p = state.product.product
         st.caption(f"Product: **{p.name}**, {p.n} components ({state.product.source}); the skill level and "
                    "importances are those of the Plan page.")
-    if st.button("Start", type="primary", key="live_start", disabled=source == RUN_SOURCE and not runs):
+    if st.button("Start", type="primary", key="live_start", disabled=(source == RUN_SOURCE and not runs)
+                 or (source == FILE_SOURCE and agents_file is None)):
         try:
             if source == RUN_SOURCE:
                 record = store.get_run(int(st.session_state["live_run"]))
@@ -109,6 +118,9 @@ def start_panel():
                 product = parse_product(record.product_csv, record.product_name)
                 new = live.start_live(store, product, record.product_csv, agents_bytes=record.agents,
                                       run_id=record.id)
+            elif source == FILE_SOURCE:
+                new = live.start_live(store, state.product.product, state.product.data,
+                                      agents_bytes=agents_file.getvalue())
             else:
                 cell_settings, _ = settings_from_inputs(state.inputs)
                 new = live.start_live(store, state.product.product, state.product.data, settings=cell_settings)

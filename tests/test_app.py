@@ -483,3 +483,44 @@ def test_time_left_follows_the_recent_rate_not_the_first_episodes():
     assert 18 <= left <= 22          # the slow rate; the average (0.55 s/episode) would say 11 s
     assert seconds_left([], 0, 10, 0.0) == 0.0 * 10 or seconds_left([], 0, 10, 0.0) >= 0
     assert seconds_left(times, 40, 40, 5.0) == 0.0
+
+
+@pytest.fixture(scope="module")
+def meter_agents() -> bytes:
+    job = TrainingJob(load_product(METER), METER, CellSettings(), TrainingSettings(episodes=3), exact_seconds=0)
+    assert job.start().join(60)
+    return job.outcome.agents
+
+
+def test_plan_page_plans_with_uploaded_agents_and_refuses_another_products(meter_agents):
+    at = _app().run()
+    at.switch_page("pages/2_Plan.py").run()
+    at.file_uploader(key="agents_upload").upload("meter-agents.pt", meter_agents, "application/octet-stream").run()
+    at.button(key="plan_agents").click().run()
+    _no_exception(at)
+    out = _state(at).outcome
+    assert out is not None and out.agents_source == "the file meter-agents.pt" and out.plan.training is None
+    assert {a.decided_by for a in out.plan.attempts} == {"rl"} and validate_plan(out.plan, out.product) == []
+    assert any("no training here" in c.value and "run #1" in c.value for c in at.caption)
+    # the same agents on another product: refused, the result stays
+    at.switch_page("pages/1_Product.py").run()
+    at.selectbox(key="case_study").select_index(1)
+    at.button(key="open_case").click().run()
+    at.switch_page("pages/2_Plan.py").run()
+    at.file_uploader(key="agents_upload").upload("meter-agents.pt", meter_agents, "application/octet-stream").run()
+    at.button(key="plan_agents").click().run()
+    _no_exception(at)
+    assert any("cannot plan hard_disk_drive" in e.value and "another product" in e.value for e in at.error)
+    assert _state(at).outcome is out
+
+
+def test_live_cell_starts_with_uploaded_agents(meter_agents):
+    at = _app().run()
+    at.switch_page("pages/4_Live_cell.py").run()
+    at.radio(key="live_source").set_value("Saved agents (a file), on the current product").run()
+    assert at.button(key="live_start").disabled
+    at.file_uploader(key="live_agents_upload").upload("a.pt", meter_agents, "application/octet-stream").run()
+    at.button(key="live_start").click().run()
+    _no_exception(at)
+    session = at.session_state["hrc_live"]
+    assert session.agents is not None and session.dispatcher.state()["in_progress"]

@@ -119,3 +119,53 @@ def test_optimal_bad_time_limit(tmp_path, capsys):
 def test_plan_refuses_a_missing_output_folder_before_training(tmp_path, capsys):
     code, _, err = run(["plan", DATA / "hard_disk_drive.csv", "--out", tmp_path / "none" / "p.json"], capsys)
     assert code == 2 and "folder does not exist" in err and "training" not in err
+
+
+# ---------------------------------------------------------------- saved agents (--agents)
+@pytest.fixture(scope="module")
+def disk_agents(tmp_path_factory):
+    path = tmp_path_factory.mktemp("agents") / "disk-agents.pt"
+    assert main(["plan", str(DATA / "hard_disk_drive.csv"), "--out", str(path.with_suffix(".json")),
+                 "--episodes", "3", "--save-agents", str(path)]) == 0
+    return path
+
+
+def test_plan_with_saved_agents_trains_nothing_and_gives_their_plan(disk_agents, tmp_path, capsys):
+    capsys.readouterr()
+    out = tmp_path / "plan.json"
+    code, stdout, err = run(["plan", DATA / "hard_disk_drive.csv", "--agents", disk_agents, "--out", out], capsys)
+    assert code == 0, err
+    assert "no training" in stdout and "episode 1/" not in err
+    plan = Plan.from_json(out.read_text())
+    trained = Plan.from_json(disk_agents.with_suffix(".json").read_text())
+    assert [(a.task, a.operator) for a in plan.attempts] == [(a.task, a.operator) for a in trained.attempts]
+    assert validate_plan(plan, load_product(DATA / "hard_disk_drive.csv")) == []
+
+
+def test_simulate_plays_saved_agents_decided_by_rl(disk_agents, tmp_path, capsys):
+    out = tmp_path / "sim.json"
+    code, _, err = run(["simulate", DATA / "hard_disk_drive.csv", "--agents", disk_agents, "--out", out,
+                        "--failures", "--seed", "3"], capsys)
+    assert code == 0, err
+    plan = Plan.from_json(out.read_text())
+    assert {a.decided_by for a in plan.attempts} == {"rl"} and plan.settings["failures"] is True
+    assert validate_plan(plan, load_product(DATA / "hard_disk_drive.csv")) == []
+
+
+@pytest.mark.parametrize("command", ["plan", "simulate"])
+def test_agents_of_another_product_are_refused_with_exit_2(command, disk_agents, tmp_path, capsys):
+    code, _, err = run([command, DATA / "electric_meter.csv", "--agents", disk_agents, "--out",
+                        tmp_path / "x.json"], capsys)
+    assert code == 2 and "another product" in err and "Traceback" not in err
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_agents_option_refuses_nonsense(disk_agents, tmp_path, capsys):
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not agents")
+    for args in (["simulate", DATA / "hard_disk_drive.csv", "--agents", junk],
+                 ["simulate", DATA / "hard_disk_drive.csv", "--agents", tmp_path / "none.pt"],
+                 ["simulate", DATA / "hard_disk_drive.csv", "--agents", disk_agents, "--policy", "fuzzy"],
+                 ["plan", DATA / "hard_disk_drive.csv", "--agents", disk_agents, "--save-agents", junk]):
+        code, _, err = run(args + ["--out", tmp_path / "y.json"], capsys)
+        assert code == 2 and err.strip() and "Traceback" not in err, args
