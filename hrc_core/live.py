@@ -30,7 +30,7 @@ from .cell import COBOT, HUMAN, OPERATORS
 from .dispatch import Dispatcher, DispatchError
 from .errors import InputError
 from .plan import Plan
-from .plots import OPERATOR_ROWS, OUTCOME_LABELS, gantt_figure
+from .plots import IDLE_NAME, OPERATOR_ROWS, OUTCOME_LABELS, gantt_figure
 from .product import CLASS_NAMES, Product, bits, classify, parse_product
 from .settings import CellSettings
 from .store import LIVE_CLOSED, LIVE_FINISHED, LIVE_OPEN, LiveConflict, LiveRecord
@@ -127,6 +127,27 @@ class LiveSession:
         """A person gives ``task`` to ``operator`` at the clock's time; stored at once."""
         return self._act(store, lambda d, t: d.override(operator, task, t), now)
 
+    def undo(self, store, now: float | None = None) -> dict:
+        """Take back the last report or override (stored at once); returns that event.
+
+        The session is rebuilt from its events without the last one, so the
+        assignments are those before it. Only an open session can be changed.
+        """
+        def action(d: Dispatcher, _t):
+            data = d.to_dict()
+            if not data["events"] or data["events"][-1].get("event") == "start":
+                raise DispatchError("there is nothing to undo yet")
+            last = data["events"][-1]
+            data["events"] = data["events"][:-1]
+            self.dispatcher = Dispatcher.resume(self.product, data, self.agents)
+            return last
+        return self._act(store, action, now)
+
+    def last_event(self) -> dict | None:
+        """The last report or override (what :meth:`undo` would take back), or None."""
+        events = self.dispatcher.events
+        return events[-1] if events and events[-1].get("event") != "start" else None
+
     def _act(self, store, action, now) -> dict:
         try:
             self.refresh(store)
@@ -203,6 +224,27 @@ def _rebuild(record: LiveRecord) -> LiveSession:
                        record.clock_start, record.version, record.status)
 
 
+def waiting_reason(d: Dispatcher, operator: str) -> str:
+    """Why an operator without a task waits, in plain words (the session is not finished)."""
+    options = override_options(d, operator)
+    who = "the person" if operator == "human" else "the cobot"
+    if not options:
+        return (f"Waiting: no task is open to {who} now (every eligible task is taken or closed to {who}). "
+                f"It gets one at the next report.")
+    cell = d.cell
+    index = {c.id: i for i, c in enumerate(cell.product.components)}
+    if operator == "cobot":
+        suits = [t for t in options if cell.difficulty_class[index[t]] == 0 and cell.completes[COBOT][index[t]]]
+        if not suits:
+            return ("Waiting (inactive mode): the cobot works only while a Low-difficulty task it can do is open, "
+                    f"and none of the {len(options)} open task(s) is. It checks again at the next report; an "
+                    "override can give it one.")
+    decider = "learned agent" if d.agents is not None else "copilot"
+    return (f"The {decider} chose to wait, though {len(options)} task(s) are open to {who}: waiting scored "
+            f"higher than taking any of them now (a better task is expected when the other operator "
+            f"finishes). An override can give one.")
+
+
 def _message(exc: Exception) -> str:
     return exc.report(5) if isinstance(exc, InputError) else str(exc)
 
@@ -256,11 +298,15 @@ def live_gantt(session: LiveSession, now: float | None = None, title: str = "So 
     """The plots module's Gantt of the executed log, plus the tasks in progress and a line at the clock."""
     d = session.dispatcher
     fig = gantt_figure(d.to_plan(), session.product, title)
+    # idle gaps are a finished plan's: here the tasks in progress would overlap them
+    fig.data = [t for t in fig.data if t.name != IDLE_NAME]
     for trace in fig.data:              # on the floor either operator may report a failure
         if trace.name == OUTCOME_LABELS["failed"]:
             trace.name = "failed"
-    t_now = session.clock_time(now) if not d.finished else float(d.ep.time)
-    running = [(OPERATORS[op], a) for op, a in enumerate(d.ep.current) if a is not None]
+    live_now = not d.finished and session.is_open
+    t_now = session.clock_time(now) if live_now else float(d.ep.time)
+    # a closed session's clock stands still: no bar grows, no clock line
+    running = [(OPERATORS[op], a) for op, a in enumerate(d.ep.current) if a is not None] if live_now else []
     if running:
         names = {c.id: c.name for c in session.product.components}
         fig.add_trace(go.Bar(
@@ -271,7 +317,7 @@ def live_gantt(session: LiveSession, now: float | None = None, title: str = "So 
             hovertext=[f"<b>{d.cell.task_id(a.task)}</b> {names.get(d.cell.task_id(a.task), '')}<br>"
                        f"in progress since {a.start:g} s" for _, a in running],
             hoverinfo="text", customdata=[d.cell.task_id(a.task) for _, a in running]))
-    if not d.finished:
+    if live_now:
         fig.add_vline(x=t_now, line=dict(color="#333333", dash="dot", width=1))
     fig.update_xaxes(title="seconds since the start", rangemode="tozero")
     fig.update_layout(title_text=f"{title}: {len(d.ep.attempts)} attempt(s), last event at {d.ep.time:g} s")

@@ -169,6 +169,27 @@ def report(operator: str, task: str, outcome: str) -> None:
         say("warning", f"{exc}.")
 
 
+def undo() -> None:
+    s = st.session_state.get(LIVE)
+    if s is None:
+        return
+    try:
+        last = s.undo(open_store())
+    except DispatchError as exc:
+        say("error", f"Nothing was undone: {exc}.")
+    except live.LiveError as exc:
+        say("warning", f"{exc}.")
+    else:
+        say("success", "Undone: " + describe_event(last) + ".")
+
+
+def describe_event(e: dict) -> str:
+    who = OPERATOR_ROWS.get(e.get("operator"), "?").lower()
+    if e.get("event") == "report":
+        return f"the {who}'s report '{e.get('outcome')}' of task {e.get('task')} at {float(e.get('time') or 0):g} s"
+    return f"the override giving task {e.get('task')} to the {who} at {float(e.get('time') or 0):g} s"
+
+
 def override(operator: str) -> None:
     s = st.session_state.get(LIVE)
     task = st.session_state.get(f"live_override_task_{operator}")
@@ -230,17 +251,16 @@ def operator_panel(operator: str):
     if info is None:
         if session.finished:
             st.success("Finished.")
-        elif operator == "cobot":
-            st.info("Waiting (inactive mode): no Low-difficulty task it can do is open. It gets one at the next "
-                    "report, or by an override.")
+        elif running:
+            st.info(live.waiting_reason(d, operator))
         else:
-            st.info("Waiting: no open task for the person now. An override can give one.")
+            st.info("No task: the session is closed.")
     else:
         who = DECIDER_LABELS.get(info["decided_by"], info["decided_by"])
         name = f" · {info['name']}" if info["name"] else ""
         st.markdown(f"#### Task {info['task']}{name}")
         st.markdown(
-            f"- since **{info['started']:g} s**, chosen by the {who}\n"
+            f"- since **{info['started']:g} s**, chosen by {who if who.startswith('a ') else 'the ' + who}\n"
             f"- difficulty **{info['difficulty']:g}** ({info['difficulty_class']})\n"
             f"- {row.lower()}'s feasibility **{info['feasibility']:g}** ({info['feasibility_class']})\n"
             f"- hazardous: **{'yes' if info['hazardous'] else 'no'}** · ergonomic risk: "
@@ -311,6 +331,10 @@ if a1.button("Leave this session" if session.is_open and not session.finished el
              key="live_leave", help="An unfinished session stays open in the database and can be resumed."):
     forget()
     st.rerun()
+last = session.last_event()
+if session.is_open and not session.finished and last is not None:
+    a1.button("Undo the last report", key="live_undo", on_click=undo,
+              help=f"Takes back {describe_event(last)}; the assignments go back to what they were before it.")
 if session.is_open and not session.finished:
     with a2:
         sure = st.checkbox(f"Yes, close live session #{session.id} unfinished", key="live_confirm_close")

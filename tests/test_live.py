@@ -389,3 +389,66 @@ def test_page_dispatches_with_a_trained_run(url, clock, meter, agents_bytes):
     reasons = [df.value for df in at.dataframe if "Q-value" in df.value.columns]
     assert reasons and reasons[0]["Q-value"].notna().all()
     assert "learned agent" in _texts(at.markdown)
+
+
+def test_undo_takes_back_the_last_report_here_and_in_the_store(url, meter, clock):
+    store = RunStore(url)
+    s = live.start_live(store, meter, METER_BYTES)
+    assert s.last_event() is None
+    with pytest.raises(DispatchError, match="nothing to undo"):
+        s.undo(store)
+    before = s.dispatcher.to_dict()
+    op = _busy(s)[0]
+    clock.tick(3)
+    s.report(store, op, s.dispatcher.assignments()[op], "done")
+    assert s.last_event()["event"] == "report"
+    undone = s.undo(store)
+    assert undone["event"] == "report" and undone["operator"] == op
+    assert s.dispatcher.to_dict() == before and s.state()["log"] == []
+    again = live.load_live(store, s.id)                      # stored at once
+    assert again.dispatcher.to_dict() == before
+
+
+def test_page_undo_button_and_plain_words(url, clock):
+    at = _page(disk=True)
+    at.button(key="live_start").click().run()
+    assert "live_undo" not in {b.key for b in at.button}     # nothing to undo yet
+    s = _session(at)
+    op = _busy(s)[0]
+    clock.tick(2)
+    at.button(key=f"live_done_{op}").click().run()
+    _no_exception(at)
+    assert len(_session(at).state()["log"]) == 1
+    at.button(key="live_undo").click().run()
+    _no_exception(at)
+    assert _session(at).state()["log"] == [] and "Undone: the " in _texts(at.success)
+    md = _texts(at.markdown)
+    assert "the a person" not in md and "no open task" not in _texts(at.info)
+
+
+def test_waiting_words_say_the_agent_chose_to_wait_when_tasks_are_open(meter):
+    from hrc_core.dispatch import Dispatcher
+    d = Dispatcher(meter)
+    d.start()
+    a = d.assignments()
+    for op in ("human", "cobot"):
+        text = live.waiting_reason(d, op)
+        options = live.override_options(d, op)
+        if not options:
+            assert text.startswith("Waiting: no task is open")
+        elif op == "cobot" and "inactive mode" in text:
+            assert "Low-difficulty" in text
+        else:
+            assert "chose to wait" in text and f"{len(options)} task(s) are open" in text
+    assert a  # the words were computed for a started session
+
+
+def test_a_closed_session_has_no_growing_in_progress_bar(url, meter, clock):
+    store = RunStore(url)
+    s = live.start_live(store, meter, METER_BYTES)
+    clock.tick(5)
+    assert any(t.name == "in progress" for t in live.live_gantt(s).data)
+    s.close(store)
+    clock.tick(500)
+    fig = live.live_gantt(s)
+    assert not any(t.name == "in progress" for t in fig.data) and not fig.layout.shapes
