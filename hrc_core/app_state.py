@@ -24,6 +24,7 @@ from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import pandas as pd
 
+from .csv_dialect import sniff
 from .errors import Problem
 from .jobs import COPILOT, LEARNED, OPTIMUM
 from .plan import Plan
@@ -78,11 +79,12 @@ def table_from_csv(data: bytes) -> pd.DataFrame:
     if b"\x00" in data:
         raise ProductError(Problem("", "", "this is not a CSV file (it contains binary data)"))
     try:
-        text = data.decode("utf-8-sig")
+        text, delimiter, _ = sniff(data)   # UTF-8 or Windows-1252; comma, semicolon or tab
     except UnicodeDecodeError:
         raise ProductError(Problem("", "", "the file is not UTF-8 text; save it as 'CSV UTF-8'")) from None
     try:
-        rows = [r for r in csv.reader(io.StringIO(text, newline="")) if any(c.strip() for c in r)]
+        rows = [r for r in csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
+                if any(c.strip() for c in r)]
     except csv.Error as exc:
         raise ProductError(Problem("", "", f"this is not a readable CSV file: {exc}")) from None
     if not rows:
@@ -113,6 +115,48 @@ def problem_rows(problems: list[Problem]) -> list[dict]:
             for p in problems]
 
 
+BAD_CELL_STYLE = "background-color: #F8D7DA; color: #842029; font-weight: 600"
+"""How a bad cell is marked in the table of rows with problems (a light red, dark text)."""
+
+
+def problem_cells(table: pd.DataFrame, problems: list[Problem]) -> tuple[pd.DataFrame, set[tuple[int, str]]]:
+    """The rows of ``table`` that problems name (by id), and the (row position, column) of each bad cell.
+
+    A problem of a whole row marks its id cell; problems of the whole file
+    mark nothing.
+    """
+    if table is None or "id" not in table.columns:
+        return pd.DataFrame(), set()
+    ids = table["id"].astype(str).str.strip()
+    wanted = []
+    for p in problems:
+        if p.id and p.id in set(ids):
+            wanted.append(p)
+    keep = [i for i, v in enumerate(ids) if any(p.id == v for p in wanted)]
+    sub = table.iloc[keep].reset_index(drop=True)
+    cells = set()
+    for p in wanted:
+        for pos, v in enumerate(sub["id"].astype(str).str.strip()):
+            if v == p.id:
+                cells.add((pos, p.column if p.column in sub.columns else "id"))
+    return sub, cells
+
+
+def highlighted_problem_rows(table: pd.DataFrame, problems: list[Problem]):
+    """The rows with problems as a pandas Styler, bad cells marked (``BAD_CELL_STYLE``); None if no row."""
+    sub, cells = problem_cells(table, problems)
+    if not len(sub):
+        return None
+
+    def style(frame: pd.DataFrame) -> pd.DataFrame:
+        out = pd.DataFrame("", index=frame.index, columns=frame.columns)
+        for pos, col in cells:
+            out.iloc[pos, list(frame.columns).index(col)] = BAD_CELL_STYLE
+        return out
+
+    return sub.style.apply(style, axis=None)
+
+
 # ---------------------------------------------------------------- the product slot
 @dataclass
 class ProductSlot:
@@ -139,6 +183,8 @@ class ProductSlot:
     upload_name: str = ""
     upload_data: bytes = b""
     upload_key: object = None
+    upload_note: str = ""
+    """How the last accepted upload was read, when not plain UTF-8 with commas (e.g. European Excel)."""
 
     def open(self, data: bytes, name: str, source: str) -> list[Problem]:
         """Validate ``data``; if valid it becomes the product and the editor's base.
@@ -228,11 +274,16 @@ class ProductSlot:
             problems = self.open(data, name, f"upload: {filename}")
         self.upload_problems, self.upload_name = problems, filename
         self.upload_data = data if problems else b""
+        try:
+            self.upload_note = "" if problems else sniff(data).note
+        except UnicodeDecodeError:
+            self.upload_note = ""
         return problems
 
     def clear_upload(self) -> None:
         """The uploader was emptied: forget the refused file and its message."""
         self.upload_key, self.upload_problems, self.upload_name, self.upload_data = None, [], "", b""
+        self.upload_note = ""
 
     def edit_refused_upload(self) -> bool:
         """Open the refused upload in the editor to fix it there (the valid product stays).

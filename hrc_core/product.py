@@ -18,6 +18,7 @@ from pathlib import Path
 
 import networkx as nx
 
+from .csv_dialect import sniff
 from .errors import InputError, Problem
 
 # ---------------------------------------------------------------- limits
@@ -458,13 +459,13 @@ def _read_table(data: bytes) -> tuple[list[dict], list[str]]:
     if b"\x00" in data:
         raise ProductError(Problem("", "", "this is not a CSV file (it contains binary data)"))
     try:
-        text = data.decode("utf-8-sig")
+        text, delimiter, _ = sniff(data)   # UTF-8 or Windows-1252; comma, semicolon or tab
     except UnicodeDecodeError as exc:
         line = data[:exc.start].count(b"\n") + 1
         raise ProductError(Problem("", "", f"the file is not UTF-8 text (bad byte at line {line}); "
                                    "save it as 'CSV UTF-8'")) from None
     try:
-        table = list(csv.reader(io.StringIO(text, newline="")))
+        table = list(csv.reader(io.StringIO(text, newline=""), delimiter=delimiter))
     except csv.Error as exc:
         raise ProductError(Problem("", "", f"this is not a readable CSV file: {exc}")) from None
     table = [r for r in table if any(cell.strip() for cell in r)]

@@ -4,7 +4,8 @@ import streamlit as st
 
 import page_session
 
-from hrc_core.app_state import CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, problem_rows
+from hrc_core.app_state import (CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, highlighted_problem_rows,
+                                problem_rows)
 from hrc_core.plots import product_graph_figure
 from hrc_core.product import CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds
 
@@ -23,8 +24,8 @@ with left:
         slot.open_case_study(label)
         st.toast(f"Opened {label}")
 with right:
-    uploaded = st.file_uploader(f"Or upload a product table (CSV, UTF-8, at most {MAX_BYTES // 1_000_000} MB)",
-                                key="upload",
+    uploaded = st.file_uploader(f"Or upload a product table (CSV, at most {MAX_BYTES // 1_000_000} MB)",
+                                key="upload", type=["csv"],
                                 help="One row per component, columns as in the template. "
                                      "A refused file leaves the current product unchanged.")
     if uploaded is not None:
@@ -32,6 +33,8 @@ with right:
     elif slot.upload_key is not None:
         slot.clear_upload()
 
+if slot.upload_note and not slot.upload_problems:
+    st.info(f"{slot.upload_name}: {slot.upload_note}")
 if slot.upload_problems:
     st.error(f"**{slot.upload_name}** was refused ({len(slot.upload_problems)} problem(s)); "
              f"the current product is unchanged.")
@@ -60,6 +63,10 @@ with status:
         st.error(f"The table has {len(problems)} problem(s). Until they are fixed the Plan page uses "
                  f"the last valid version ({p.name}, {p.n} components).")
         st.dataframe(pd.DataFrame(problem_rows(problems)), hide_index=True, key="draft_problems_table")
+        marked = highlighted_problem_rows(edited, problems)
+        if marked is not None:
+            st.caption("The rows with problems, the bad cells marked:")
+            st.dataframe(marked, hide_index=True, key="draft_problem_cells")
     else:
         counts = pd.Series([CLASS_NAMES[c] for c in difficulty_classes(p, DifficultyWeights(), Thresholds())])
         cls = ", ".join(f"{counts.eq(n).sum()} {n}" for n in CLASS_NAMES)

@@ -42,7 +42,7 @@ def test_table_round_trip_keeps_the_file():
 
 @pytest.mark.parametrize("data, words", [
     (b"\xff\xfe\x00\x01", "binary"),
-    ("id,name\n1,caf\xe9\n".encode("latin-1"), "UTF-8"),
+    (b"id,name\n1,caf\x81\x8d\n", "UTF-8"),          # neither UTF-8 nor Windows-1252
     (b"x" * (MAX_BYTES + 1), "limit"),
 ])
 def test_table_refuses_unreadable_files(data, words):
@@ -248,11 +248,24 @@ def test_product_page_shows_the_sample_its_table_and_graph():
     assert {b.label for b in at.download_button} == {"Download this table (CSV)", "Download the template (CSV)"}
 
 
+def test_the_file_pickers_accept_csv_only_and_a_european_file_is_read_saying_so():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    assert list(at.file_uploader(key="upload").proto.type) == [".csv"]
+    assert ProductSlot().upload(b"\x89PNG", "photo.png")[0].message.startswith("'photo.png' is not a .csv file")
+    from test_product import european
+    euro = european(DISK.replace(b"spindle motor", "spindle mot\u00f6r".encode()))
+    at.file_uploader(key="upload").upload("euro.csv", euro, "text/csv").run()
+    _no_exception(at)
+    assert _state(at).product.product.n == 15
+    assert _state(at).product.product.components[0].name == "spindle mot\u00f6r"
+    assert any("euro.csv: Read as Windows-1252" in i.value and "semicolon-separated" in i.value for i in at.info)
+
+
 @pytest.mark.parametrize("name, data, words", [
     ("broken.csv", csv_bytes(set_cell(mini_rows(), "3", "weight", "heavy")), ["3", "weight", "not a number"]),
-    ("latin.csv", "id,name\n1,Gerät\n".encode("latin-1"), ["not UTF-8"]),
+    ("latin.csv", b"id,name\n1,Ger\x81t\n", ["not UTF-8"]),
     ("big.csv", b"id,name\n" + b"1,x\n" * (MAX_BYTES // 4 + 10), ["limit"]),
-    ("photo.png", b"\x89PNG\r\n\x1a\n\x00\x00", ["not a .csv file"]),
     ("binary.csv", b"\x89PNG\r\n\x1a\n\x00\x00", ["binary"]),
     ("short.csv", b"id,name,strength\n1,a\n", ["fields"]),
 ])
@@ -524,3 +537,33 @@ def test_live_cell_starts_with_uploaded_agents(meter_agents):
     _no_exception(at)
     session = at.session_state["hrc_live"]
     assert session.agents is not None and session.dispatcher.state()["in_progress"]
+
+
+def test_bad_cells_are_marked_in_the_rows_with_problems():
+    from hrc_core.app_state import BAD_CELL_STYLE, highlighted_problem_rows, problem_cells
+    from hrc_core.product import ProductError, parse_product
+    bad = csv_bytes(set_cell(set_cell(mini_rows(), "3", "weight", "heavy"), "2", "origin", "7"))
+    with pytest.raises(ProductError) as err:
+        parse_product(bad)
+    table = table_from_csv(bad)
+    sub, cells = problem_cells(table, err.value.problems)
+    assert sub["id"].tolist() == ["2", "3"] and {(0, "origin"), (1, "weight")} <= cells
+    html = highlighted_problem_rows(table, err.value.problems).to_html()
+    css = html.split("</style>")[0]
+    cols = list(table.columns)
+    assert BAD_CELL_STYLE.split(";")[0] in css
+    assert f"_row0_col{cols.index('origin')}" in css and f"_row1_col{cols.index('weight')}" in css
+    assert "_row0_col3," not in css and f"_row1_col{cols.index('origin')}" not in css
+    assert highlighted_problem_rows(table, []) is None
+
+
+def test_product_page_marks_the_bad_cells_of_a_refused_file_opened_in_the_editor():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    bad = csv_bytes(set_cell(mini_rows(), "3", "weight", "heavy"))
+    at.file_uploader(key="upload").upload("broken.csv", bad, "text/csv").run()
+    at.button(key="edit_refused").click().run()
+    _no_exception(at)
+    assert any("bad cells marked" in c.value for c in at.caption)
+    marked = [d for d in at.dataframe if list(d.value.columns[:1]) == ["id"] and len(d.value) == 1]
+    assert marked and marked[0].value["weight"].tolist() == ["heavy"]

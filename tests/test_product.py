@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from conftest import FIXTURES, HEADER, csv_bytes, mini_rows, set_cell
+from conftest import DATA, FIXTURES, HEADER, csv_bytes, mini_rows, set_cell
 from hrc_core.product import (MAX_BYTES, MAX_ROWS, DifficultyWeights, Eligibility, ProductError,
                               Thresholds, bits, difficulty_classes, load_product, parse_product)
 
@@ -185,9 +185,35 @@ def test_header_only():
     assert "no component rows" in problems_of(csv_bytes([]))[0].message
 
 
-def test_not_utf8():
-    data = csv_bytes(set_cell(mini_rows(), "2", "name", "caf\u00e9")).decode().encode("latin-1")
+def test_not_utf8_nor_windows_1252():
+    data = csv_bytes(set_cell(mini_rows(), "2", "name", "caf")).replace(b"caf", b"caf\x81\x8d")
     assert "UTF-8" in problems_of(data)[0].message
+
+
+def european(data: bytes) -> bytes:
+    """A product CSV as European Excel saves it: semicolons, decimal commas, Windows-1252."""
+    import csv as _csv
+    import io as _io
+    rows = list(_csv.reader(_io.StringIO(data.decode("utf-8"))))
+    out = _io.StringIO()
+    w = _csv.writer(out, delimiter=";", lineterminator="\r\n")
+    for r in rows:
+        w.writerow([c.replace(".", ",") if c.replace(".", "", 1).isdigit() else c for c in r])
+    return out.getvalue().encode("cp1252")
+
+
+def test_european_excel_csv_is_detected_and_read_like_the_original():
+    from hrc_core.csv_dialect import sniff
+    original = (DATA / "electric_meter.csv").read_bytes()
+    euro = european(original.replace(b"current bus bars", "courant bus bars \u00e9".encode()))
+    assert b";" in euro and b"2,4" in euro
+    d = sniff(euro)
+    assert d.delimiter == ";" and "semicolon" in d.note and "Windows-1252" in d.note and "decimal commas" in d.note
+    a, b = load_product(original), load_product(euro)
+    assert b.components[0].name == "courant bus bars \u00e9 and shunts"
+    assert [c.connections for c in a.components] == [c.connections for c in b.components]
+    assert list(a.difficulties()) == list(b.difficulties()) and a.levels == b.levels
+    assert sniff(original).note == ""
 
 
 def test_not_a_csv():
