@@ -163,7 +163,8 @@ if changes:
 elif applicable:
     st.info("The product already has these levels: nothing to change.")
 if not_applied:
-    st.warning(f"{len(not_applied)} task(s) are not components of **{p.name}** and are not applied.")
+    st.warning(f"{len(not_applied)} task(s) are not components of **{p.name}** and are not applied: the "
+               f"file may be for another product. Applying the others needs a confirmation.")
     st.dataframe(pd.DataFrame([{"task (not applied)": t, "level": levels[t],
                                 "why": f"no component with id {t!r} in {p.name}"} for t in not_applied]),
                  hide_index=True, key="erg_not_applied")
@@ -173,8 +174,15 @@ if slot.draft_problems:
                f"download the unfinished table first to keep it.")
     st.download_button("Download the unfinished table (CSV)", slot.draft_data, file_name=f"{p.name}-draft.csv",
                        mime="text/csv", key="erg_download_draft", on_click="ignore")
+confirmed = True
+if not_applied and changes:   # the file may be for another product: apply only when a person says so
+    confirmed = st.checkbox(f"Yes, apply the {len(applicable)} matching task(s) to {p.name} although "
+                            f"{len(not_applied)} task(s) of the file are not its components",
+                            key="erg_confirm_partial")
 if st.button(f"Apply {len(changes)} change(s) to {p.name}", key="erg_apply", type="primary",
-             disabled=not changes, help="Only the ergonomic_risk of the components listed above changes."):
+             disabled=not changes or not confirmed,
+             help="Only the ergonomic_risk of the components listed above changes."
+                  + ("" if confirmed else " Tick the confirmation first: some tasks do not match.")):
     origin = slot.source.rpartition(RISKS_FROM)[0] or slot.source   # the last apply's name replaces any earlier
     problems = slot.set_cells("ergonomic_risk", {cid: new for cid, _, new in changes},
                               f"{origin}{RISKS_FROM}{erg['name']}")

@@ -143,6 +143,10 @@ def test_tasks_that_are_not_components_are_listed_as_not_applied():
     assert "3 task(s) are not components" in at.warning[0].value
     preview = _table(at, "id")
     assert list(preview["id"]) == ["3"]     # task "4" (the sample's task 1, Medium) is Medium already
+    assert at.button(key="erg_apply").disabled                  # refused until a person confirms
+    assert _state(at).product.product.components[2].ergonomic_label != "High"
+    at.checkbox(key="erg_confirm_partial").check().run()
+    assert not at.button(key="erg_apply").disabled
     at.button(key="erg_apply").click().run()
     _no_exception(at)
     p = _state(at).product.product

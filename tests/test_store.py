@@ -123,3 +123,14 @@ def test_two_threads_store_at_once(tmp_path):
     for t in threads:
         t.join()
     assert len(set(ids)) == 20 and store.count() == 20
+
+
+def test_a_deleted_runs_id_is_never_given_again(tmp_path):
+    store = RunStore(f"sqlite:///{tmp_path / 'runs.sqlite'}")
+    a, b = _add(store), _add(store)
+    assert store.delete_run(b)
+    c = _add(store)
+    assert c > b > a
+    store.close()
+    again = RunStore(f"sqlite:///{tmp_path / 'runs.sqlite'}")      # after a restart too
+    assert again.delete_run(c) and _add(again) > c
