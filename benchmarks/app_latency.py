@@ -13,6 +13,13 @@ are the intervals between changes. Target: at least twice a second
 (two updates or more per second, median interval at most 0.5 s; the p95 and
 the worst interval are printed too).
 
+Part 3 measures what watching costs: the same training (the electric meter,
+300 episodes, no exact optimum) run on the same server once with its Plan
+page open and redrawing, once with the browser on another page (the job
+runs unwatched), alternately, ``--watch-repeat`` times each. The figure is
+the ratio of the training's own wall time (the plan's ``wall_seconds``)
+watched / unwatched, medians over the repeats. Target: at most 1.20.
+
 The machine's load average is printed first and last: other work on the two
 cores slows training and stretches the intervals.
 """
@@ -246,6 +253,89 @@ def _one_run(browser, url: str, label: str, path: Path | None, episodes: int) ->
     return ok
 
 
+WALL = __import__("re").compile(r"trained for (\d+) episodes in ([0-9.]+) s")
+
+
+def _plan_settings(page, episodes: int) -> None:
+    page.get_by_text("More settings").click()
+    for label, value in (("Training episodes", str(episodes)), ("Exact optimum: time limit (s)", "0.00")):
+        box = page.locator(f'input[type="number"][aria-label="{label}"]')
+        box.fill(value)
+        box.press("Enter")
+        time.sleep(0.8)
+
+
+def _trained_seconds(page) -> float:
+    page.get_by_text("KPIs of the learned plan").wait_for(timeout=600_000)
+    text = page.get_by_text("trained for").first.inner_text()
+    return float(WALL.search(text).group(2))
+
+
+def _watch_once(browser, url: str, store: RunStore, episodes: int, watched: bool) -> float:
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    page.goto(f"{url}/Plan")
+    page.get_by_role("heading", name="Plan").wait_for(timeout=30_000)
+    _plan_settings(page, episodes)
+    before = store.count()
+    page.get_by_role("button", name="Train and plan").click()
+    page.get_by_text(f"of {episodes}").first.wait_for(timeout=60_000)
+    if not watched:          # another page: nothing redraws until the run is stored
+        page.locator('[data-testid="stSidebarNavLink"]', has_text="Product").click()
+        page.get_by_role("heading", name="Product").wait_for(timeout=30_000)
+        deadline = time.time() + 600
+        while store.count() == before and time.time() < deadline:
+            time.sleep(0.5)
+        page.locator('[data-testid="stSidebarNavLink"]', has_text="Plan").click()
+        page.get_by_role("heading", name="Plan").wait_for(timeout=30_000)
+    seconds = _trained_seconds(page)
+    page.close()
+    return seconds
+
+
+def watching_cost(episodes: int, repeat: int, db_url: str) -> bool:
+    print(f"\nPart 3: what watching costs (electric meter, {episodes} episodes, {repeat} runs each way)")
+    if not os.path.exists(CHROMIUM):
+        print("  chromium is not installed (apt-get install chromium): skipped")
+        return True
+    from playwright.sync_api import sync_playwright
+    port = _free_port()
+    env = dict(os.environ, HRC_DATABASE_URL=db_url)
+    proc = subprocess.Popen([sys.executable, "-m", "streamlit", "run", "app.py", "--server.port", str(port),
+                             "--server.address", "127.0.0.1", "--server.headless", "true"], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 60
+        while True:
+            try:
+                urllib.request.urlopen(f"{url}/_stcore/health", timeout=2).close()
+                break
+            except OSError:
+                if time.time() > deadline or proc.poll() is not None:
+                    raise RuntimeError("streamlit did not start")
+                time.sleep(0.3)
+        watched, unwatched = [], []
+        store = RunStore(db_url)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            for _ in range(repeat):
+                unwatched.append(_watch_once(browser, url, store, episodes, watched=False))
+                watched.append(_watch_once(browser, url, store, episodes, watched=True))
+            browser.close()
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    ratio = statistics.median(watched) / statistics.median(unwatched)
+    ok = ratio <= 1.20
+    print(f"  training wall time, unwatched: {', '.join(f'{x:.1f}' for x in unwatched)} s; "
+          f"watched: {', '.join(f'{x:.1f}' for x in watched)} s")
+    print(f"  watched / unwatched (medians): {ratio:.2f}   {'ok' if ok else 'SLOW'} (target <= 1.20)")
+    return ok
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--components", type=int, default=200)
@@ -253,13 +343,18 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=20, help="training episodes of the browser run (default 20)")
     ap.add_argument("--no-browser", action="store_true", help="skip part 2")
     ap.add_argument("--browser-only", action="store_true", help="skip part 1")
+    ap.add_argument("--watch-only", action="store_true", help="only part 3")
+    ap.add_argument("--watch-repeat", type=int, default=3, help="runs each way in part 3 (default 3)")
+    ap.add_argument("--watch-episodes", type=int, default=300)
     args = ap.parse_args()
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
         url = f"sqlite:///{Path(tmp) / 'bench.sqlite'}"
-        ok = True if args.browser_only else interactions(args.components, args.repeat, url)
-        if not args.no_browser:
+        ok = True if (args.browser_only or args.watch_only) else interactions(args.components, args.repeat, url)
+        if not args.no_browser and not args.watch_only:
             ok &= browser_updates(args.components, args.episodes, url)
+        if not args.no_browser:
+            ok &= watching_cost(args.watch_episodes, args.watch_repeat, url)
     print(f"\nload average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print("all within target" if ok else "SOME FIGURES MISS THE TARGET")
     return 0 if ok else 1

@@ -14,7 +14,6 @@ mappings; nothing here imports Streamlit.
 """
 from __future__ import annotations
 
-import base64
 import datetime as dt
 import hashlib
 import json
@@ -27,12 +26,9 @@ from sqlalchemy import JSON, DateTime, LargeBinary, String, select
 from sqlalchemy.orm import Mapped, Session, mapped_column
 
 from .app_state import AppState, ProductSlot, table_from_csv
-from .jobs import ExactSummary, RunOutcome
-from .plan import Plan
+from .jobs import _b64, _unb64, outcome_doc, restore_outcome
 from .product import ProductError, parse_product
-from .settings import CellSettings
 from .store import Base, open_store
-from .training import TrainingSettings
 
 log = logging.getLogger(__name__)
 
@@ -59,12 +55,6 @@ def new_key() -> str:
     return secrets.token_urlsafe(24)
 
 
-def _b64(data: bytes) -> str:
-    return base64.b64encode(data or b"").decode("ascii")
-
-
-def _unb64(text: str | None) -> bytes:
-    return base64.b64decode(text or "")
 
 
 # ---------------------------------------------------------------- documents
@@ -92,32 +82,6 @@ def restore_work(state: AppState, doc: dict) -> None:
     inputs = dict(state.inputs)
     inputs.update({k: v for k, v in (doc.get("inputs") or {}).items() if k in inputs})
     state.inputs = inputs
-
-
-def outcome_doc(outcome: RunOutcome) -> dict:
-    ex = outcome.exact
-    return {"product_data": _b64(outcome.product_data), "product_name": outcome.product.name,
-            "cell_settings": outcome.cell_settings.to_dict(),
-            "training_settings": outcome.training_settings.to_dict(),
-            "plan": outcome.plan.to_json(), "copilot_plan": outcome.copilot_plan.to_json(),
-            "exact": {"status": ex.status, "message": ex.message, "bound": ex.bound, "reward": ex.reward,
-                      "plan": ex.plan.to_json() if ex.plan is not None else None},
-            "plan_problems": [str(p) for p in outcome.plan_problems],
-            "run_id": outcome.run_id, "store_error": outcome.store_error, "agents_source": outcome.agents_source}
-
-
-def restore_outcome(doc: dict, agents: bytes | None) -> RunOutcome:
-    data = _unb64(doc["product_data"])
-    ex = doc.get("exact") or {}
-    exact = ExactSummary(ex.get("status", "unknown"), ex.get("message", "not recorded"),
-                         Plan.from_json(ex["plan"]) if ex.get("plan") else None, ex.get("bound"), ex.get("reward"))
-    return RunOutcome(product=parse_product(data, doc["product_name"]), product_data=data,
-                      cell_settings=CellSettings.from_dict(doc["cell_settings"]),
-                      training_settings=TrainingSettings.from_dict(doc["training_settings"]),
-                      plan=Plan.from_json(doc["plan"]), agents=agents or b"",
-                      copilot_plan=Plan.from_json(doc["copilot_plan"]), exact=exact,
-                      plan_problems=list(doc.get("plan_problems") or []), run_id=doc.get("run_id"),
-                      store_error=doc.get("store_error"), agents_source=doc.get("agents_source"))
 
 
 # ---------------------------------------------------------------- the table

@@ -12,9 +12,11 @@ finished. Nothing here knows Streamlit.
 """
 from __future__ import annotations
 
+import base64
 import importlib
 import inspect
 import logging
+import multiprocessing
 import threading
 import time
 from dataclasses import dataclass, field
@@ -22,7 +24,7 @@ from dataclasses import dataclass, field
 from .cell import Cell
 from .plan import Plan, episode_plan, validate_plan
 from .policies import make_policy
-from .product import Product
+from .product import Product, parse_product
 from .settings import CellSettings
 from .training import EpisodeInfo, TrainingSettings, train, trained_plan
 
@@ -173,6 +175,94 @@ def store_outcome(store, outcome: RunOutcome) -> int:
         wall_seconds=float((outcome.plan.training or {}).get("wall_seconds", 0.0)))
 
 
+# ---------------------------------------------------------------- an outcome as JSON (pipe, browser session)
+def _b64(data: bytes) -> str:
+    return base64.b64encode(data or b"").decode("ascii")
+
+
+def _unb64(text: str | None) -> bytes:
+    return base64.b64decode(text or "")
+
+
+def outcome_doc(outcome: RunOutcome) -> dict:
+    """A finished run as JSON-able data (the agents apart); :func:`restore_outcome` reads it."""
+    ex = outcome.exact
+    return {"product_data": _b64(outcome.product_data), "product_name": outcome.product.name,
+            "cell_settings": outcome.cell_settings.to_dict(),
+            "training_settings": outcome.training_settings.to_dict(),
+            "plan": outcome.plan.to_json(), "copilot_plan": outcome.copilot_plan.to_json(),
+            "exact": {"status": ex.status, "message": ex.message, "bound": ex.bound, "reward": ex.reward,
+                      "plan": ex.plan.to_json() if ex.plan is not None else None},
+            "plan_problems": [str(p) for p in outcome.plan_problems],
+            "run_id": outcome.run_id, "store_error": outcome.store_error, "agents_source": outcome.agents_source}
+
+
+def restore_outcome(doc: dict, agents: bytes | None) -> RunOutcome:
+    """The :class:`RunOutcome` of :func:`outcome_doc` and its agents."""
+    data = _unb64(doc["product_data"])
+    ex = doc.get("exact") or {}
+    exact = ExactSummary(ex.get("status", "unknown"), ex.get("message", "not recorded"),
+                         Plan.from_json(ex["plan"]) if ex.get("plan") else None, ex.get("bound"), ex.get("reward"))
+    return RunOutcome(product=parse_product(data, doc["product_name"]), product_data=data,
+                      cell_settings=CellSettings.from_dict(doc["cell_settings"]),
+                      training_settings=TrainingSettings.from_dict(doc["training_settings"]),
+                      plan=Plan.from_json(doc["plan"]), agents=agents or b"",
+                      copilot_plan=Plan.from_json(doc["copilot_plan"]), exact=exact,
+                      plan_problems=list(doc.get("plan_problems") or []), run_id=doc.get("run_id"),
+                      store_error=doc.get("store_error"), agents_source=doc.get("agents_source"))
+
+
+# ---------------------------------------------------------------- the training process
+PROGRESS_SEND_SECONDS = 0.1
+"""The training process sends its episodes to the server in batches at most this often."""
+_CONTEXT = None
+
+
+def _context():
+    """Processes come from a fork server that has the model imported: a clean start, forked in milliseconds."""
+    global _CONTEXT
+    if _CONTEXT is None:
+        try:
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(["hrc_core.jobs", "hrc_core.training"])
+        except ValueError:  # no fork server on this platform
+            ctx = multiprocessing.get_context("spawn")
+        _CONTEXT = ctx
+    return _CONTEXT
+
+
+def _train_in_process(conn, stop, skip_exact, product_data: bytes, product_name: str, cell: dict,
+                      training: dict, exact_seconds: float) -> None:
+    """The training process: train, build the plans, send the outcome; progress in batches on ``conn``."""
+    try:
+        product = parse_product(product_data, product_name)
+        the_cell = Cell(product, CellSettings.from_dict(cell))
+        settings = TrainingSettings.from_dict(training)
+        batch, last = [], [time.perf_counter()]
+
+        def on_progress(info: EpisodeInfo) -> bool:
+            now = time.perf_counter()
+            batch.append((info.episode, info.reward_human, info.reward_cobot, info.reward_total, now))
+            if now - last[0] >= PROGRESS_SEND_SECONDS:
+                conn.send(("progress", list(batch)))
+                batch.clear()
+                last[0] = now
+            return not stop.is_set()
+
+        trained, result = train(the_cell, settings, on_progress)
+        if batch:
+            conn.send(("progress", list(batch)))
+        conn.send(("phase", "planning"))
+        outcome = finish_run(product, product_data, the_cell, trained, result, settings,
+                             0.0 if skip_exact.is_set() else exact_seconds)
+        conn.send(("outcome", outcome_doc(outcome), outcome.agents))
+    except Exception as exc:  # noqa: BLE001 - the server shows it as the run's failure
+        log.exception("training process failed")
+        conn.send(("error", str(exc) or exc.__class__.__name__))
+    finally:
+        conn.close()
+
+
 # ---------------------------------------------------------------- the job
 @dataclass
 class Progress:
@@ -257,7 +347,10 @@ class TrainingJob:
         """Why there is no store (shown with the result), when ``store`` is None."""
         self.outcome: RunOutcome | None = None
         self._lock = threading.Lock()
-        self._stop = threading.Event()
+        ctx = _context()
+        self._stop = ctx.Event()
+        self._skip_exact = ctx.Event()
+        self._process = None
         self._phase = "training"
         self._episode = 0
         self._rewards: tuple[list, list, list] = ([], [], [])
@@ -289,6 +382,7 @@ class TrainingJob:
         """
         self.exact_seconds = 0.0
         self.cancelled = True
+        self._skip_exact.set()
         self._stop.set()
 
     def join(self, timeout: float | None = None) -> bool:
@@ -326,26 +420,54 @@ class TrainingJob:
                             self._error, exact)
 
     # ------------------------------------------------------------ the thread
-    def _on_progress(self, info: EpisodeInfo) -> bool:
+    def _on_progress(self, batch: list) -> None:
         with self._lock:
-            self._episode = info.episode
-            self._rewards[0].append(info.reward_human)
-            self._rewards[1].append(info.reward_cobot)
-            self._rewards[2].append(info.reward_total)
-            self.progress_times.append(time.perf_counter())
-        return not self._stop.is_set()
+            for episode, human, cobot, total, stamp in batch:
+                self._episode = episode
+                self._rewards[0].append(human)
+                self._rewards[1].append(cobot)
+                self._rewards[2].append(total)
+                self.progress_times.append(stamp)
 
     def _set_phase(self, phase: str) -> None:
         with self._lock:
             self._phase = phase
 
     def _run(self) -> None:
+        """The job's thread: start the training process, follow it, store its outcome.
+
+        Training runs in a process of its own, so the server's threads never
+        wait for it (nor it for them, on one interpreter lock): watching the
+        page costs the run little (benchmarks/app_latency.py, part 3).
+        """
         try:
-            cell = Cell(self.product, self.cell_settings)
-            trained, result = train(cell, self.training_settings, self._on_progress)
-            self._set_phase("planning")
-            outcome = finish_run(self.product, self.product_data, cell, trained, result,
-                                 self.training_settings, self.exact_seconds)
+            ctx = _context()
+            receive, send = ctx.Pipe(duplex=False)
+            self._process = ctx.Process(
+                target=_train_in_process, name="hrc-training", daemon=True,
+                args=(send, self._stop, self._skip_exact, self.product_data, self.product.name,
+                      self.cell_settings.to_dict(), self.training_settings.to_dict(), self.exact_seconds))
+            self._process.start()
+            send.close()
+            outcome = None
+            while outcome is None:
+                try:
+                    msg = receive.recv()
+                except EOFError:
+                    self._process.join(5)
+                    raise RuntimeError("the training process ended unexpectedly (exit code "
+                                       f"{self._process.exitcode})") from None
+                if msg[0] == "progress":
+                    self._on_progress(msg[1])
+                elif msg[0] == "phase":
+                    self._set_phase(msg[1])
+                elif msg[0] == "error":
+                    raise RuntimeError(msg[1])
+                elif msg[0] == "outcome":
+                    outcome = restore_outcome(msg[1], msg[2])
+                    outcome.product = self.product
+            receive.close()
+            self._process.join(10)
             if self.store is not None:
                 self._set_phase("saving")
                 try:

@@ -1,4 +1,6 @@
 """Plan page: importances and settings in, one button trains, the plan and its comparisons out."""
+import time
+
 import streamlit as st
 
 import page_session
@@ -132,38 +134,36 @@ with st.expander("Or plan with saved agents, without training"):
             except InputError as exc:
                 st.error(f"These agents cannot plan {product.name}: {exc.report(5)}")
 
-# How often the progress line redraws during training (benchmarks/app_latency.py measures it), and
-# how often the live reward curve does: a plotly redraw costs the browser and the server far more
-# than the progress line, and training shares the two cores with both.
+# What the page redraws during training, and how often (benchmarks/app_latency.py measures what watching
+# costs): one fragment, the progress line every PROGRESS_SECONDS and the reward curve, from a snapshot, at
+# most every CURVE_SECONDS. Training runs in a process of its own (hrc_core.jobs), so these redraws do not
+# take its turn on the server's interpreter lock.
 CARDS_PER_ROW = 5
 PROGRESS_SECONDS = 0.25
 CURVE_SECONDS = 1.0
 
 
-def progress_panel():
+def training_panel():
     job = state.job
     if job is None:
         return
-    snap = job.snapshot(rewards=False)
+    now = time.monotonic()
+    last = st.session_state.get("curve_drawn_at", 0.0)
+    snap = job.snapshot(rewards=now - last >= CURVE_SECONDS or "live_curve_spec" not in st.session_state)
     st.progress(snap.fraction, text=snap.text())
     if st.button("Stop training", disabled=snap.stop_requested or snap.phase != "training", key="stop"):
         job.stop()
+    if snap.rewards_total or "live_curve_spec" not in st.session_state:
+        st.session_state["curve_drawn_at"] = now
+        st.session_state["live_curve_spec"] = plots.reward_curves_figure(
+            snap.rewards_human, snap.rewards_cobot, snap.rewards_total, snap.episodes, "Reward per episode (live)")
+    st.plotly_chart(st.session_state["live_curve_spec"], key="live_curve")
     if job.finished:
         st.rerun()
 
 
-def curve_panel():
-    job = state.job
-    if job is None:
-        return
-    snap = job.snapshot()
-    st.plotly_chart(plots.reward_curves_figure(snap.rewards_human, snap.rewards_cobot, snap.rewards_total,
-                                               snap.episodes, "Reward per episode (live)"), key="live_curve")
-
-
 if running:
-    st.fragment(run_every=PROGRESS_SECONDS)(progress_panel)()
-    st.fragment(run_every=CURVE_SECONDS)(curve_panel)()
+    st.fragment(run_every=PROGRESS_SECONDS)(training_panel)()
 
 # ---------------------------------------------------------------- the result
 outcome = state.outcome

@@ -90,6 +90,7 @@ def test_an_unknown_or_malformed_key_gives_a_fresh_session_with_a_new_key(store)
 def test_nothing_is_written_while_nothing_changes(store, monkeypatch):
     ss, qp = {}, {}
     bs.attach(ss, qp, store_factory=lambda: store)
+    assert bs.persist(ss, store_factory=lambda: store) is None     # a new session is written at once
     calls = []
     monkeypatch.setattr(bs, "save", lambda *a, **k: calls.append(a))
     bs.persist(ss, store_factory=lambda: store)
