@@ -274,7 +274,7 @@ def _trained_seconds(page) -> float:
 def _watch_once(browser, url: str, store: RunStore, episodes: int, watched: bool) -> float:
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
     page.goto(f"{url}/Plan")
-    page.get_by_role("heading", name="Plan").wait_for(timeout=30_000)
+    page.get_by_role("heading", name="Plan").wait_for(timeout=120_000)   # the first load imports torch
     _plan_settings(page, episodes)
     before = store.count()
     page.get_by_role("button", name="Train and plan").click()

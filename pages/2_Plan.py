@@ -139,8 +139,8 @@ with st.expander("Or plan with saved agents, without training"):
 # most every CURVE_SECONDS. Training runs in a process of its own (hrc_core.jobs), so these redraws do not
 # take its turn on the server's interpreter lock.
 CARDS_PER_ROW = 5
-PROGRESS_SECONDS = 0.25
-CURVE_SECONDS = 1.0
+PROGRESS_SECONDS = 0.4
+CURVE_SECONDS = 2.0
 
 
 def training_panel():
