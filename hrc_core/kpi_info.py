@@ -29,10 +29,10 @@ KPIS: tuple[KpiInfo, ...] = (
     KpiInfo("makespan", "Makespan", TIME, -1,
             "When the last task ends: how long the cell takes to take this product apart (its cycle time). "
             "Less is better. Unlike the total time, time when both operators work at once counts once."),
-    KpiInfo("human_idle", "Person idle", TIME, -1,
+    KpiInfo("human_idle", "Person idle time", TIME, -1,
             "How long the person waits while the cell is still on this product: the makespan minus the time "
             "the person spends on tasks."),
-    KpiInfo("cobot_idle", "Cobot idle", TIME, -1,
+    KpiInfo("cobot_idle", "Cobot idle time", TIME, -1,
             "How long the cobot waits while the cell is still on this product: the makespan minus the time "
             "the cobot spends on tasks (the cobot also waits while no task suits it)."),
     KpiInfo("total_time", "Total time", TIME, -1,

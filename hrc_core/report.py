@@ -26,6 +26,7 @@ th { background: #f4f4f4; text-align: left; } td.num { text-align: right; }
 """
 
 
+
 def _table(rows: list[list], header: list[str] | None = None) -> str:
     out = ["<table>"]
     if header:
@@ -46,6 +47,9 @@ def _settings_rows(s: dict) -> list[list]:
     rows = [["economic importance", w.get("economic", "")], ["social importance", w.get("social", "")],
             ["environmental importance", w.get("environmental", "")],
             ["alphas (reward weights)", ", ".join(f"{k} {v:.3g}" for k, v in s.get("alphas", {}).items())],
+            ["objective", s.get("objective", "thesis")],
+            ["cycle weight (alpha_c: cost of one unit of cycle time against one unit of quality)",
+             s.get("alphas", {}).get("c", 0) if s.get("objective", "thesis") == "cycle" else "– (objective thesis)"],
             ["skill level", s.get("skill", "")], ["outcome model", s.get("outcome_model", "")],
             ["variable times", "yes" if s.get("variable_times") else "no"],
             ["cobot failures", "yes" if s.get("failures") else "no"]]

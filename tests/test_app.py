@@ -358,9 +358,8 @@ def test_plan_page_trains_and_shows_the_result():
     out = _state(at).outcome
     assert out is not None and out.plan.settings["weights"]["social"] == 90
     assert len(out.plan.training["episode_rewards"]) == 5
-    assert [m.label for m in at.metric][:3] in (["Makespan", "Total time", "Quality"],
-                                                ["Makespan", "Person idle", "Cobot idle"])
-    assert len(at.metric) == 9
+    assert [m.label for m in at.metric][:3] == ["Makespan", "Person idle time", "Cobot idle time"]   # SPEC §2.6 KPIs first
+    assert len(at.metric) == 12 and "Cycle cost" in [m.label for m in at.metric]
     assert not any("redraw" in m.value for m in at.markdown)     # no stray text from Streamlit's magic
     specs = _plotly_specs(at)
     gantts = [s for s in specs if s["layout"]["title"]["text"].startswith(("Learned", "Copilot"))]
@@ -430,7 +429,7 @@ def test_history_page_lists_reopens_compares_and_deletes():
     _no_exception(at)
     runs = _table(at, "run")
     assert runs["run"].tolist() == [2, 1] and runs["economic / social / environmental"].tolist()[0] == "100 / 50 / 50"
-    assert len(at.metric) == 9
+    assert len(at.metric) == 12
     assert "Plan (JSON)" in {b.label for b in at.download_button}
     at.segmented_control(key="history_view").set_value("Compare two runs").run()
     _no_exception(at)
