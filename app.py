@@ -1,51 +1,38 @@
-"""The dashboard's entry: the sidebar (a *Start* page, then every page in pages/) and the start page.
+"""The dashboard's start page. The other pages are in pages/ (Streamlit's pages-folder convention).
 
-Run it with ``streamlit run app.py``. The pages are the files of pages/, in
-the order of their names; the start page is the function below, so that the
-first sidebar entry says what it is ("Start", not the file's name). Each
-page keeps its session's data in one :class:`hrc_core.app_state.AppState`
-(:mod:`page_session`).
+Run it with ``streamlit run app.py``. Each page keeps its session's data in
+one :class:`hrc_core.app_state.AppState` under ``st.session_state["hrc"]``.
 """
-from pathlib import Path
-
 import streamlit as st
 
 import page_session
 
 from hrc_core.app_state import AppState
 
-PAGES = Path(__file__).resolve().parent / "pages"
+st.set_page_config(page_title="HRC disassembly planner", layout="wide")
+state: AppState = page_session.state()
 
-
-def start_page():
-    st.set_page_config(page_title="HRC disassembly planner", layout="wide")
-    state: AppState = page_session.state()
-
-    st.title("Human-robot collaborative disassembly planner")
-    st.markdown(
-        "One person and one cobot take a product apart side by side. This planner learns who should "
-        "take which component next, so that the cell is fast, keeps parts in good shape, uses little "
-        "cobot energy and keeps the person safe."
-    )
-    st.markdown(
-        "1. **Product**: open a case study or upload your product table (CSV), edit it, check it.\n"
-        "2. **Plan**: say how much the economic, social and environmental pillars matter, train, and "
-        "download the plan, a report and the trained agents.\n"
-        "3. **History**: every finished run is kept; reopen, compare or delete runs.\n"
-        "4. **Live cell**: the trained agents (or the copilot) allocate tasks in a running cell, as they finish or fail.\n"
-        "5. **Ergonomics**: turn the person's joint angles per task into the product's ergonomic risk column."
-    )
-    p = state.product.product
-    if p is not None:
-        st.info(f"Current product: **{p.name}**, {p.n} components, {max(p.levels)} levels "
-                f"({state.product.source}).")
-    c1, c2, c3, c4, c5 = st.columns(5)
-    c1.page_link("pages/1_Product.py", label="Product", icon=":material/table_chart:")
-    c2.page_link("pages/2_Plan.py", label="Plan", icon=":material/play_circle:")
-    c3.page_link("pages/3_History.py", label="History", icon=":material/history:")
-    c4.page_link("pages/4_Live_cell.py", label="Live cell", icon=":material/precision_manufacturing:")
-    c5.page_link("pages/5_Ergonomics.py", label="Ergonomics", icon=":material/accessibility:")
-
-
-st.navigation([st.Page(start_page, title="Start", default=True)]
-              + [st.Page(f"pages/{p.name}") for p in sorted(PAGES.glob("*.py"))]).run()
+st.title("Human-robot collaborative disassembly planner")
+st.markdown(
+    "One person and one cobot take a product apart side by side. This planner learns who should "
+    "take which component next, so that the cell is fast, keeps parts in good shape, uses little "
+    "cobot energy and keeps the person safe."
+)
+st.markdown(
+    "1. **Product**: open a case study or upload your product table (CSV), edit it, check it.\n"
+    "2. **Plan**: say how much the economic, social and environmental pillars matter, train, and "
+    "download the plan, a report and the trained agents.\n"
+    "3. **History**: every finished run is kept; reopen, compare or delete runs.\n"
+    "4. **Live cell**: the trained agents (or the copilot) allocate tasks in a running cell, as they finish or fail.\n"
+    "5. **Ergonomics**: turn the person's joint angles per task into the product's ergonomic risk column."
+)
+p = state.product.product
+if p is not None:
+    st.info(f"Current product: **{p.name}**, {p.n} components, {max(p.levels)} levels "
+            f"({state.product.source}).")
+c1, c2, c3, c4, c5 = st.columns(5)
+c1.page_link("pages/1_Product.py", label="Product", icon=":material/table_chart:")
+c2.page_link("pages/2_Plan.py", label="Plan", icon=":material/play_circle:")
+c3.page_link("pages/3_History.py", label="History", icon=":material/history:")
+c4.page_link("pages/4_Live_cell.py", label="Live cell", icon=":material/precision_manufacturing:")
+c5.page_link("pages/5_Ergonomics.py", label="Ergonomics", icon=":material/accessibility:")

@@ -36,6 +36,8 @@ def sniff(data: bytes) -> Dialect:
     Raises :class:`UnicodeDecodeError` when the bytes are neither UTF-8 nor Windows-1252.
     """
     notes = []
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):   # UTF-16 (or 32): not read as Windows-1252 gibberish
+        raise UnicodeDecodeError("utf-16", data, 0, 2, "UTF-16 text: save the file as CSV UTF-8")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
