@@ -52,7 +52,7 @@ def edited_meter() -> bytes:
 
 def reload(page, heading):
     page.reload()
-    page.get_by_role("heading", name=heading).wait_for(timeout=30_000)
+    page.get_by_role("heading", name=heading, exact=True).wait_for(timeout=30_000)
     wait_idle(page)
 
 
