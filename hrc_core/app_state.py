@@ -14,18 +14,21 @@ from __future__ import annotations
 
 import ast
 import csv
+import datetime as dt
 import inspect
 import io
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
+from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import pandas as pd
 
+from .csv_dialect import sniff
 from .errors import Problem
 from .jobs import COPILOT, LEARNED, OPTIMUM
 from .plan import Plan
-from .plots import KPI_BETTER, KPI_LABELS
+from . import kpi_info
 from .csvio import CsvError, read_table
 from .product import MAX_BYTES, MAX_COLUMNS, MAX_ROWS, Product, ProductError, parse_product
 from .rewards import PillarWeights
@@ -73,7 +76,7 @@ def table_from_csv(data: bytes) -> pd.DataFrame:
     the editor and validation names it.
     """
     try:
-        header, body = read_table(data, max_bytes=MAX_BYTES, max_rows=MAX_ROWS, max_columns=MAX_COLUMNS)
+        header, body = read_table(data, max_bytes=MAX_BYTES, max_rows=MAX_ROWS, max_columns=MAX_COLUMNS, dialects=True)
     except CsvError as exc:
         raise ProductError(exc.problems) from None
     if len(set(header)) != len(header) or any(not h for h in header):
@@ -101,6 +104,48 @@ def problem_rows(problems: list[Problem]) -> list[dict]:
             for p in problems]
 
 
+BAD_CELL_STYLE = "background-color: #F8D7DA; color: #842029; font-weight: 600"
+"""How a bad cell is marked in the table of rows with problems (a light red, dark text)."""
+
+
+def problem_cells(table: pd.DataFrame, problems: list[Problem]) -> tuple[pd.DataFrame, set[tuple[int, str]]]:
+    """The rows of ``table`` that problems name (by id), and the (row position, column) of each bad cell.
+
+    A problem of a whole row marks its id cell; problems of the whole file
+    mark nothing.
+    """
+    if table is None or "id" not in table.columns:
+        return pd.DataFrame(), set()
+    ids = table["id"].astype(str).str.strip()
+    wanted = []
+    for p in problems:
+        if p.id and p.id in set(ids):
+            wanted.append(p)
+    keep = [i for i, v in enumerate(ids) if any(p.id == v for p in wanted)]
+    sub = table.iloc[keep].reset_index(drop=True)
+    cells = set()
+    for p in wanted:
+        for pos, v in enumerate(sub["id"].astype(str).str.strip()):
+            if v == p.id:
+                cells.add((pos, p.column if p.column in sub.columns else "id"))
+    return sub, cells
+
+
+def highlighted_problem_rows(table: pd.DataFrame, problems: list[Problem]):
+    """The rows with problems as a pandas Styler, bad cells marked (``BAD_CELL_STYLE``); None if no row."""
+    sub, cells = problem_cells(table, problems)
+    if not len(sub):
+        return None
+
+    def style(frame: pd.DataFrame) -> pd.DataFrame:
+        out = pd.DataFrame("", index=frame.index, columns=frame.columns)
+        for pos, col in cells:
+            out.iloc[pos, list(frame.columns).index(col)] = BAD_CELL_STYLE
+        return out
+
+    return sub.style.apply(style, axis=None)
+
+
 # ---------------------------------------------------------------- the product slot
 @dataclass
 class ProductSlot:
@@ -111,7 +156,10 @@ class ProductSlot:
     """The valid product's CSV bytes (what is downloaded and stored, sha256 of the plan)."""
     source: str = ""
     base_table: pd.DataFrame | None = None
-    """The table the editor starts from; replaced only when a product is opened."""
+    """The table of the opened file; replaced only when a product is opened."""
+    editor_table: pd.DataFrame | None = None
+    """The table the editor widget starts from: the opened file's, or the draft with the user's edits
+    when the editor is drawn afresh (after a page change or a reload), so that no edit is lost."""
     editor_version: int = 0
     """Bumped when a product is opened, so the editor's pending edits start afresh."""
     base_data: bytes = b""
@@ -124,6 +172,8 @@ class ProductSlot:
     upload_name: str = ""
     upload_data: bytes = b""
     upload_key: object = None
+    upload_note: str = ""
+    """How the last accepted upload was read, when not plain UTF-8 with commas (e.g. European Excel)."""
 
     def open(self, data: bytes, name: str, source: str) -> list[Problem]:
         """Validate ``data``; if valid it becomes the product and the editor's base.
@@ -142,8 +192,35 @@ class ProductSlot:
 
     def _set_base(self, table: pd.DataFrame, data: bytes, name: str, source: str) -> None:
         self.base_table, self.base_data, self.base_name, self.base_source = table, data, name, source
+        self.editor_table = table
         self.editor_version += 1
         self.draft_data = csv_from_table(table)
+
+    def restart_editor(self) -> None:
+        """The editor widget is drawn afresh (its own state is gone): start it from the draft.
+
+        Streamlit forgets a widget's edits when its page is left; the draft
+        (``draft_data``) holds them, valid or not, until another product is
+        opened.
+        """
+        try:
+            self.editor_table = table_from_csv(self.draft_data) if self.draft_data else self.base_table
+        except ProductError:
+            self.editor_table = self.base_table
+
+    @property
+    def has_edits(self) -> bool:
+        """The draft differs from the opened file."""
+        return self.base_table is not None and self.draft_data != csv_from_table(self.base_table)
+
+    def reset_edits(self) -> None:
+        """Throw the edits away: the editor starts again from the opened file."""
+        if self.base_table is None:
+            return
+        problems = self.open(self.base_data, self.base_name, self.base_source)
+        if problems:  # the opened file is a refused upload being fixed: back to its own problems
+            self._set_base(self.base_table, self.base_data, self.base_name, self.base_source)
+            self.draft_problems = problems
 
     def set_cells(self, column: str, values: dict[str, str], source: str) -> list[Problem]:
         """Set ``column`` of some components ({component id: text}) in the valid product and open it.
@@ -186,11 +263,16 @@ class ProductSlot:
             problems = self.open(data, name, f"upload: {filename}")
         self.upload_problems, self.upload_name = problems, filename
         self.upload_data = data if problems else b""
+        try:
+            self.upload_note = "" if problems else sniff(data).note
+        except UnicodeDecodeError:
+            self.upload_note = ""
         return problems
 
     def clear_upload(self) -> None:
         """The uploader was emptied: forget the refused file and its message."""
         self.upload_key, self.upload_problems, self.upload_name, self.upload_data = None, [], "", b""
+        self.upload_note = ""
 
     def edit_refused_upload(self) -> bool:
         """Open the refused upload in the editor to fix it there (the valid product stays).
@@ -310,14 +392,21 @@ def settings_from_inputs(inputs: dict) -> tuple[CellSettings, TrainingSettings]:
 
 
 def training_caption(product_name: str, training: dict | None, stopped: bool = False,
-                     run_id: int | None = None) -> str:
-    """The one line under the Plan page's *Result*: how the plan's agents were trained."""
+                     run_id: int | None = None, equals_optimum: bool = False) -> str:
+    """The one line under the Plan page's *Result*: how the plan's agents were trained.
+
+    ``equals_optimum``: the plan scores as much as the proven optimum.
+    """
     tr = training or {}
     line = (f"{product_name}: trained for {len(tr.get('episode_rewards', []))} episodes in "
             f"{float(tr.get('wall_seconds', 0)):.1f} s")
     kept = tr.get("kept_episode")
-    if kept == 0:
-        line += "; no training episode improved on the untrained agents' plan, so that plan is kept"
+    if kept == 0 and equals_optimum:
+        line += ("; the plan the agents played before training already equals the proven optimum, "
+                 "so training had nothing to improve and that plan is kept")
+    elif kept == 0:
+        line += ("; no episode of training found a better plan than the one the agents played before "
+                 "training, so that plan is kept")
     elif kept is not None:
         line += f"; the plan comes from the agents after episode {kept}, the best plan seen in training"
     if stopped:
@@ -328,16 +417,60 @@ def training_caption(product_name: str, training: dict | None, stopped: bool = F
     return line + "."
 
 
+def result_notes(plan: Plan) -> list[str]:
+    """Plain statements about a plan that its KPIs alone would not explain."""
+    k, w = plan.kpis, (plan.settings or {}).get("weights", {})
+    notes = []
+    hazardous = float(k.get("human_hazardous", 0) or 0)
+    if k.get("cobot_tasks") == 0 and hazardous > 0:
+        why = ""
+        env = float(w.get("environmental", 0) or 0)
+        if env and env >= max(float(w.get("economic", 0) or 0), float(w.get("social", 0) or 0)):
+            why = (f" The environmental importance ({env:g}) makes every cobot task cost energy, so the "
+                   f"plan leaves all tasks to the person; raise the social importance to move hazardous "
+                   f"tasks to the cobot.")
+        notes.append(f"The cobot does no task in this plan: the person does all of them, "
+                     f"{hazardous:g} of them hazardous.{why}")
+    return notes
+
+
+def result_staleness(outcome, product: Product | None, inputs: dict) -> str | None:
+    """Why a finished run's result no longer matches the page (another product or other settings), or None."""
+    reasons = []
+    if product is not None and product.sha256 != outcome.plan.product.get("sha256"):
+        if product.name != outcome.product.name:
+            reasons.append(f"it is for {outcome.product.name}, not for the current product {product.name}")
+        else:
+            reasons.append(f"it is for an earlier version of {product.name} (the table changed since)")
+    try:
+        cell, training = settings_from_inputs(inputs)
+    except (ValueError, TypeError, KeyError):
+        cell = training = None
+    if cell is not None:
+        was_c, now_c = outcome.cell_settings.to_dict(), cell.to_dict()
+        was_t, now_t = outcome.training_settings.to_dict(), training.to_dict()
+        changed = [k for k in now_c if now_c.get(k) != was_c.get(k) and k != "alphas"]
+        changed += [k for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed")
+                    if now_t.get(k) != was_t.get(k)]
+        if changed:
+            reasons.append("the settings changed since (" + ", ".join(c.replace("_", " ") for c in changed) + ")")
+    if not reasons:
+        return None
+    return "Out of date: " + "; ".join(reasons) + ". Press Train and plan for a result that matches."
+
+
 # ---------------------------------------------------------------- KPIs for people
 @dataclass(frozen=True)
 class KpiCard:
     key: str
     label: str
     value: str
+    """The value with its unit."""
     delta: str | None
     """Against the reference plan (the copilot alone), or None."""
     delta_color: str
     """``normal`` when more is better, ``inverse`` when less is better (Streamlit's convention)."""
+    help: str = ""
 
 
 def _fmt(v) -> str:
@@ -349,26 +482,37 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def kpi_cards(kpis: dict, reference: dict | None = None) -> list[KpiCard]:
-    """One card per SPEC §5 KPI; the delta is against ``reference`` when given."""
+def kpi_cards(kpis: dict, reference: dict | None = None, seconds: bool = False) -> list[KpiCard]:
+    """One card per KPI the plan has, in display order; the delta is against ``reference`` when given.
+
+    ``seconds``: the product gives times, so time KPIs are in seconds (else in time units).
+    """
     cards = []
-    for key, label in KPI_LABELS.items():
-        if key not in kpis:
-            continue
+    for key in kpi_info.keys_of(kpis):
+        k = kpi_info.info(key)
         delta = None
         if reference is not None and key in reference:
             d = float(kpis[key]) - float(reference[key])
             delta = ("+" if d > 0 else "") + _fmt(round(d, 2)) if d else "0"
-        cards.append(KpiCard(key, label, _fmt(kpis[key]), delta,
-                             "normal" if KPI_BETTER[key] > 0 else "inverse"))
+        unit = kpi_info.unit_text(k, seconds)
+        help_text = k.help + (f" In {unit}." if unit else "")
+        cards.append(KpiCard(key, k.label, f"{_fmt(kpis[key])} {unit}".strip(), delta,
+                             "normal" if k.better > 0 else "inverse" if k.better < 0 else "off", help_text))
     return cards
 
 
-def kpi_table(kpis_by_plan: dict[str, dict]) -> pd.DataFrame:
-    """KPIs as rows, one column per plan (for a side-by-side table)."""
+def kpi_table(kpis_by_plan: dict[str, dict], seconds: bool = False, rewards: bool = True) -> pd.DataFrame:
+    """KPIs as rows, one column per plan (for a side-by-side table), with the unit and which way is better.
+
+    ``rewards=False`` leaves out the KPIs that depend on the importances (runs of other importances).
+    """
     rows = []
-    for key, label in KPI_LABELS.items():
-        row = {"KPI": label, "better": "higher" if KPI_BETTER[key] > 0 else "lower"}
+    for key in kpi_info.keys_of(*kpis_by_plan.values()):
+        if not rewards and key in kpi_info.REWARD_KEYS:
+            continue
+        k = kpi_info.info(key)
+        row = {"KPI": k.label, "unit": kpi_info.unit_text(k, seconds),
+               "better": "higher" if k.better > 0 else "lower" if k.better < 0 else ""}
         for name, kpis in kpis_by_plan.items():
             v = kpis.get(key) if kpis else None
             row[name] = _fmt(v) if v is not None else "–"
@@ -437,16 +581,38 @@ def reopen_run(record, label: str = "") -> ReopenedRun:
                        exact.get("message", "not recorded"), record.agents, record.product_csv)
 
 
-def run_rows(summaries) -> pd.DataFrame:
-    """The history as a table (one row per stored run, newest first)."""
+def same_importances(a: Plan, b: Plan) -> bool:
+    """Whether two plans were made with the same pillar importances (so their rewards compare)."""
+    wa, wb = (a.settings or {}).get("weights", {}), (b.settings or {}).get("weights", {})
+    return ({k: float(v) for k, v in wa.items()} == {k: float(v) for k, v in wb.items()}
+            and (a.settings or {}).get("objective") == (b.settings or {}).get("objective"))
+
+
+def run_rows(summaries, timezone: str | None = None) -> pd.DataFrame:
+    """The history as a table (one row per stored run, newest first).
+
+    Times are shown in ``timezone`` (the browser's, an IANA name) when it is
+    known, else in UTC; the column says which.
+    """
+    zone, zone_name = dt.timezone.utc, "UTC"
+    if timezone:
+        try:
+            zone, zone_name = ZoneInfo(timezone), timezone
+        except (ZoneInfoNotFoundError, ValueError):
+            pass
+    when = f"when ({zone_name})"
     rows = []
     for s in summaries:
         w = s.weights
-        rows.append({"run": s.id, "when (UTC)": f"{s.created_at:%Y-%m-%d %H:%M:%S}", "product": s.product_name,
-                     "components": s.components,
+        rows.append({"run": s.id, when: f"{s.created_at.astimezone(zone):%Y-%m-%d %H:%M:%S}",
+                     "product": s.product_name, "components": s.components,
                      "economic / social / environmental": f"{w.get('economic', '?')} / {w.get('social', '?')} / "
                                                           f"{w.get('environmental', '?')}",
                      "skill": s.skill, "episodes": s.episodes,
-                     "makespan": s.kpis.get("makespan"), "reward": round(float(s.kpis.get("episode_reward", 0)), 2),
+                     "makespan": s.kpis.get("makespan"),
+                     "person idle": s.kpis.get("human_idle"), "cobot idle": s.kpis.get("cobot_idle"),
+                     "quality": s.kpis.get("quality"), "person's hazardous": s.kpis.get("human_hazardous"),
+                     "reward (own importances)": round(float(s.kpis.get("episode_reward", 0)), 2),
                      "stopped early": "yes" if s.stopped else ""})
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    return table.dropna(axis=1, how="all") if len(table) else table

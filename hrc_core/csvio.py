@@ -28,9 +28,10 @@ import os
 from pathlib import Path
 from typing import Iterator
 
+from .csv_dialect import Dialect, sniff
 from .errors import InputError, Problem
 
-__all__ = ["CsvError", "read_file", "decode", "iter_rows", "read_table", "safe_cell", "FORMULA_START"]
+__all__ = ["CsvError", "read_file", "decode", "decode_dialect", "iter_rows", "read_table", "safe_cell", "FORMULA_START"]
 
 
 class CsvError(InputError):
@@ -82,9 +83,8 @@ def _utf16_without_bom(data: bytes) -> bool:
     return even.count(0) >= 0.9 * len(even) or odd.count(0) >= 0.9 * len(odd)
 
 
-def decode(data: bytes, max_bytes: int) -> str:
-    """The text of a CSV file's bytes (UTF-8, a BOM allowed); refused with :class:`CsvError`."""
-    data = bytes(data)
+def _check_bytes(data: bytes, max_bytes: int) -> None:
+    """Refuse, with :class:`CsvError`, bytes that are too many, UTF-16/32 or binary."""
     if len(data) > max_bytes:
         raise _fail(_size_message(len(data), max_bytes))
     if data.startswith((b"\xff\xfe\x00\x00", b"\x00\x00\xfe\xff")):
@@ -93,6 +93,12 @@ def decode(data: bytes, max_bytes: int) -> str:
         raise _fail("the file is UTF-16 text, save it as UTF-8 ('CSV UTF-8')")
     if b"\x00" in data:
         raise _fail("this is not a CSV file: it holds NUL bytes (binary data)")
+
+
+def decode(data: bytes, max_bytes: int) -> str:
+    """The text of a CSV file's bytes (UTF-8, a BOM allowed); refused with :class:`CsvError`."""
+    data = bytes(data)
+    _check_bytes(data, max_bytes)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -100,14 +106,30 @@ def decode(data: bytes, max_bytes: int) -> str:
         raise _fail(f"the file is not UTF-8 text (bad byte at line {line}); save it as 'CSV UTF-8'") from None
 
 
+def decode_dialect(data: bytes, max_bytes: int) -> Dialect:
+    """As :func:`decode`, but Windows-1252 text and semicolon or tab separators are read too (European Excel).
+
+    The :class:`~hrc_core.csv_dialect.Dialect` says how the file was read.
+    """
+    data = bytes(data)
+    _check_bytes(data, max_bytes)
+    try:
+        return sniff(data)
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise _fail(f"the file is not UTF-8 text, nor Windows-1252 (bad byte at line {line}); "
+                    "save it as 'CSV UTF-8'") from None
+
+
 # ---------------------------------------------------------------- rows
-def iter_rows(text: str, *, strict: bool = False, max_columns: int | None = None) -> Iterator[tuple[int, list[str]]]:
+def iter_rows(text: str, *, strict: bool = False, max_columns: int | None = None,
+              delimiter: str = ",") -> Iterator[tuple[int, list[str]]]:
     """(line number, fields) of every row that holds a value; blank and comma-only rows are skipped.
 
     A row the ``csv`` module cannot split, or one with more than
     ``max_columns`` fields, raises :class:`CsvError` naming its line.
     """
-    reader = csv.reader(io.StringIO(text, newline=""), strict=strict)
+    reader = csv.reader(io.StringIO(text, newline=""), strict=strict, delimiter=delimiter)
     while True:
         try:
             fields = next(reader)
@@ -130,19 +152,23 @@ def _no_values(text: str, empty_hint: str) -> CsvError:
 
 
 def read_table(data: bytes, *, max_bytes: int, max_rows: int | None = None, max_columns: int | None = None,
-               strict: bool = False, empty_hint: str = "") -> tuple[list[str], list[list[str]]]:
+               strict: bool = False, empty_hint: str = "", dialects: bool = False) -> tuple[list[str], list[list[str]]]:
     """The header (names stripped) and the rows after it of a CSV file's bytes.
 
     Rows without any value are dropped. Raises :class:`CsvError` for every
     file-level problem listed in the module's docstring; ``empty_hint`` is
     added to the message for a file without values (e.g. what was expected).
     More than ``max_rows`` rows after the header are refused as soon as the
-    limit is passed.
+    limit is passed. With ``dialects``, Windows-1252 text and semicolon or tab
+    separators are read as well (:func:`decode_dialect`).
     """
-    text = decode(data, max_bytes)
+    if dialects:
+        text, delimiter, _ = decode_dialect(data, max_bytes)
+    else:
+        text, delimiter = decode(data, max_bytes), ","
     header: list[str] | None = None
     body: list[list[str]] = []
-    for _, fields in iter_rows(text, strict=strict, max_columns=max_columns):
+    for _, fields in iter_rows(text, strict=strict, max_columns=max_columns, delimiter=delimiter):
         if header is None:
             header = [h.strip() for h in fields]
             continue

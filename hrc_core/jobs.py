@@ -12,7 +12,9 @@ finished. Nothing here knows Streamlit.
 """
 from __future__ import annotations
 
+import base64
 import logging
+import multiprocessing
 import threading
 import time
 from dataclasses import dataclass, field
@@ -20,7 +22,7 @@ from dataclasses import dataclass, field
 from .cell import Cell
 from .plan import Plan, episode_plan, validate_plan
 from .policies import make_policy
-from .product import Product
+from .product import Product, parse_product
 from .settings import CellSettings
 from .training import EpisodeInfo, TrainingSettings, train, trained_plan
 
@@ -62,6 +64,8 @@ class RunOutcome:
     """validate_plan's findings on the learned plan (empty when valid)."""
     run_id: int | None = None
     store_error: str | None = None
+    agents_source: str | None = None
+    """Where saved agents came from when the plan was made with them, without training (else None)."""
 
     @property
     def stopped(self) -> bool:
@@ -130,6 +134,29 @@ def finish_run(product: Product, product_data: bytes, cell: Cell, trained, resul
                       plan_problems=validate_plan(plan, product))
 
 
+def plan_with_agents(product: Product, product_data: bytes, agents_bytes: bytes, cell_settings: CellSettings,
+                     exact_seconds: float = 0.0, store=None, source: str = "a saved agents file") -> RunOutcome:
+    """The plan of saved agents on ``product`` under ``cell_settings``, without training, and its comparisons.
+
+    Raises :class:`hrc_core.training.AgentsError` when the file is not saved
+    agents or they were trained on another product. Stored like a run when
+    ``store`` is given (``store_error`` says why not, when it fails).
+    """
+    from .training import TrainedAgents
+    saved = TrainedAgents.load(agents_bytes, product)
+    cell = Cell(product, cell_settings)
+    trained = TrainedAgents(cell, saved.settings, *saved.agents)
+    outcome = finish_run(product, product_data, cell, trained, None, saved.settings, exact_seconds)
+    outcome.agents_source = source
+    if store is not None:
+        try:
+            outcome.run_id = store_outcome(store, outcome)
+        except Exception as exc:  # noqa: BLE001 - the plan stays on screen; say why it was not kept
+            log.exception("storing the run failed")
+            outcome.store_error = f"the run could not be saved in the history: {exc}"
+    return outcome
+
+
 def store_outcome(store, outcome: RunOutcome) -> int:
     """Write a finished run to ``store`` (one transaction, committed at once)."""
     return store.add_run(
@@ -138,6 +165,94 @@ def store_outcome(store, outcome: RunOutcome) -> int:
         plan_json=outcome.plan.to_json(), kpis=outcome.plan.kpis, agents=outcome.agents,
         comparisons=outcome.comparisons(), stopped=outcome.stopped,
         wall_seconds=float((outcome.plan.training or {}).get("wall_seconds", 0.0)))
+
+
+# ---------------------------------------------------------------- an outcome as JSON (pipe, browser session)
+def _b64(data: bytes) -> str:
+    return base64.b64encode(data or b"").decode("ascii")
+
+
+def _unb64(text: str | None) -> bytes:
+    return base64.b64decode(text or "")
+
+
+def outcome_doc(outcome: RunOutcome) -> dict:
+    """A finished run as JSON-able data (the agents apart); :func:`restore_outcome` reads it."""
+    ex = outcome.exact
+    return {"product_data": _b64(outcome.product_data), "product_name": outcome.product.name,
+            "cell_settings": outcome.cell_settings.to_dict(),
+            "training_settings": outcome.training_settings.to_dict(),
+            "plan": outcome.plan.to_json(), "copilot_plan": outcome.copilot_plan.to_json(),
+            "exact": {"status": ex.status, "message": ex.message, "bound": ex.bound, "reward": ex.reward,
+                      "plan": ex.plan.to_json() if ex.plan is not None else None},
+            "plan_problems": [str(p) for p in outcome.plan_problems],
+            "run_id": outcome.run_id, "store_error": outcome.store_error, "agents_source": outcome.agents_source}
+
+
+def restore_outcome(doc: dict, agents: bytes | None) -> RunOutcome:
+    """The :class:`RunOutcome` of :func:`outcome_doc` and its agents."""
+    data = _unb64(doc["product_data"])
+    ex = doc.get("exact") or {}
+    exact = ExactSummary(ex.get("status", "unknown"), ex.get("message", "not recorded"),
+                         Plan.from_json(ex["plan"]) if ex.get("plan") else None, ex.get("bound"), ex.get("reward"))
+    return RunOutcome(product=parse_product(data, doc["product_name"]), product_data=data,
+                      cell_settings=CellSettings.from_dict(doc["cell_settings"]),
+                      training_settings=TrainingSettings.from_dict(doc["training_settings"]),
+                      plan=Plan.from_json(doc["plan"]), agents=agents or b"",
+                      copilot_plan=Plan.from_json(doc["copilot_plan"]), exact=exact,
+                      plan_problems=list(doc.get("plan_problems") or []), run_id=doc.get("run_id"),
+                      store_error=doc.get("store_error"), agents_source=doc.get("agents_source"))
+
+
+# ---------------------------------------------------------------- the training process
+PROGRESS_SEND_SECONDS = 0.1
+"""The training process sends its episodes to the server in batches at most this often."""
+_CONTEXT = None
+
+
+def _context():
+    """Processes come from a fork server that has the model imported: a clean start, forked in milliseconds."""
+    global _CONTEXT
+    if _CONTEXT is None:
+        try:
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(["hrc_core.jobs", "hrc_core.training"])
+        except ValueError:  # no fork server on this platform
+            ctx = multiprocessing.get_context("spawn")
+        _CONTEXT = ctx
+    return _CONTEXT
+
+
+def _train_in_process(conn, stop, skip_exact, product_data: bytes, product_name: str, cell: dict,
+                      training: dict, exact_seconds: float) -> None:
+    """The training process: train, build the plans, send the outcome; progress in batches on ``conn``."""
+    try:
+        product = parse_product(product_data, product_name)
+        the_cell = Cell(product, CellSettings.from_dict(cell))
+        settings = TrainingSettings.from_dict(training)
+        batch, last = [], [time.perf_counter()]
+
+        def on_progress(info: EpisodeInfo) -> bool:
+            now = time.perf_counter()
+            batch.append((info.episode, info.reward_human, info.reward_cobot, info.reward_total, now))
+            if now - last[0] >= PROGRESS_SEND_SECONDS:
+                conn.send(("progress", list(batch)))
+                batch.clear()
+                last[0] = now
+            return not stop.is_set()
+
+        trained, result = train(the_cell, settings, on_progress)
+        if batch:
+            conn.send(("progress", list(batch)))
+        conn.send(("phase", "planning"))
+        outcome = finish_run(product, product_data, the_cell, trained, result, settings,
+                             0.0 if skip_exact.is_set() else exact_seconds)
+        conn.send(("outcome", outcome_doc(outcome), outcome.agents))
+    except Exception as exc:  # noqa: BLE001 - the server shows it as the run's failure
+        log.exception("training process failed")
+        conn.send(("error", str(exc) or exc.__class__.__name__))
+    finally:
+        conn.close()
 
 
 # ---------------------------------------------------------------- the job
@@ -156,6 +271,8 @@ class Progress:
     rewards_total: list[float]
     stop_requested: bool
     error: str | None = None
+    exact_seconds: float = 0.0
+    """The exact optimum's time limit, spent after training (said in the time left)."""
 
     @property
     def fraction(self) -> float:
@@ -164,8 +281,10 @@ class Progress:
     def text(self) -> str:
         """A line for people: where the run is and about how long it has left."""
         if self.phase == "training":
-            left = (f", about {_duration(self.seconds_left)} left" if self.seconds_left is not None
+            left = (f", about {_duration(self.seconds_left)} of training left" if self.seconds_left is not None
                     else "")
+            if left and self.exact_seconds > 0:
+                left += f" (then up to {_duration(self.exact_seconds)} for the exact optimum)"
             stop = " (stopping after this episode)" if self.stop_requested else ""
             return (f"Episode {self.episode} of {self.episodes}{left}; "
                     f"{self.elapsed:.1f} s elapsed{stop}")
@@ -177,6 +296,24 @@ class Progress:
         if self.phase == "failed":
             return f"The run failed: {self.error}"
         return f"Done: {self.episode} episodes in {self.elapsed:.1f} s"
+
+
+RATE_WINDOW = 0.5
+"""The time-left estimate uses the rate of the latest half of the episodes done: episodes slow down
+as the replay memory fills and learning starts, so the first episodes' rate is too optimistic."""
+
+
+def seconds_left(times: list[float], done: int, total: int, elapsed: float) -> float:
+    """Seconds until ``total`` episodes, from the rate of the latest episodes (``times``: their ends)."""
+    if done >= total:
+        return 0.0
+    times = times[-done:] if done else []
+    first = int(len(times) * (1 - RATE_WINDOW))
+    if len(times) - first >= 2 and times[-1] > times[first]:
+        rate = (times[-1] - times[first]) / (len(times) - 1 - first)
+    else:
+        rate = elapsed / max(done, 1)
+    return rate * (total - done)
 
 
 def _duration(s: float) -> str:
@@ -202,7 +339,10 @@ class TrainingJob:
         """Why there is no store (shown with the result), when ``store`` is None."""
         self.outcome: RunOutcome | None = None
         self._lock = threading.Lock()
-        self._stop = threading.Event()
+        ctx = _context()
+        self._stop = ctx.Event()
+        self._skip_exact = ctx.Event()
+        self._process = None
         self._phase = "training"
         self._episode = 0
         self._rewards: tuple[list, list, list] = ([], [], [])
@@ -210,6 +350,9 @@ class TrainingJob:
         self._t0 = 0.0
         self._t_end: float | None = None
         self._thread: threading.Thread | None = None
+        self._exact_expected = exact_applies(cell_settings)
+        self.cancelled = False
+        """True once :meth:`cancel` was called (its browser session was gone)."""
         self.progress_times: list[float] = []
         """perf_counter() of every on_progress call (for the latency benchmark)."""
 
@@ -222,6 +365,16 @@ class TrainingJob:
 
     def stop(self) -> None:
         """Ask the run to stop after the episode in hand (its plan is still built)."""
+        self._stop.set()
+
+    def cancel(self) -> None:
+        """Stop for good, nobody watching: after the episode in hand, without the exact optimum.
+
+        The plan of the agents so far is still built and stored (marked stopped early).
+        """
+        self.exact_seconds = 0.0
+        self.cancelled = True
+        self._skip_exact.set()
         self._stop.set()
 
     def join(self, timeout: float | None = None) -> bool:
@@ -252,32 +405,61 @@ class TrainingJob:
             k = self._episode
             left = None
             if self._phase == "training" and k > 0:
-                left = (elapsed / k) * (n - k)
+                left = seconds_left(self.progress_times, k, n, elapsed)
             r = [list(x) for x in self._rewards] if rewards else [[], [], []]
+            exact = self.exact_seconds if self._exact_expected else 0.0
             return Progress(self._phase, k, n, elapsed, left, r[0], r[1], r[2], self._stop.is_set(),
-                            self._error)
+                            self._error, exact)
 
     # ------------------------------------------------------------ the thread
-    def _on_progress(self, info: EpisodeInfo) -> bool:
+    def _on_progress(self, batch: list) -> None:
         with self._lock:
-            self._episode = info.episode
-            self._rewards[0].append(info.reward_human)
-            self._rewards[1].append(info.reward_cobot)
-            self._rewards[2].append(info.reward_total)
-            self.progress_times.append(time.perf_counter())
-        return not self._stop.is_set()
+            for episode, human, cobot, total, stamp in batch:
+                self._episode = episode
+                self._rewards[0].append(human)
+                self._rewards[1].append(cobot)
+                self._rewards[2].append(total)
+                self.progress_times.append(stamp)
 
     def _set_phase(self, phase: str) -> None:
         with self._lock:
             self._phase = phase
 
     def _run(self) -> None:
+        """The job's thread: start the training process, follow it, store its outcome.
+
+        Training runs in a process of its own, so the server's threads never
+        wait for it (nor it for them, on one interpreter lock): watching the
+        page costs the run little (benchmarks/app_latency.py, part 3).
+        """
         try:
-            cell = Cell(self.product, self.cell_settings)
-            trained, result = train(cell, self.training_settings, self._on_progress)
-            self._set_phase("planning")
-            outcome = finish_run(self.product, self.product_data, cell, trained, result,
-                                 self.training_settings, self.exact_seconds)
+            ctx = _context()
+            receive, send = ctx.Pipe(duplex=False)
+            self._process = ctx.Process(
+                target=_train_in_process, name="hrc-training", daemon=True,
+                args=(send, self._stop, self._skip_exact, self.product_data, self.product.name,
+                      self.cell_settings.to_dict(), self.training_settings.to_dict(), self.exact_seconds))
+            self._process.start()
+            send.close()
+            outcome = None
+            while outcome is None:
+                try:
+                    msg = receive.recv()
+                except EOFError:
+                    self._process.join(5)
+                    raise RuntimeError("the training process ended unexpectedly (exit code "
+                                       f"{self._process.exitcode})") from None
+                if msg[0] == "progress":
+                    self._on_progress(msg[1])
+                elif msg[0] == "phase":
+                    self._set_phase(msg[1])
+                elif msg[0] == "error":
+                    raise RuntimeError(msg[1])
+                elif msg[0] == "outcome":
+                    outcome = restore_outcome(msg[1], msg[2])
+                    outcome.product = self.product
+            receive.close()
+            self._process.join(10)
             if self.store is not None:
                 self._set_phase("saving")
                 try:

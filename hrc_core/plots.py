@@ -12,6 +12,7 @@ from html import escape
 
 import plotly.graph_objects as go
 
+from . import kpi_info
 from .plan import Plan
 from .product import CLASS_NAMES, DifficultyWeights, Product, Thresholds, classify
 from .rewards import PillarWeights
@@ -23,7 +24,8 @@ OUTCOME_LABELS = {"done": "done", "failed": "failed (cobot failure)", "infeasibl
 CLASS_COLOURS = {"Low": "#56B4E9", "Medium": "#E69F00", "High": "#D55E00"}
 """Product-graph node colour by difficulty class."""
 PILLAR_COLOURS = {"economic": "#0072B2", "social": "#E69F00", "environmental": "#009E73"}
-REWARD_COLOURS = {"person": "#0072B2", "cobot": "#E69F00", "total": "#333333"}
+REWARD_COLOURS = {"person": "#0072B2", "cobot": "#E69F00", "total": "#CC79A7"}
+"""The total is reddish purple, not black or white, so that it shows on a light and a dark theme."""
 LEVEL_PALETTE = ("#4E79A7", "#F28E2B", "#59A14F", "#E15759", "#76B7B2", "#EDC948",
                  "#B07AA1", "#FF9DA7", "#9C755F", "#BAB0AC")
 OPERATOR_ROWS = {"human": "Person", "cobot": "Cobot"}
@@ -152,16 +154,57 @@ def _classes_for(plan: Plan, product: Product) -> dict[str, str]:
             for c, d in zip(product.components, product.difficulties(weights))}
 
 
+IDLE_NAME = "idle"
+IDLE_COLOUR = "rgba(150, 150, 150, 0.25)"
+"""The Gantt's idle gaps: a light hatched grey, behind nothing (gaps never overlap an attempt)."""
+GANTT_LABEL_CHARS = 20
+"""Bar labels are the component's name cut to this many characters (the hover has it whole)."""
+
+
+def idle_gaps(plan: Plan) -> dict[str, list[tuple[float, float]]]:
+    """Each operator's idle spans between 0 and the makespan, from the attempts (no attempt: all of it)."""
+    makespan = max((a.end for a in plan.attempts), default=0.0)
+    gaps: dict[str, list[tuple[float, float]]] = {}
+    for op in OPERATOR_ROWS:
+        t, spans = 0.0, []
+        for a in sorted((a for a in plan.attempts if a.operator == op), key=lambda a: a.start):
+            if a.start > t + 1e-9:
+                spans.append((t, a.start))
+            t = max(t, a.end)
+        if makespan > t + 1e-9:
+            spans.append((t, makespan))
+        gaps[op] = spans
+    return gaps
+
+
+def _bar_label(task: str, name: str) -> str:
+    text = name.strip() or task
+    return text if len(text) <= GANTT_LABEL_CHARS else text[:GANTT_LABEL_CHARS - 1] + "…"
+
+
 def gantt_figure(plan: Plan, product: Product, title: str = "Plan") -> go.Figure:
-    """One row per operator, one block per attempt, coloured by outcome.
+    """One row per operator, one block per attempt, coloured by outcome, idle gaps marked.
 
     One bar trace per outcome that occurs (``done``, ``failed``,
-    ``infeasible``). Hover shows the component, its difficulty class, the
-    time span, the quality and who decided.
+    ``infeasible``), labelled with the component's name (labels too small
+    to read are hidden: the hover has them); hover shows the id and name,
+    the difficulty class, the time span, the quality and who decided. One
+    more trace, ``idle``, marks each operator's gaps, so an operator that does
+    nothing keeps its row.
     """
     names = {c.id: c.name for c in product.components}
     classes = _classes_for(plan, product)
+    unit = "s" if product.has_nominal_times else "time units"
     fig = go.Figure()
+    gaps = [(op, a, b) for op, spans in idle_gaps(plan).items() for a, b in spans]
+    if gaps:
+        fig.add_trace(go.Bar(
+            y=[OPERATOR_ROWS[op] for op, _, _ in gaps], x=[b - a for _, a, b in gaps],
+            base=[a for _, a, _ in gaps], orientation="h", name=IDLE_NAME,
+            marker=dict(color=IDLE_COLOUR, pattern=dict(shape="/", fgcolor="rgba(120,120,120,0.6)"),
+                        line=dict(width=0)),
+            hovertext=[f"{OPERATOR_ROWS[op]} idle from {a:g} to {b:g} ({b - a:g} {unit})" for op, a, b in gaps],
+            hoverinfo="text", customdata=[OPERATOR_ROWS[op] for op, _, _ in gaps]))
     for outcome in ("done", "failed", "infeasible"):
         atts = [a for a in plan.attempts if a.outcome == outcome]
         if not atts:
@@ -176,12 +219,12 @@ def gantt_figure(plan: Plan, product: Product, title: str = "Plan") -> go.Figure
             y=[OPERATOR_ROWS[a.operator] for a in atts], x=[a.duration for a in atts],
             base=[a.start for a in atts], orientation="h", name=OUTCOME_LABELS[outcome],
             marker=dict(color=OUTCOME_COLOURS[outcome], line=dict(color="white", width=1)),
-            text=[a.task for a in atts], textposition="inside", insidetextanchor="middle",
+            text=[escape(_bar_label(a.task, names.get(a.task, ""))) for a in atts], textposition="inside",
+            insidetextanchor="middle", textangle=0, constraintext="inside",
             hovertext=hover, hoverinfo="text", customdata=[a.task for a in atts]))
-    unit = "s" if product.has_nominal_times else "time units"
-    fig.update_layout(barmode="overlay", bargap=0.35)
+    fig.update_layout(barmode="overlay", bargap=0.35, uniformtext=dict(minsize=9, mode="hide"))
     fig.update_yaxes(categoryorder="array", categoryarray=list(OPERATOR_ROWS.values())[::-1],
-                     type="category")
+                     type="category", range=[-0.5, len(OPERATOR_ROWS) - 0.5])
     fig.update_xaxes(title=f"time ({unit})", rangemode="tozero")
     mk = plan.kpis.get("makespan", 0)
     return _layout(fig, f"{escape(title)}: makespan {mk:g} {unit}", height=300)
@@ -215,15 +258,9 @@ def plan_reward_curves(plan: Plan, title: str = "Reward per training episode") -
                                 plan.settings.get("episodes"), title)
 
 
-KPI_LABELS = {
-    "makespan": "Makespan", "total_time": "Total time", "quality": "Quality",
-    "tool_changes": "Tool changes", "cobot_tasks": "Cobot tasks",
-    "human_hazardous": "Person's hazardous tasks", "human_ergonomic": "Person's ergonomic risk",
-    "failures": "Cobot failures", "episode_reward": "Reward",
-}
-"""People's names of the SPEC §5 KPIs, in display order."""
-KPI_BETTER = {"makespan": -1, "total_time": -1, "quality": 1, "tool_changes": -1, "cobot_tasks": -1,
-              "human_hazardous": -1, "human_ergonomic": -1, "failures": -1, "episode_reward": 1}
+KPI_LABELS = {k.key: k.label for k in kpi_info.KPIS}
+"""People's names of the KPIs, in display order (from :mod:`hrc_core.kpi_info`, their one home)."""
+KPI_BETTER = {k.key: k.better for k in kpi_info.KPIS}
 """+1 where more is better, -1 where less is better (cobot tasks cost energy)."""
 
 
@@ -233,12 +270,12 @@ def kpi_comparison_figure(kpis_by_plan: dict[str, dict], title: str = "KPIs side
     The bars' hover gives the real values; scaling keeps a makespan of 50 and
     a tool-change count of 3 readable on one axis.
     """
-    keys = [k for k in KPI_LABELS if any(k in v for v in kpis_by_plan.values())]
+    keys = kpi_info.keys_of(*kpis_by_plan.values())
     fig = go.Figure()
     for name, kpis in kpis_by_plan.items():
         vals = [float(kpis.get(k, 0) or 0) for k in keys]
         tops = [max((abs(float(v.get(k, 0) or 0)) for v in kpis_by_plan.values()), default=0) or 1.0 for k in keys]
-        fig.add_trace(go.Bar(x=[KPI_LABELS[k] for k in keys], y=[v / t for v, t in zip(vals, tops)],
+        fig.add_trace(go.Bar(x=[kpi_info.info(k).label for k in keys], y=[v / t for v, t in zip(vals, tops)],
                              name=name, customdata=vals,
                              hovertemplate=f"{escape(name)}: %{{customdata:g}}<extra>%{{x}}</extra>"))
     fig.update_yaxes(title="share of the largest value", range=[-1.05, 1.05])

@@ -507,7 +507,8 @@ def cycle_problems(dag: nx.DiGraph, limit: int = MAX_CYCLES_LISTED) -> list[Prob
 def _read_table(data: bytes) -> tuple[list[dict], list[str]]:
     try:
         header, body = read_table(data, max_bytes=MAX_BYTES, max_rows=MAX_ROWS, max_columns=MAX_COLUMNS,
-                                  empty_hint=": expected a CSV with a header row and one row per component")
+                                  empty_hint=": expected a CSV with a header row and one row per component",
+                                  dialects=True)
     except CsvError as exc:
         raise ProductError(exc.problems) from None
     if len(header) < 2:

@@ -11,7 +11,7 @@ from html import escape
 
 import plotly.graph_objects as go
 
-from . import plots
+from . import kpi_info, plots
 from .plan import Plan
 from .product import Product
 from .rewards import PillarWeights
@@ -25,10 +25,6 @@ th { background: #f4f4f4; text-align: left; } td.num { text-align: right; }
 .note { color: #666; font-size: .9em; }
 """
 
-
-CYCLE_KPI_LABELS = {"cycle_cost": "cycle cost (alpha_c x makespan)", "human_idle": "person idle time",
-                    "cobot_idle": "cobot idle time"}
-"""Labels of the KPIs of SPEC §2.6 (lower is better)."""
 
 
 def _table(rows: list[list], header: list[str] | None = None) -> str:
@@ -95,12 +91,10 @@ def html_report(plan: Plan, product: Product, kpis_by_plan: dict[str, dict] | No
 
     names = [n for n in kpis_by_plan]
     kpi_rows = []
-    labels = dict(plots.KPI_LABELS)
-    for key, label in CYCLE_KPI_LABELS.items():   # hrc-plan/2's KPIs, where the dashboard has no label yet
-        labels.setdefault(key, label)
-    for key, label in labels.items():
-        kpi_rows.append([label] + [kpis_by_plan[n].get(key, "–") if kpis_by_plan[n] else "–" for n in names]
-                        + ["higher" if plots.KPI_BETTER.get(key, -1) > 0 else "lower"])
+    for key in kpi_info.keys_of(*kpis_by_plan.values()):
+        k = kpi_info.info(key)
+        kpi_rows.append([k.label] + [kpis_by_plan[n].get(key, "–") if kpis_by_plan[n] else "–" for n in names]
+                        + ["higher" if k.better > 0 else "lower"])
     comp_names = {c.id: c.name for c in product.components}
     attempt_rows = [[a.task, comp_names.get(a.task, ""), plots.OPERATOR_ROWS[a.operator], a.start, a.end,
                      a.outcome, a.quality, round(a.reward, 3), "yes" if a.tool_change else "",

@@ -2,8 +2,11 @@
 import pandas as pd
 import streamlit as st
 
+import page_session
 from hrc_gate import require_password
-from hrc_core.app_state import CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, problem_rows
+
+from hrc_core.app_state import (CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, highlighted_problem_rows,
+                                problem_rows)
 from hrc_core.markdown import md
 from hrc_core.plots import product_graph_figure
 from hrc_core.product import (CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds,
@@ -11,9 +14,7 @@ from hrc_core.product import (CLASS_NAMES, MAX_BYTES, difficulty_classes, Diffic
 
 st.set_page_config(page_title="Product · HRC planner", layout="wide")
 require_password()
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 slot = state.product
 
 st.title("Product")
@@ -27,8 +28,8 @@ with left:
         slot.open_case_study(label)
         st.toast(f"Opened {label}")
 with right:
-    uploaded = st.file_uploader(f"Or upload a product table (CSV, UTF-8, at most {MAX_BYTES // 1_000_000} MB)",
-                                key="upload",
+    uploaded = st.file_uploader(f"Or upload a product table (CSV, at most {MAX_BYTES // 1_000_000} MB)",
+                                key="upload", type=["csv"],
                                 help="One row per component, columns as in the template. "
                                      "A refused file leaves the current product unchanged.")
     if uploaded is not None:
@@ -36,6 +37,8 @@ with right:
     elif slot.upload_key is not None:
         slot.clear_upload()
 
+if slot.upload_note and not slot.upload_problems:
+    st.info(f"{slot.upload_name}: {slot.upload_note}")
 if slot.upload_problems:
     st.error(f"**{md(slot.upload_name)}** was refused ({len(slot.upload_problems)} problem(s)); "
              f"the current product is unchanged.")
@@ -52,7 +55,10 @@ st.subheader("Component table")
 status = st.container()
 config = {c: st.column_config.TextColumn(c, help=COLUMN_HELP.get(c, "An extra column (kept, not used)."))
           for c in slot.base_table.columns}
-edited = st.data_editor(slot.base_table, key=f"editor-{slot.editor_version}", num_rows="dynamic",
+editor_key = f"editor-{slot.editor_version}"
+if editor_key not in st.session_state:  # drawn afresh (page change, reload): start from the draft, edits kept
+    slot.restart_editor()
+edited = st.data_editor(slot.editor_table, key=editor_key, num_rows="dynamic",
                         hide_index=True, column_config=config, width="stretch")
 problems = slot.apply_edits(edited)
 p = slot.product
@@ -61,20 +67,29 @@ with status:
         st.error(f"The table has {len(problems)} problem(s). Until they are fixed the Plan page uses "
                  f"the last valid version ({md(p.name)}, {p.n} components).")
         st.dataframe(pd.DataFrame(problem_rows(problems)), hide_index=True, key="draft_problems_table")
+        marked = highlighted_problem_rows(edited, problems)
+        if marked is not None:
+            st.caption("The rows with problems, the bad cells marked:")
+            st.dataframe(marked, hide_index=True, key="draft_problem_cells")
     else:
         counts = pd.Series([CLASS_NAMES[c] for c in difficulty_classes(p, DifficultyWeights(), Thresholds())])
         cls = ", ".join(f"{counts.eq(n).sum()} {n}" for n in CLASS_NAMES)
         order = "explicit precedence" if p.uses_precedence else f"{max(p.levels)} levels"
         st.success(f"**{md(p.name)}** is valid: {p.n} components, {order}, difficulty {cls} "
                    f"({md(slot.source)}).")
+page_session.save()  # edits, uploads and opened products survive a reload
 
-d1, d2, _ = st.columns([1, 1, 2])
-d1.download_button("Download this table (CSV)", spreadsheet_safe_csv(slot.draft_data), file_name=f"{p.name}.csv",
-                   mime="text/csv",
+d1, d2, d3, _ = st.columns([1, 1, 1, 1])
+d1.download_button("Download this table (CSV)", spreadsheet_safe_csv(slot.draft_data), file_name=f"{p.name}.csv", mime="text/csv",
                    key="download_table", on_click="ignore",
                    help="The table as it is in the editor, problems included.")
 d2.download_button("Download the template (CSV)", (DATA_DIR / "template.csv").read_bytes(),
                    file_name="template.csv", mime="text/csv", key="download_template", on_click="ignore")
+if slot.has_edits and d3.button("Discard my edits", key="reset_edits",
+                                help="Edits are kept across pages and reloads until another product is opened "
+                                     "or they are discarded here: back to the opened file."):
+    slot.reset_edits()
+    st.rerun()
 
 # ---------------------------------------------------------------- the graph
 st.subheader("Liaison graph")

@@ -1,11 +1,18 @@
 """Plan page: importances and settings in, one button trains, the plan and its comparisons out."""
+import time
+
 import streamlit as st
 
+import page_session
 from hrc_gate import require_password
+
 from hrc_core import plots
 from hrc_core.app_state import (CYCLE_WEIGHT_HELP, OBJECTIVE_HELP, AppState, field_doc, kpi_cards, kpi_table,
-                                settings_from_inputs, training_caption, weights_from_inputs)
-from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob
+                                result_notes, result_staleness, settings_from_inputs, training_caption,
+                                weights_from_inputs)
+from hrc_core.errors import InputError
+from hrc_core.job_registry import JobLimitReached, registry
+from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob, plan_with_agents
 from hrc_core.markdown import md
 from hrc_core.report import html_report
 from hrc_core.settings import OBJECTIVES, OUTCOME_MODELS, SKILLS, CellSettings
@@ -14,9 +21,7 @@ from hrc_core.training import EXPLORATIONS, TrainingSettings
 
 st.set_page_config(page_title="Plan · HRC planner", layout="wide")
 require_password()
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 product = state.product.product
 
 st.title("Plan")
@@ -85,7 +90,9 @@ if job is not None and job.finished:
         state.outcome = job.outcome
     state.last_error = job.error
     state.job = None
+    registry().release(page_session.key())
 running = state.job is not None
+page_session.save()  # the inputs and the latest result survive a reload
 if state.last_error:
     st.error(f"The last run failed: {md(state.last_error)}")
 
@@ -101,43 +108,72 @@ if st.button("Train and plan", type="primary", disabled=running or weights_error
         except Exception as exc:  # noqa: BLE001 - the run goes on without history
             store_error = f"the history database could not be opened, so this run is not kept: {exc}"
         state.last_error = None
-        state.job = TrainingJob(product, state.product.data, cell_settings, training_settings, store=store,
-                                exact_seconds=float(state.inputs["exact_seconds"]),
-                                store_error=store_error).start()
-        st.rerun()  # redraw with the button disabled and the progress panel
+        job = TrainingJob(product, state.product.data, cell_settings, training_settings, store=store,
+                          exact_seconds=float(state.inputs["exact_seconds"]), store_error=store_error)
+        try:
+            state.job = registry().start(page_session.key(), job, page_session.session_id(),
+                                         page_session.is_alive)
+        except JobLimitReached as exc:
+            st.error(f"Training cannot start now: {exc}.")
+        else:
+            st.rerun()  # redraw with the button disabled and the progress panel
+
+with st.expander("Or plan with saved agents, without training"):
+    agents_file = st.file_uploader("Saved agents (the Trained agents download, .pt)", type=["pt"], key="agents_upload",
+                                   help="Agents trained on this same product: they plan with the settings above, "
+                                        "nothing is trained. Agents of another product are refused.")
+    if st.button("Plan with these agents", key="plan_agents", disabled=agents_file is None or running
+                 or weights_error is not None):
+        try:
+            cell_settings, _ = settings_from_inputs(state.inputs)
+        except ValueError as exc:
+            st.error(f"The settings cannot be used: {exc}")
+        else:
+            try:
+                store = open_store()
+            except Exception as exc:  # noqa: BLE001 - the plan goes on without history
+                store = None
+                st.warning(f"The history database could not be opened, so this plan is not kept: {exc}")
+            try:
+                with st.spinner("Planning with the saved agents..."):
+                    state.outcome = plan_with_agents(product, state.product.data, agents_file.getvalue(),
+                                                     cell_settings, float(state.inputs["exact_seconds"]), store,
+                                                     f"the file {agents_file.name}")
+                state.last_error = None
+                page_session.save()
+            except InputError as exc:
+                st.error(f"These agents cannot plan {product.name}: {exc.report(5)}")
+
+# What the page redraws during training, and how often (benchmarks/app_latency.py measures what watching
+# costs): one fragment, the progress line every PROGRESS_SECONDS and the reward curve, from a snapshot, at
+# most every CURVE_SECONDS. Training runs in a process of its own (hrc_core.jobs), so these redraws do not
+# take its turn on the server's interpreter lock.
+CARDS_PER_ROW = 5
+PROGRESS_SECONDS = 0.4
+CURVE_SECONDS = 2.0
 
 
-# How often the progress line redraws during training (benchmarks/app_latency.py measures it), and
-# how often the live reward curve does: a plotly redraw costs the browser and the server far more
-# than the progress line, and training shares the two cores with both.
-PROGRESS_SECONDS = 0.25
-CURVE_SECONDS = 1.0
-
-
-def progress_panel():
+def training_panel():
     job = state.job
     if job is None:
         return
-    snap = job.snapshot(rewards=False)
+    now = time.monotonic()
+    last = st.session_state.get("curve_drawn_at", 0.0)
+    snap = job.snapshot(rewards=now - last >= CURVE_SECONDS or "live_curve_spec" not in st.session_state)
     st.progress(snap.fraction, text=snap.text())
     if st.button("Stop training", disabled=snap.stop_requested or snap.phase != "training", key="stop"):
         job.stop()
+    if snap.rewards_total or "live_curve_spec" not in st.session_state:
+        st.session_state["curve_drawn_at"] = now
+        st.session_state["live_curve_spec"] = plots.reward_curves_figure(
+            snap.rewards_human, snap.rewards_cobot, snap.rewards_total, snap.episodes, "Reward per episode (live)")
+    st.plotly_chart(st.session_state["live_curve_spec"], key="live_curve")
     if job.finished:
         st.rerun()
 
 
-def curve_panel():
-    job = state.job
-    if job is None:
-        return
-    snap = job.snapshot()
-    st.plotly_chart(plots.reward_curves_figure(snap.rewards_human, snap.rewards_cobot, snap.rewards_total,
-                                               snap.episodes, "Reward per episode (live)"), key="live_curve")
-
-
 if running:
-    st.fragment(run_every=PROGRESS_SECONDS)(progress_panel)()
-    st.fragment(run_every=CURVE_SECONDS)(curve_panel)()
+    st.fragment(run_every=PROGRESS_SECONDS)(training_panel)()
 
 # ---------------------------------------------------------------- the result
 outcome = state.outcome
@@ -147,19 +183,37 @@ if outcome is None:
     st.stop()
 
 st.divider()
-st.header("Result")
-st.caption(training_caption(md(outcome.product.name), outcome.plan.training, outcome.stopped, outcome.run_id))
+st.header(f"Result for {md(outcome.product.name)}")
+stale = result_staleness(outcome, product, state.inputs)
+if stale:
+    st.warning(stale)
+equals_optimum = (outcome.exact.status.lower() == "optimal" and outcome.exact.plan is not None
+                  and abs(outcome.exact.plan.kpis.get("episode_reward", 0)
+                          - outcome.plan.kpis.get("episode_reward", 0)) < 1e-6)
+if outcome.agents_source:
+    st.caption(f"{md(outcome.product.name)}: planned with the saved agents of {md(outcome.agents_source)} (trained "
+               f"for {outcome.training_settings.episodes} episodes when they were saved), no training here"
+               + (f"; kept in the history as run #{outcome.run_id}." if outcome.run_id is not None else "."))
+else:
+    st.caption(training_caption(md(outcome.product.name), outcome.plan.training, outcome.stopped, outcome.run_id,
+                                equals_optimum))
 if outcome.store_error:
     st.warning(md(outcome.store_error))
 if outcome.plan_problems:
     st.warning("The plan did not pass validation: " + "; ".join(str(p) for p in outcome.plan_problems[:5]))
+for note in result_notes(outcome.plan):
+    st.info(note)
 
+seconds = outcome.product.has_nominal_times
 st.subheader("KPIs of the learned plan")
-st.caption("The small figures compare with the copilot alone.")
-cards = kpi_cards(outcome.plan.kpis, outcome.copilot_plan.kpis)
-for row in (cards[:5], cards[5:]):
-    for col, card in zip(st.columns(5), row):
-        col.metric(card.label, card.value, card.delta, delta_color=card.delta_color, border=True)
+st.caption("The small figures compare with the copilot alone. The makespan is when the last task ends; the "
+           "total time adds up both operators' work, so it is larger when they work at the same time. "
+           + ("Times are in seconds (the product gives task times)." if seconds else
+              "Times are in the model's time units (the product gives no task times)."))
+cards = kpi_cards(outcome.plan.kpis, outcome.copilot_plan.kpis, seconds=seconds)
+for i in range(0, len(cards), CARDS_PER_ROW):
+    for col, card in zip(st.columns(CARDS_PER_ROW), cards[i:i + CARDS_PER_ROW]):
+        col.metric(card.label, card.value, card.delta, delta_color=card.delta_color, border=True, help=card.help)
 
 plans = {LEARNED: outcome.plan, COPILOT: outcome.copilot_plan}
 if outcome.exact.plan is not None:
@@ -172,7 +226,7 @@ for tab, (name, plan) in zip(tabs, plans.items()):
 st.subheader("Compared")
 kpis = outcome.kpis_by_plan()
 c1, c2 = st.columns([2, 3])
-c1.dataframe(kpi_table(kpis), hide_index=True, key="kpi_table")
+c1.dataframe(kpi_table(kpis, seconds), hide_index=True, key="kpi_table")
 c2.plotly_chart(plots.kpi_comparison_figure(kpis), key="kpi_compare")
 st.caption(f"Exact optimum: {md(outcome.exact.message)}.")
 
@@ -181,16 +235,20 @@ if curves is not None:
     st.plotly_chart(curves, key="reward_curves")
 
 st.subheader("Downloads")
-stem = f"{outcome.product.name}-plan"
+name = outcome.product.name
+st.caption(f"Every file below is the result for **{name}** ({outcome.product.n} components, product "
+           f"sha256 {outcome.plan.product.get('sha256', '')[:12]}…)" + (", not the current product." if stale and
+                                                                         "not for the current" in stale else "."))
+stem = f"{name}-plan"
 d1, d2, d3, d4 = st.columns(4)
-d1.download_button("Plan (CSV)", outcome.plan.to_csv(outcome.product), f"{stem}.csv", "text/csv",
+d1.download_button(f"Plan (CSV) · {name}", outcome.plan.to_csv(outcome.product), f"{stem}.csv", "text/csv",
                    key="dl_csv", on_click="ignore")
-d2.download_button("Plan (JSON)", outcome.plan.to_json(), f"{stem}.json", "application/json",
+d2.download_button(f"Plan (JSON) · {name}", outcome.plan.to_json(), f"{stem}.json", "application/json",
                    key="dl_json", on_click="ignore")
-d3.download_button("Report (HTML)", lambda: html_report(outcome.plan, outcome.product, kpis,
-                                                        [f"Exact optimum: {outcome.exact.message}."]),
+d3.download_button(f"Report (HTML) · {name}", lambda: html_report(outcome.plan, outcome.product, kpis,
+                                                                  [f"Exact optimum: {outcome.exact.message}."]),
                    f"{stem}-report.html", "text/html", key="dl_report", on_click="ignore",
                    help="Settings, charts and KPIs in one file that opens offline.")
-d4.download_button("Trained agents", outcome.agents, f"{outcome.product.name}-agents.pt",
+d4.download_button(f"Trained agents · {name}", outcome.agents, f"{name}-agents.pt",
                    "application/octet-stream", key="dl_agents", on_click="ignore",
                    help="Both DQN agents (torch); they load only with the same product.")

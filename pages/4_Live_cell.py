@@ -10,7 +10,9 @@ through ``md`` so that it is never rendered as Markdown.
 import pandas as pd
 import streamlit as st
 
+import page_session
 from hrc_gate import require_password
+
 from hrc_core import live
 from hrc_core.app_state import AppState, kpi_cards, settings_from_inputs
 from hrc_core.dispatch import DispatchError
@@ -22,15 +24,14 @@ from hrc_core.store import open_store
 
 st.set_page_config(page_title="Live cell · HRC planner", layout="wide")
 require_password()
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 
 LIVE = "hrc_live"  # this browser session's hrc_core.live.LiveSession (kept beside the AppState)
 MESSAGE = "hrc_live_message"
 KNOWN = "hrc_live_keys"  # the keys of the sessions this browser session started or opened
 CLOCK_SECONDS = 1.0  # how often the clock redraws (and checks whether another window reported)
 COPILOT_SOURCE, RUN_SOURCE = "The copilot alone, on the current product", "The trained agents of a stored run"
+FILE_SOURCE = "Saved agents (a file), on the current product"
 
 st.title("Live cell")
 try:
@@ -92,7 +93,8 @@ def start_panel():
     st.markdown("The cell on the floor does the work; this page says who takes which task next, and you "
                 "report each task as **done** or **failed** when it ends. Every report is stored at once, so a "
                 "reload or a server restart carries on where it was.")
-    source = st.radio("Who dispatches", [COPILOT_SOURCE, RUN_SOURCE], key="live_source")
+    source = st.radio("Who dispatches", [COPILOT_SOURCE, RUN_SOURCE, FILE_SOURCE], key="live_source")
+    agents_file = None
     runs = []
     if source == RUN_SOURCE:
         try:
@@ -104,11 +106,18 @@ def start_panel():
         else:
             labels = {r.id: r.label() for r in runs}
             st.selectbox("Run", list(labels), format_func=labels.get, key="live_run")
+    elif source == FILE_SOURCE:
+        p = state.product.product
+        agents_file = st.file_uploader("Saved agents (the Trained agents download, .pt)", type=["pt"],
+                                       key="live_agents_upload",
+                                       help=f"Agents trained on the current product ({p.name}); agents of another "
+                                            "product are refused.")
     else:
         p = state.product.product
         st.caption(f"Product: **{md(p.name)}**, {p.n} components ({md(state.product.source)}); the skill level and "
                    "importances are those of the Plan page.")
-    if st.button("Start", type="primary", key="live_start", disabled=source == RUN_SOURCE and not runs):
+    if st.button("Start", type="primary", key="live_start", disabled=(source == RUN_SOURCE and not runs)
+                 or (source == FILE_SOURCE and agents_file is None)):
         try:
             if source == RUN_SOURCE:
                 record = store.get_run(int(st.session_state["live_run"]))
@@ -119,6 +128,9 @@ def start_panel():
                 product = parse_product(record.product_csv, record.product_name)
                 new = live.start_live(store, product, record.product_csv, agents_bytes=record.agents,
                                       run_id=record.id)
+            elif source == FILE_SOURCE:
+                new = live.start_live(store, state.product.product, state.product.data,
+                                      agents_bytes=agents_file.getvalue())
             else:
                 cell_settings, _ = settings_from_inputs(state.inputs)
                 new = live.start_live(store, state.product.product, state.product.data, settings=cell_settings)
@@ -164,6 +176,27 @@ def report(operator: str, task: str, outcome: str) -> None:
         say("error", f"That cannot be recorded: {md(exc)}.")
     except live.LiveError as exc:
         say("warning", f"{md(exc)}.")
+
+
+def undo() -> None:
+    s = st.session_state.get(LIVE)
+    if s is None:
+        return
+    try:
+        last = s.undo(open_store())
+    except DispatchError as exc:
+        say("error", f"Nothing was undone: {exc}.")
+    except live.LiveError as exc:
+        say("warning", f"{exc}.")
+    else:
+        say("success", "Undone: " + describe_event(last) + ".")
+
+
+def describe_event(e: dict) -> str:
+    who = OPERATOR_ROWS.get(e.get("operator"), "?").lower()
+    if e.get("event") == "report":
+        return f"the {who}'s report '{e.get('outcome')}' of task {e.get('task')} at {float(e.get('time') or 0):g} s"
+    return f"the override giving task {e.get('task')} to the {who} at {float(e.get('time') or 0):g} s"
 
 
 def override(operator: str) -> None:
@@ -228,17 +261,16 @@ def operator_panel(operator: str):
     if info is None:
         if session.finished:
             st.success("Finished.")
-        elif operator == "cobot":
-            st.info("Waiting (inactive mode): no Low-difficulty task it can do is open. It gets one at the next "
-                    "report, or by an override.")
+        elif running:
+            st.info(live.waiting_reason(d, operator))
         else:
-            st.info("Waiting: no open task for the person now. An override can give one.")
+            st.info("No task: the session is closed.")
     else:
         who = DECIDER_LABELS.get(info["decided_by"], info["decided_by"])
         name = f" · {md(info['name'])}" if info["name"] else ""
         st.markdown(f"#### Task {md(info['task'])}{name}")
         st.markdown(
-            f"- since **{info['started']:g} s**, chosen by the {md(who)}\n"
+            f"- since **{info['started']:g} s**, chosen by {md(who) if who.startswith('a ') else 'the ' + md(who)}\n"
             f"- difficulty **{info['difficulty']:g}** ({info['difficulty_class']})\n"
             f"- {row.lower()}'s feasibility **{info['feasibility']:g}** ({info['feasibility_class']})\n"
             f"- hazardous: **{'yes' if info['hazardous'] else 'no'}** · ergonomic risk: "
@@ -309,6 +341,10 @@ if a1.button("Leave this session" if session.is_open and not session.finished el
              key="live_leave", help="An unfinished session stays open in the database and can be resumed."):
     forget()
     st.rerun()
+last = session.last_event()
+if session.is_open and not session.finished and last is not None:
+    a1.button("Undo the last report", key="live_undo", on_click=undo,
+              help=f"Takes back {describe_event(last)}; the assignments go back to what they were before it.")
 if session.is_open and not session.finished:
     with a2:
         sure = st.checkbox(f"Yes, close live session {md(session.name)} unfinished", key="live_confirm_close")

@@ -2,7 +2,9 @@
 import pandas as pd
 import streamlit as st
 
+import page_session
 from hrc_gate import require_password
+
 from hrc_core import ergonomics as E
 from hrc_core.app_state import AppState, problem_rows
 from hrc_core.errors import Problem
@@ -12,9 +14,7 @@ from hrc_core.product import ProductError, spreadsheet_safe_csv, with_ergonomic_
 
 st.set_page_config(page_title="Ergonomics · HRC planner", layout="wide")
 require_password()
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 slot = state.product
 
 # The page's own data (kept across reruns and page changes; widget state is not):
@@ -166,7 +166,8 @@ if changes:
 elif applicable:
     st.info("The product already has these levels: nothing to change.")
 if not_applied:
-    st.warning(f"{len(not_applied)} task(s) are not components of **{md(p.name)}** and are not applied.")
+    st.warning(f"{len(not_applied)} task(s) are not components of **{md(p.name)}** and are not applied: the "
+               f"file may be for another product. Applying the others needs a confirmation.")
     st.dataframe(pd.DataFrame([{"task (not applied)": t, "level": levels[t],
                                 "why": f"no component with id {t!r} in {p.name}"} for t in not_applied]),
                  hide_index=True, key="erg_not_applied")
@@ -177,8 +178,15 @@ if slot.draft_problems:
     st.download_button("Download the unfinished table (CSV)", spreadsheet_safe_csv(slot.draft_data),
                        file_name=f"{p.name}-draft.csv",
                        mime="text/csv", key="erg_download_draft", on_click="ignore")
+confirmed = True
+if not_applied and changes:   # the file may be for another product: apply only when a person says so
+    confirmed = st.checkbox(f"Yes, apply the {len(applicable)} matching task(s) to {md(p.name)} although "
+                            f"{len(not_applied)} task(s) of the file are not its components",
+                            key="erg_confirm_partial")
 if st.button(f"Apply {len(changes)} change(s) to {md(p.name)}", key="erg_apply", type="primary",
-             disabled=not changes, help="Only the ergonomic_risk of the components listed above changes."):
+             disabled=not changes or not confirmed,
+             help="Only the ergonomic_risk of the components listed above changes."
+                  + ("" if confirmed else " Tick the confirmation first: some tasks do not match.")):
     origin = slot.source.rpartition(RISKS_FROM)[0] or slot.source   # the last apply's name replaces any earlier
     problems = slot.set_cells("ergonomic_risk", {cid: new for cid, _, new in changes},
                               f"{origin}{RISKS_FROM}{erg['name']}")
@@ -190,4 +198,5 @@ if st.button(f"Apply {len(changes)} change(s) to {md(p.name)}", key="erg_apply",
                           + ", ".join(f"{md(cid)} {old} → {new}" for cid, old, new in changes[:10])
                           + (f" and {len(changes) - 10} more" if len(changes) > 10 else "")
                           + ". The Product and Plan pages now use these values.")
+        page_session.save()
         st.rerun()

@@ -10,8 +10,12 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from conftest import DATA, csv_bytes, mini_rows, set_cell, table_starting_with
-from hrc_core.app_state import AppState
-from hrc_core.product import MAX_BYTES
+from hrc_core.app_state import AppState, ProductSlot, default_inputs, table_from_csv
+from hrc_core.plan import validate_plan
+from hrc_core.jobs import TrainingJob
+from hrc_core.product import MAX_BYTES, load_product
+from hrc_core.settings import CellSettings
+from hrc_core.training import TrainingSettings
 
 APP = str(Path(__file__).resolve().parent.parent / "app.py")
 METER = (DATA / "electric_meter.csv").read_bytes()
@@ -74,11 +78,24 @@ def test_product_page_shows_the_sample_its_table_and_graph():
     assert {b.label for b in at.download_button} == {"Download this table (CSV)", "Download the template (CSV)"}
 
 
+def test_the_file_pickers_accept_csv_only_and_a_european_file_is_read_saying_so():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    assert list(at.file_uploader(key="upload").proto.type) == [".csv"]
+    assert ProductSlot().upload(b"\x89PNG", "photo.png")[0].message.startswith("'photo.png' is not a .csv file")
+    from test_product import european
+    euro = european(DISK.replace(b"spindle motor", "spindle mot\u00f6r".encode()))
+    at.file_uploader(key="upload").upload("euro.csv", euro, "text/csv").run()
+    _no_exception(at)
+    assert _state(at).product.product.n == 15
+    assert _state(at).product.product.components[0].name == "spindle mot\u00f6r"
+    assert any("euro.csv: Read as Windows-1252" in i.value and "semicolon-separated" in i.value for i in at.info)
+
+
 @pytest.mark.parametrize("name, data, words", [
     ("broken.csv", csv_bytes(set_cell(mini_rows(), "3", "weight", "heavy")), ["3", "weight", "not a number"]),
-    ("latin.csv", "id,name\n1,Gerät\n".encode("latin-1"), ["not UTF-8"]),
+    ("latin.csv", b"id,name\n1,Ger\x81t\n", ["not UTF-8"]),
     ("big.csv", b"id,name\n" + b"1,x\n" * (MAX_BYTES // 4 + 10), ["limit"]),
-    ("photo.png", b"\x89PNG\r\n\x1a\n\x00\x00", ["not a .csv file"]),
     ("binary.csv", b"\x89PNG\r\n\x1a\n\x00\x00", ["binary"]),
     ("short.csv", b"id,name,strength\n1,a\n", ["fields"]),
 ])
@@ -171,16 +188,29 @@ def test_plan_page_trains_and_shows_the_result():
     out = _state(at).outcome
     assert out is not None and out.plan.settings["weights"]["social"] == 90
     assert len(out.plan.training["episode_rewards"]) == 5
-    assert [m.label for m in at.metric][:3] == ["Makespan", "Total time", "Quality"]
-    assert len(at.metric) == 9
+    assert [m.label for m in at.metric][:3] == ["Makespan", "Person idle time", "Cobot idle time"]   # SPEC §2.6 KPIs first
+    assert len(at.metric) == 12 and "Cycle cost" in [m.label for m in at.metric]
     assert not any("redraw" in m.value for m in at.markdown)     # no stray text from Streamlit's magic
     specs = _plotly_specs(at)
     gantts = [s for s in specs if s["layout"]["title"]["text"].startswith(("Learned", "Copilot"))]
     assert len(gantts) >= 2 and {y for t in gantts[0]["data"] for y in t["y"]} <= {"Person", "Cobot"}
     assert any([t.get("name") for t in s["data"]] == ["person", "cobot", "total"] for s in specs)
-    assert {b.label for b in at.download_button} == {"Plan (CSV)", "Plan (JSON)", "Report (HTML)",
-                                                     "Trained agents"}
+    assert {b.label for b in at.download_button} == {"Plan (CSV) · electric_meter", "Plan (JSON) · electric_meter",
+                                                     "Report (HTML) · electric_meter",
+                                                     "Trained agents · electric_meter"}
+    assert all(m.help for m in at.metric) and "time units" in at.metric[0].value
     assert "kept in the history as run #1" in " ".join(c.value for c in at.caption)
+    assert not [w for w in at.warning if "Out of date" in w.value]
+    # another product, and another setting: the result is marked out of date, in one line
+    at.switch_page("pages/1_Product.py").run()
+    at.selectbox(key="case_study").select_index(1)
+    at.button(key="open_case").click().run()
+    at.switch_page("pages/2_Plan.py").run()
+    stale = [w.value for w in at.warning if "Out of date" in w.value]
+    assert len(stale) == 1 and "for electric_meter, not for the current product hard_disk_drive" in stale[0]
+    assert at.header[0].value == "Result for electric_meter"
+    assert any("result for **electric_meter**" in c.value and "not the current product" in c.value
+               for c in at.caption)
     table = _table(at, "KPI")
     assert {"learned plan", "copilot alone"} <= set(table.columns)
     assert "exact optimum" in table.columns and out.exact.plan is not None
@@ -228,12 +258,14 @@ def test_history_page_lists_reopens_compares_and_deletes():
     _no_exception(at)
     runs = _table(at, "run")
     assert runs["run"].tolist() == [2, 1] and runs["economic / social / environmental"].tolist()[0] == "100 / 50 / 50"
-    assert len(at.metric) == 9
+    assert len(at.metric) == 12
     assert "Plan (JSON)" in {b.label for b in at.download_button}
     at.segmented_control(key="history_view").set_value("Compare two runs").run()
     _no_exception(at)
     cmp = _table(at, "KPI")
-    assert list(cmp.columns) == ["KPI", "better", "run #1", "run #2"]
+    assert list(cmp.columns) == ["KPI", "unit", "better", "run #1", "run #2"]
+    assert "Reward" not in set(cmp["KPI"]) and "Makespan" in set(cmp["KPI"])   # other importances
+    assert any("Rewards are not compared" in c.value for c in at.caption)
     assert len([s for s in _plotly_specs(at) if s["layout"]["title"]["text"].startswith("Run #")]) == 2
     at.segmented_control(key="history_view").set_value("Open a run").run()
     at.selectbox(key="open_run").set_value(1).run()
@@ -287,3 +319,109 @@ def test_plan_page_has_the_objective_and_the_cycle_weight():
     at.number_input(key="cycle_weight").set_value(3.0).run()
     _no_exception(at)
     assert _state(at).inputs["cycle_weight"] == 3.0 and _state(at).inputs["own_cycle_weight"] is True
+
+
+def test_result_staleness_names_the_product_and_the_settings_that_changed():
+    from hrc_core.app_state import result_staleness
+    product = load_product(METER)
+    job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=2), exact_seconds=0).start()
+    assert job.join(60)
+    out, inputs = job.outcome, {**default_inputs(), "episodes": 2}
+    assert result_staleness(out, product, inputs) is None
+    line = result_staleness(out, product, {**inputs, "social": 80, "skill": "high"})
+    assert line.startswith("Out of date") and "weights" in line and "skill" in line
+    edited = load_product(METER.replace(b"current bus bars", b"bus bars"))
+    assert "earlier version of product" in result_staleness(out, edited, inputs)
+
+
+def test_result_notes_explain_a_plan_where_the_cobot_does_nothing():
+    from hrc_core.app_state import result_notes
+    from hrc_core.plan import Plan
+    plan = Plan.from_json(json.dumps({"schema": "hrc-plan/1", "product": {"name": "m", "sha256": "", "components": 0},
+                                      "settings": {"weights": {"economic": 0, "social": 0, "environmental": 100}},
+                                      "attempts": [], "kpis": {"cobot_tasks": 0, "human_hazardous": 8}}))
+    notes = result_notes(plan)
+    assert len(notes) == 1 and "8 of them hazardous" in notes[0] and "environmental importance (100)" in notes[0]
+    plan.kpis["cobot_tasks"] = 3
+    assert result_notes(plan) == []
+
+
+def test_time_left_follows_the_recent_rate_not_the_first_episodes():
+    from hrc_core.jobs import seconds_left
+    # 10 fast episodes (0.1 s) then 10 slow ones (1 s): 20 done of 40
+    times = [0.1 * i for i in range(1, 11)] + [1.0 + 1.0 * i for i in range(1, 11)]
+    left = seconds_left(times, 20, 40, times[-1])
+    assert 18 <= left <= 22          # the slow rate; the average (0.55 s/episode) would say 11 s
+    assert seconds_left([], 0, 10, 0.0) == 0.0 * 10 or seconds_left([], 0, 10, 0.0) >= 0
+    assert seconds_left(times, 40, 40, 5.0) == 0.0
+
+
+@pytest.fixture(scope="module")
+def meter_agents() -> bytes:
+    job = TrainingJob(load_product(METER), METER, CellSettings(), TrainingSettings(episodes=3), exact_seconds=0)
+    assert job.start().join(60)
+    return job.outcome.agents
+
+
+def test_plan_page_plans_with_uploaded_agents_and_refuses_another_products(meter_agents):
+    at = _app().run()
+    at.switch_page("pages/2_Plan.py").run()
+    at.file_uploader(key="agents_upload").upload("meter-agents.pt", meter_agents, "application/octet-stream").run()
+    at.button(key="plan_agents").click().run()
+    _no_exception(at)
+    out = _state(at).outcome
+    assert out is not None and out.agents_source == "the file meter-agents.pt" and out.plan.training is None
+    assert {a.decided_by for a in out.plan.attempts} == {"rl"} and validate_plan(out.plan, out.product) == []
+    assert any("no training here" in c.value and "run #1" in c.value for c in at.caption)
+    # the same agents on another product: refused, the result stays
+    at.switch_page("pages/1_Product.py").run()
+    at.selectbox(key="case_study").select_index(1)
+    at.button(key="open_case").click().run()
+    at.switch_page("pages/2_Plan.py").run()
+    at.file_uploader(key="agents_upload").upload("meter-agents.pt", meter_agents, "application/octet-stream").run()
+    at.button(key="plan_agents").click().run()
+    _no_exception(at)
+    assert any("cannot plan hard_disk_drive" in e.value and "another product" in e.value for e in at.error)
+    assert _state(at).outcome is out
+
+
+def test_live_cell_starts_with_uploaded_agents(meter_agents):
+    at = _app().run()
+    at.switch_page("pages/4_Live_cell.py").run()
+    at.radio(key="live_source").set_value("Saved agents (a file), on the current product").run()
+    assert at.button(key="live_start").disabled
+    at.file_uploader(key="live_agents_upload").upload("a.pt", meter_agents, "application/octet-stream").run()
+    at.button(key="live_start").click().run()
+    _no_exception(at)
+    session = at.session_state["hrc_live"]
+    assert session.agents is not None and session.dispatcher.state()["in_progress"]
+
+
+def test_bad_cells_are_marked_in_the_rows_with_problems():
+    from hrc_core.app_state import BAD_CELL_STYLE, highlighted_problem_rows, problem_cells
+    from hrc_core.product import ProductError, parse_product
+    bad = csv_bytes(set_cell(set_cell(mini_rows(), "3", "weight", "heavy"), "2", "origin", "7"))
+    with pytest.raises(ProductError) as err:
+        parse_product(bad)
+    table = table_from_csv(bad)
+    sub, cells = problem_cells(table, err.value.problems)
+    assert sub["id"].tolist() == ["2", "3"] and {(0, "origin"), (1, "weight")} <= cells
+    html = highlighted_problem_rows(table, err.value.problems).to_html()
+    css = html.split("</style>")[0]
+    cols = list(table.columns)
+    assert BAD_CELL_STYLE.split(";")[0] in css
+    assert f"_row0_col{cols.index('origin')}" in css and f"_row1_col{cols.index('weight')}" in css
+    assert "_row0_col3," not in css and f"_row1_col{cols.index('origin')}" not in css
+    assert highlighted_problem_rows(table, []) is None
+
+
+def test_product_page_marks_the_bad_cells_of_a_refused_file_opened_in_the_editor():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    bad = csv_bytes(set_cell(mini_rows(), "3", "weight", "heavy"))
+    at.file_uploader(key="upload").upload("broken.csv", bad, "text/csv").run()
+    at.button(key="edit_refused").click().run()
+    _no_exception(at)
+    assert any("bad cells marked" in c.value for c in at.caption)
+    marked = [d for d in at.dataframe if list(d.value.columns[:1]) == ["id"] and len(d.value) == 1]
+    assert marked and marked[0].value["weight"].tolist() == ["heavy"]

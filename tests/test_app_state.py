@@ -28,7 +28,7 @@ def test_table_round_trip_keeps_the_file():
 @pytest.mark.parametrize("data, words", [
     (b"\xff\xfe\x00\x01", "UTF-16 text, save it as UTF-8"),
     (b"\x89PNG\r\n\x1a\n\x00\x00", "binary"),
-    ("id,name\n1,caf\xe9\n".encode("latin-1"), "UTF-8"),
+    (b"id,name\n1,caf\x81\x8d\n", "UTF-8"),          # neither UTF-8 nor Windows-1252
     (b"x" * (MAX_BYTES + 1), "limit"),
 ])
 def test_table_refuses_unreadable_files(data, words):
@@ -104,7 +104,9 @@ def test_training_caption_says_which_agents_made_the_plan():
     line = training_caption("meter", tr, run_id=4)
     assert line.startswith("meter: trained for 30 episodes in 2.0 s")
     assert "after episode 12" in line and "run #4" in line
-    assert "untrained" in training_caption("meter", {**tr, "kept_episode": 0})
+    assert "before training" in training_caption("meter", {**tr, "kept_episode": 0})
+    assert "already equals the proven optimum" in training_caption("meter", {**tr, "kept_episode": 0},
+                                                                   equals_optimum=True)
     plain = training_caption("meter", {**tr, "kept_episode": None}, stopped=True)
     assert "episode 12" not in plain and "untrained" not in plain and "trained so far" in plain
     assert "best agents so far" in training_caption("meter", tr, stopped=True)
@@ -114,9 +116,24 @@ def test_training_caption_says_which_agents_made_the_plan():
 def test_kpi_cards_and_table():
     cards = kpi_cards({"makespan": 40.0, "quality": 200.0}, {"makespan": 50.0, "quality": 190.0})
     assert [(c.label, c.value, c.delta, c.delta_color) for c in cards] == [
-        ("Makespan", "40", "-10", "inverse"), ("Quality", "200", "+10", "normal")]
-    t = kpi_table({"a": {"makespan": 1.5}, "b": {"makespan": 2}})
-    assert list(t.columns) == ["KPI", "better", "a", "b"] and t.iloc[0].tolist() == ["Makespan", "lower", "1.5", "2"]
+        ("Makespan", "40 time units", "-10", "inverse"), ("Quality", "200 points", "+10", "normal")]
+    assert all(c.help and "§" not in c.help for c in cards)
+    t = kpi_table({"a": {"makespan": 1.5}, "b": {"makespan": 2}}, seconds=True)
+    assert list(t.columns) == ["KPI", "unit", "better", "a", "b"]
+    assert t.iloc[0].tolist() == ["Makespan", "s", "lower", "1.5", "2"]
+
+
+def test_kpis_show_makespan_and_idle_first_and_any_key_a_plan_has():
+    kpis = {"episode_reward": 3.0, "quality": 1, "cobot_idle": 4, "makespan": 9, "human_idle": 2,
+            "cycle_cost": 9.0, "something_new": 1}
+    cards = kpi_cards(kpis, seconds=True)
+    assert [c.key for c in cards][:3] == ["makespan", "human_idle", "cobot_idle"]
+    assert cards[0].value == "9 s" and cards[1].value == "2 s"
+    assert [c.key for c in cards][-1] == "something_new" and cards[-1].label == "Something new"
+    from hrc_core.kpi_info import KPIS
+    assert all(k.help and "§" not in k.help and "α" not in k.help for k in KPIS)
+    no_rewards = kpi_table({"a": kpis}, rewards=False)
+    assert "Reward" not in set(no_rewards["KPI"]) and "Cycle cost" not in set(no_rewards["KPI"])
 
 
 def test_problem_rows_name_the_row_and_the_column_or_say_whole():
@@ -186,5 +203,7 @@ def test_run_rows_one_row_per_summary():
     assert table.iloc[0].to_dict() == {
         "run": 3, "when (UTC)": "2026-01-02 03:04:05", "product": "meter", "components": 35,
         "economic / social / environmental": "50 / 40 / 10", "skill": "medium", "episodes": 300,
-        "makespan": 40.0, "reward": 12.35, "stopped early": "yes"}
+        "makespan": 40.0, "reward (own importances)": 12.35, "stopped early": "yes"}
+    berlin = run_rows([s], timezone="Europe/Berlin").iloc[0].to_dict()
+    assert berlin["when (Europe/Berlin)"] == "2026-01-02 04:04:05"
     assert run_rows([]).empty

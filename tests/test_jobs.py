@@ -77,7 +77,7 @@ def _progress(**kw) -> Progress:
 
 def test_progress_says_where_the_run_is():
     assert _progress().fraction == 0.25 and _progress(episodes=0).fraction == 0.0
-    assert _progress().text() == "Episode 3 of 12, about 1 min 15 s left; 1.2 s elapsed"
+    assert _progress().text() == "Episode 3 of 12, about 1 min 15 s of training left; 1.2 s elapsed"
     assert _progress(seconds_left=None, stop_requested=True).text() == (
         "Episode 3 of 12; 1.2 s elapsed (stopping after this episode)")
     assert _progress(phase="planning").text().startswith("Training done (3 episodes)")

@@ -87,7 +87,7 @@ def test_report_carries_the_objective_and_the_cycle_kpis(trained, meter):
     html = html_report(plan, meter, {"learned plan": plan.kpis, "copilot alone": cop.kpis})
     for text in ("objective", "cycle weight", "cost of one unit of cycle time against one unit of quality",
                  "cycle cost", "person idle time", "cobot idle time"):
-        assert text in html, text
+        assert text in html.lower(), text      # the labels are hrc_core.kpi_info's
     k = plan.kpis
     assert f"<td class=\"num\">{k['cycle_cost']:g}</td>" in html
     thesis = Cell(meter, CellSettings(objective="thesis"))

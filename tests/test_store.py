@@ -188,3 +188,14 @@ def test_kill_9_mid_write_leaves_the_database_intact(tmp_path):
     assert store.count() >= len(committed)
     _add(store, "after")                                 # and it takes new runs
     assert store.list_runs()[0].product_name == "after"
+
+
+def test_a_deleted_runs_id_is_never_given_again(tmp_path):
+    store = RunStore(f"sqlite:///{tmp_path / 'runs.sqlite'}")
+    a, b = _add(store), _add(store)
+    assert store.delete_run(b)
+    c = _add(store)
+    assert c > b > a
+    store.close()
+    again = RunStore(f"sqlite:///{tmp_path / 'runs.sqlite'}")      # after a restart too
+    assert again.delete_run(c) and _add(again) > c
