@@ -55,17 +55,22 @@ KPIS = ("makespan", "human_idle", "cobot_idle", "cycle_cost", "quality", "tool_c
 TARGET_SIZES = (20, 35, 50, 100)
 
 
-def products(sizes):
-    yield "electric meter (35)", load_product(ROOT / "data" / "electric_meter.csv")
-    yield "hard disk drive (15)", load_product(ROOT / "data" / "hard_disk_drive.csv")
+EXACT_LIMIT = None
+"""Time limit of the exact planner per case (None: 20 s up to 100 components, 60 s above)."""
+
+
+def products(sizes, case_studies=True):
+    if case_studies:
+        yield "electric meter (35)", load_product(ROOT / "data" / "electric_meter.csv")
+        yield "hard disk drive (15)", load_product(ROOT / "data" / "hard_disk_drive.csv")
     for n in sizes:
         yield f"generated {n}", generate_product(n, seed=0)
 
 
 def compare(sizes, skills, episodes, seed, objectives=("cycle", "thesis"),
-            explorations=("fuzzy", "random", "none")) -> list[dict]:
+            explorations=("fuzzy", "random", "none"), case_studies=True) -> list[dict]:
     rows = []
-    for name, product in products(sizes):
+    for name, product in products(sizes, case_studies):
         for skill in skills:
             for objective in objectives:
                 rows += compare_case(name, product, skill, objective, episodes, seed, explorations)
@@ -76,7 +81,7 @@ def compare_case(name, product, skill, objective, episodes, seed, explorations) 
     rows = []
     cell = Cell(product, CellSettings(skill=skill, objective=objective))
     t0 = time.perf_counter()
-    limit = 20.0 if product.n <= 100 else 60.0
+    limit = EXACT_LIMIT or (20.0 if product.n <= 100 else 60.0)
     ex = solve(cell, time_limit=limit)
     entries = [("exact", ex.plan, time.perf_counter() - t0, ex.status)]
     for exploration in explorations:
@@ -258,6 +263,11 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-compare", action="store_true")
     ap.add_argument("--out", default=str(OUT), help="folder of the CSV and Markdown outputs")
+    ap.add_argument("--no-case-studies", action="store_true")
+    ap.add_argument("--exact-limit", type=float, default=None,
+                    help="the exact planner's time limit per case (default 20 s up to 100 components, 60 s above)")
+    ap.add_argument("--merge", action="store_true",
+                    help="replace, in --out's compare.csv, the rows of the cases run and keep the others")
     ap.add_argument("--summary-only", action="store_true",
                     help="print the summary tables and targets of the last run in --out and stop")
     args = ap.parse_args()
@@ -276,9 +286,21 @@ def main() -> None:
         print("\n".join(targets(rows, robust)))
         return
     rows, robust = read(out / "compare.csv"), []
+    global EXACT_LIMIT
+    EXACT_LIMIT = args.exact_limit
     if not args.skip_compare:
-        rows = compare([int(x) for x in args.sizes.split(",") if x], args.skills.split(","), args.episodes, args.seed,
-                       tuple(args.objectives.split(",")), tuple(x for x in args.explorations.split(",") if x))
+        new = compare([int(x) for x in args.sizes.split(",") if x], args.skills.split(","), args.episodes, args.seed,
+                      tuple(args.objectives.split(",")), tuple(x for x in args.explorations.split(",") if x),
+                      not args.no_case_studies)
+        if args.merge:
+            done = {(r["product"], r["skill"], r["objective"]) for r in new}
+            kept = [r for r in rows if (r["product"], r["skill"], r["objective"]) not in done]
+            order = list(dict.fromkeys([(r["product"], r["skill"], r["objective"]) for r in rows + new]))
+            by_case: dict = {}
+            for r in kept + new:
+                by_case.setdefault((r["product"], r["skill"], r["objective"]), []).append(r)
+            new = [r for case in order for r in by_case.get(case, [])]
+        rows = new
         write(rows, "compare", out)
         print("## Comparison (deterministic crisp model; gap to the exact optimum of the row's objective, "
               "or to its bound)\n")
