@@ -73,8 +73,9 @@ class TrainingSettings:
     both operators earn, this one first, less the prior: each agent learns what a choice costs
     the team a few moves later (a tool change it forces on the person, a task it takes from
     the operator who does it better). 0 gives the thesis's one-step target
-    ``r + γ max Q(s')``, with each agent's γ. ``None`` (the default) is 8 in a cell without
-    uncertainty and 0 with variable times or failures: each planned best there in
+    ``r + γ max Q(s')``, with each agent's γ. ``None`` (the default) is 8 when the agents learn
+    on a cell without uncertainty (the nominal one by default, ``nominal_training``) and 0 when
+    they learn with variable times or failures: each planned best there in
     ``benchmarks/train.py`` and ``benchmarks/compare.py`` (docs/training.md)."""
     nominal_training: bool = True
     """With variable times or failures, learn on the nominal cell (the same product and settings
@@ -85,8 +86,9 @@ class TrainingSettings:
     keep_best: bool = True
     """In a cell without uncertainty, play the plan's greedy episode after every training
     episode and keep the agents whose plan earned most, the untrained ones included, so that
-    training never leaves a worse plan than it started from. With variable times or failures
-    one episode says little, and the last agents are kept."""
+    training never leaves a worse plan than it started from. When the agents learn with variable
+    times or failures (``nominal_training`` off) one episode says little, and the last agents
+    are kept."""
     human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
     """The person's agent: a zero-initialised output, so the agent starts as the reward
     prior's greedy policy, and a memory of 500 transitions, about 17 episodes of the electric
