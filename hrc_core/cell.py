@@ -186,7 +186,74 @@ class Episode:
             m |= (1 << h.task) & ~self.closed[COBOT]
         return bool(m & self.cell.cobot_starter)
 
+    def open_tasks(self, op: int) -> list[int]:
+        """What a person may give ``op`` now instead (an override): eligible, not in progress by
+        the other operator, not closed to ``op``, and not ``op``'s own current task."""
+        return bits(self.open_mask(op))
+
+    def why_not_start(self, op: int, i: int, mode_rule: bool = True) -> str | None:
+        """None when ``op`` may start task ``i`` now; else the reason, in words."""
+        bit = 1 << i
+        if self.current[op] is not None:
+            return f"the {OPERATORS[op]} is still busy with task {self.cell.task_id(self.current[op].task)}"
+        if not self.open_mask(op) & bit:
+            return ("already completed" if self.removed & bit else
+                    "in progress by the other operator" if self.busy & bit else
+                    "closed to this operator after an earlier attempt" if self.closed[op] & bit else
+                    "not eligible yet (precedence)")
+        if mode_rule and op == COBOT and not self.cobot_collaborative():
+            return ("no open eligible task has Low difficulty and a cobot feasibility above Low, so the "
+                    "cobot is inactive (SPEC §3, Algorithm 2)")
+        return None
+
     # ---------------------------------------------------------------- acting
+    def move_clock(self, t: float) -> None:
+        """Set the cell's clock to ``t`` (a reported or replayed event); never backwards."""
+        if t < self.time:
+            raise ValueError(f"time {t:g} is before the last event ({self.time:g})")
+        self.time = t
+
+    def cancel(self, op: int) -> Attempt | None:
+        """Drop ``op``'s current attempt unrecorded (a person gives it other work); returns it."""
+        att = self.current[op]
+        if att is not None:
+            self.busy &= ~(1 << att.task)
+            self.current[op] = None
+            self.end[op] = INF
+        return att
+
+    def replay(self, records, on_start=None, on_refused=None, mode_rule: bool = True) -> dict:
+        """Play attempts whose times and outcomes are known (a plan, a schedule) through the cell.
+
+        ``records``: ``(key, op, i, start, end, completed, outcome, decided_by)``. Events go in
+        time order, at equal times finishes before starts, the person first; a zero-length
+        attempt finishes right after its own start. A start the cell refuses calls
+        ``on_refused(key, start, reason)`` and is skipped; an accepted one is resolved (reward,
+        tool change), passed to ``on_start(key, attempt)`` and begun. Returns {key: attempt}."""
+        events = []
+        for rec in records:
+            key, op, i, start, end = rec[:5]
+            events.append(((start, 1, op, key, 0), True, rec))
+            events.append((((end, 1, op, key, 1) if end == start else (end, 0, op, key, 0)), False, rec))
+        events.sort(key=lambda e: e[0])
+        begun: dict = {}
+        for order, is_start, (key, op, i, start, end, completed, outcome, decided_by) in events:
+            self.move_clock(order[0])
+            if is_start:
+                reason = self.why_not_start(op, i, mode_rule)
+                if reason is not None:
+                    if on_refused is not None:
+                        on_refused(key, start, reason)
+                    continue
+                att = self.resolve(op, i, completed, outcome, start, end, decided_by)
+                if on_start is not None:
+                    on_start(key, att)
+                self.begin(att)
+                begun[key] = att
+            elif key in begun and self.current[op] is begun[key]:
+                self.finish(op, begun[key])
+        return begun
+
     def offer(self, policy: Policy) -> None:
         """Let every free operator pick, the person first. A policy that returns
         None lets that operator wait for the next event (fixed plans do)."""

@@ -131,7 +131,7 @@ class Dispatcher:
             raise DispatchError(f"time {time} is before the task started ({current.start:g})")
         completed = outcome == "done"
         att = self.ep.resolve(op, i, completed, outcome, current.start, end, current.decided_by)
-        self.ep.time = max(self.ep.time, end)
+        self.ep.move_clock(max(self.ep.time, end))
         self.ep.finish(op, att)
         self.events.append({"event": "report", "operator": operator, "task": str(task), "outcome": outcome,
                             "time": end})
@@ -144,15 +144,12 @@ class Dispatcher:
         now = self.ep.time if time is None else _seconds(time)
         if current is not None and current.task == i:
             raise DispatchError(f"task {task} is already the {operator}'s")
-        others_busy = self.ep.busy & ~((1 << current.task) if current else 0)
-        if not (self.ep.elig.mask & ~others_busy & ~self.ep.closed[op] & (1 << i)):
+        if i not in self.ep.open_tasks(op):
             raise DispatchError(f"task {task} is not open to the {operator} now")
         if now < self.ep.time:
             raise DispatchError(f"time {time} is before the last event ({self.ep.time:g})")
-        if current is not None:
-            self.ep.busy &= ~(1 << current.task)
-            self.ep.current[op] = None
-        self.ep.time = now
+        self.ep.cancel(op)
+        self.ep.move_clock(now)
         start = current.start if current is not None and time is None else now
         units = self.cell.units[op][i] * self.cell.scale[op][i]
         completes = self.cell.completes[op][i]

@@ -84,9 +84,8 @@ from .plan import Plan, make_plan, validate_plan
 from .policies import make_policy
 from .product import Eligibility
 
-__all__ = ["ExactResult", "solve", "optimal_lists", "STATUSES"]
+__all__ = ["ExactResult", "solve", "optimal_lists"]
 
-STATUSES = ("OPTIMAL", "FEASIBLE", "INFEASIBLE", "UNKNOWN")
 STAGE1_SHARE = 0.5
 """Share of the time limit stage 1 may use; what it leaves goes to stage 2."""
 
@@ -132,6 +131,11 @@ class _Problem:
         p = cell.product
         n = self.n = p.n
         self.cell = cell
+        # a cell state (rolling, see from_state): components removed, tasks in progress
+        # {task: (operator, remaining time steps)}, the person's last tool; none for a whole plan
+        self.removed: set[int] = set()
+        self.in_progress: dict[int, tuple[int, int]] = {}
+        self.last_tool: int | None = None
         self.prec = p.uses_precedence
         self.nbrs = [sorted(p.index(nb) for nb in p.graph.neighbors(c.id)) for c in p.components]
         self.preds = [sorted({p.index(q) for q in c.predecessors}) for c in p.components]
@@ -316,269 +320,303 @@ def _list_schedule(P: _Problem, seq, dur):
 
 # ---------------------------------------------------------------- stage 1: the reward
 class _RewardModel:
-    """Phase / slot / key model of the best sequence (module docstring)."""
+    """Phase / slot / key model of the best sequence (module docstring), one method per
+    constraint family; the warm start is :func:`_hint_reward_model`."""
 
     def __init__(self, P: _Problem, runs_cap: int):
         self.P = P
-        n, top = P.n, P.top
-        m = self.m = cp_model.CpModel()
-        self.inph = {q: [] for q in range(1, top + 2)}
-        for i in range(n):
+        self.m = cp_model.CpModel()
+        self.tasks_in_phase = {q: [] for q in range(1, P.top + 2)}
+        for i in range(P.n):
             for q in P.phases_of(i):
-                self.inph[q].append(i)
-        self.x = [m.NewBoolVar(f"x{i}") if P.both[i] else m.NewConstant(1 if P.can[0][i] else 0)
-                  for i in range(n)]
-        self.e = [m.NewBoolVar(f"e{i}") if P.early_ok[i] else m.NewConstant(0) for i in range(n)]
-        x, e = self.x, self.e
+                self.tasks_in_phase[q].append(i)
+        self._assignment()
+        self._tool_slots(runs_cap)
+        self._tool_boundaries()
+        self._sequence_keys()
+        self._objective()
+
+    def _assignment(self) -> None:
+        """Who does each task (``to_person``), and whether it is early (``early``)."""
+        P, m = self.P, self.m
+        self.to_person = [m.new_bool_var(f"to_person{i}") if P.both[i]
+                          else m.new_constant(1 if P.can[0][i] else 0) for i in range(P.n)]
+        self.early = [m.new_bool_var(f"early{i}") if P.early_ok[i] else m.new_constant(0)
+                      for i in range(P.n)]
+
+    def _tool_slots(self, runs_cap: int) -> None:
+        """The person's tasks of each phase in slots (runs of one tool, consecutive slots differ)."""
+        P, m = self.P, self.m
+        to_person, early = self.to_person, self.early
         tools_on = P.ai > 0
-        self.Kq = {}
-        for q in range(1, top + 1):
-            cap = sum(1 for i in self.inph[q] if P.can[0][i])
-            self.Kq[q] = min(cap, runs_cap) if tools_on else min(cap, 1)
-        Kq = self.Kq
-        self.Kmax = Kmax = max(1, max(Kq.values()))
-        # person task i in phase q, slot k
-        z = self.z = {}
-        for i in range(n):
+        self.slots_in_phase = {}
+        for q in range(1, P.top + 1):
+            cap = sum(1 for i in self.tasks_in_phase[q] if P.can[0][i])
+            self.slots_in_phase[q] = min(cap, runs_cap) if tools_on else min(cap, 1)
+        slots = self.slots_in_phase
+        self.max_slots = max(1, max(slots.values()))
+        in_slot = self.in_slot = {}          # (task, phase, slot): the person's task there
+        for i in range(P.n):
             if not P.can[0][i]:
                 continue
             l = P.level[i]
             for q in P.phases_of(i):
-                for k in range(Kq[q]):
-                    z[i, q, k] = m.NewBoolVar(f"z{i}_{q}_{k}")
-            on = [z[i, l, k] for k in range(Kq[l])]
-            early = [z[i, l + 1, k] for k in range(Kq.get(l + 1, 0)) if (i, l + 1, k) in z]
-            m.Add(sum(on) + sum(early) == x[i])
+                for k in range(slots[q]):
+                    in_slot[i, q, k] = m.new_bool_var(f"in_slot{i}_{q}_{k}")
+            on = [in_slot[i, l, k] for k in range(slots[l])]
+            late = [in_slot[i, l + 1, k] for k in range(slots.get(l + 1, 0)) if (i, l + 1, k) in in_slot]
+            m.add(sum(on) + sum(late) == to_person[i])
             if P.early_ok[i]:
-                m.Add(sum(early) <= e[i])
-                m.Add(sum(on) <= 1 - e[i])
-        T = P.ntools
-        b = self.b = {}
-        u = self.u = {}
-        self.tools_q = {}
-        for q in range(1, top + 1):
-            tq = sorted({P.tool[i] for i in self.inph[q] if P.can[0][i]})
-            self.tools_q[q] = tq
-            for k in range(Kq[q]):
-                u[q, k] = m.NewBoolVar(f"u{q}_{k}")
-                members = [z[i, q, k] for i in self.inph[q] if (i, q, k) in z]
-                m.Add(u[q, k] <= sum(members))
+                m.add(sum(late) <= early[i])
+                m.add(sum(on) <= 1 - early[i])
+        slot_tool = self.slot_tool = {}      # (phase, slot, tool): the slot uses that tool
+        slot_used = self.slot_used = {}      # (phase, slot): the slot holds a task
+        self.person_tools_in_phase = {}
+        for q in range(1, P.top + 1):
+            tools = sorted({P.tool[i] for i in self.tasks_in_phase[q] if P.can[0][i]})
+            self.person_tools_in_phase[q] = tools
+            for k in range(slots[q]):
+                slot_used[q, k] = m.new_bool_var(f"slot_used{q}_{k}")
+                members = [in_slot[i, q, k] for i in self.tasks_in_phase[q] if (i, q, k) in in_slot]
+                m.add(slot_used[q, k] <= sum(members))
                 if k > 0:
-                    m.AddImplication(u[q, k], u[q, k - 1])
+                    m.add_implication(slot_used[q, k], slot_used[q, k - 1])
                 if not tools_on:
                     for v in members:
-                        m.AddImplication(v, u[q, k])
+                        m.add_implication(v, slot_used[q, k])
                     continue
-                for t in tq:
-                    b[q, k, t] = m.NewBoolVar(f"b{q}_{k}_{t}")
-                m.Add(sum(b[q, k, t] for t in tq) == u[q, k])
-                for i in self.inph[q]:
-                    if (i, q, k) in z:
-                        m.AddImplication(z[i, q, k], b[q, k, P.tool[i]])
+                for t in tools:
+                    slot_tool[q, k, t] = m.new_bool_var(f"slot_tool{q}_{k}_{t}")
+                m.add(sum(slot_tool[q, k, t] for t in tools) == slot_used[q, k])
+                for i in self.tasks_in_phase[q]:
+                    if (i, q, k) in in_slot:
+                        m.add_implication(in_slot[i, q, k], slot_tool[q, k, P.tool[i]])
                 if k > 0:
-                    for t in tq:
-                        m.AddBoolOr([b[q, k, t].Not(), b[q, k - 1, t].Not()])
-        # first and last person tool of each phase; a phase without person tasks passes one on
-        F, G, w = self.F, self.G, self.w = {}, {}, {}
-        self.U = {}
-        if tools_on:
-            for q in range(1, top + 1):
+                    for t in tools:
+                        m.add_bool_or([slot_tool[q, k, t].negated(), slot_tool[q, k - 1, t].negated()])
+
+    def _tool_boundaries(self) -> None:
+        """First and last person tool of each phase (a phase without person tasks passes one
+        on), the tool carried over a phase boundary, and the person's runs."""
+        P, m = self.P, self.m
+        slots, slot_used, slot_tool, in_slot = self.slots_in_phase, self.slot_used, self.slot_tool, self.in_slot
+        first, last, carried = self.first_tool, self.last_tool, self.tool_carried = {}, {}, {}
+        self.tool_used = {}
+        if P.ai <= 0:
+            self.person_runs = 1
+            return
+        T = P.ntools
+        for q in range(1, P.top + 1):
+            for t in range(T):
+                first[q, t] = m.new_bool_var(f"first_tool{q}_{t}")
+                last[q, t] = m.new_bool_var(f"last_tool{q}_{t}")
+            m.add_exactly_one([first[q, t] for t in range(T)])
+            m.add_exactly_one([last[q, t] for t in range(T)])
+            if slots[q] == 0:
                 for t in range(T):
-                    F[q, t] = m.NewBoolVar(f"F{q}_{t}")
-                    G[q, t] = m.NewBoolVar(f"G{q}_{t}")
-                m.AddExactlyOne([F[q, t] for t in range(T)])
-                m.AddExactlyOne([G[q, t] for t in range(T)])
-                if Kq[q] == 0:
-                    for t in range(T):
-                        m.Add(F[q, t] == G[q, t])
-                    continue
-                ne = u[q, 0]
-                for t in range(T):
-                    if (q, 0, t) in b:
-                        m.Add(F[q, t] == b[q, 0, t]).OnlyEnforceIf(ne)
-                    else:
-                        m.Add(F[q, t] == 0).OnlyEnforceIf(ne)
-                    m.Add(F[q, t] == G[q, t]).OnlyEnforceIf(ne.Not())
-                    for k in range(Kq[q]):
-                        if (q, k, t) in b:
-                            if k + 1 < Kq[q]:
-                                m.AddBoolOr([b[q, k, t].Not(), u[q, k + 1], G[q, t]])
-                            else:
-                                m.AddImplication(b[q, k, t], G[q, t])
-                # redundant: every tool the person uses in the phase needs a slot of its own
-                for t in self.tools_q[q]:
-                    mem = [z[i, q, k] for i in self.inph[q] for k in range(Kq[q])
-                           if (i, q, k) in z and P.tool[i] == t]
-                    used = self.U[q, t] = m.NewBoolVar(f"U{q}_{t}")
-                    m.AddBoolOr(mem).OnlyEnforceIf(used)
-                    for v in mem:
-                        m.AddImplication(v, used)
-                m.Add(sum(u[q, k] for k in range(Kq[q])) >= sum(self.U[q, t] for t in self.tools_q[q]))
-            for q in range(2, top + 1):
-                for t in range(T):
-                    w[q, t] = m.NewBoolVar(f"w{q}_{t}")
-                    m.AddImplication(w[q, t], G[q, t])
-                    m.AddImplication(w[q, t], F[q - 1, t])
-            self.runs = (sum(u.values()) + sum((1 - u[q, 0]) if Kq[q] else 1 for q in range(1, top + 1))
-                         - sum(w.values()))
-        else:
-            self.runs = 1
-        # ordering keys
+                    m.add(first[q, t] == last[q, t])
+                continue
+            nonempty = slot_used[q, 0]
+            for t in range(T):
+                if (q, 0, t) in slot_tool:
+                    m.add(first[q, t] == slot_tool[q, 0, t]).only_enforce_if(nonempty)
+                else:
+                    m.add(first[q, t] == 0).only_enforce_if(nonempty)
+                m.add(first[q, t] == last[q, t]).only_enforce_if(nonempty.negated())
+                for k in range(slots[q]):
+                    if (q, k, t) in slot_tool:
+                        if k + 1 < slots[q]:
+                            m.add_bool_or([slot_tool[q, k, t].negated(), slot_used[q, k + 1], last[q, t]])
+                        else:
+                            m.add_implication(slot_tool[q, k, t], last[q, t])
+            # redundant: every tool the person uses in the phase needs a slot of its own
+            for t in self.person_tools_in_phase[q]:
+                members = [in_slot[i, q, k] for i in self.tasks_in_phase[q] for k in range(slots[q])
+                           if (i, q, k) in in_slot and P.tool[i] == t]
+                used = self.tool_used[q, t] = m.new_bool_var(f"tool_used{q}_{t}")
+                m.add_bool_or(members).only_enforce_if(used)
+                for v in members:
+                    m.add_implication(v, used)
+            m.add(sum(slot_used[q, k] for k in range(slots[q]))
+                  >= sum(self.tool_used[q, t] for t in self.person_tools_in_phase[q]))
+        for q in range(2, P.top + 1):
+            for t in range(T):
+                carried[q, t] = m.new_bool_var(f"tool_carried{q}_{t}")
+                m.add_implication(carried[q, t], last[q, t])
+                m.add_implication(carried[q, t], first[q - 1, t])
+        self.person_runs = (sum(slot_used.values())
+                            + sum((1 - slot_used[q, 0]) if slots[q] else 1 for q in range(1, P.top + 1))
+                            - sum(carried.values()))
+
+    def _sequence_keys(self) -> None:
+        """The ordering key ``(phase descending, slot, depth)``; an early task comes after one of
+        its supporters, a task after its explicit predecessors."""
+        P, m = self.P, self.m
+        top, to_person, early = P.top, self.to_person, self.early
         need = set()
-        for i in range(n):
+        for i in range(P.n):
             if P.early_ok[i]:
                 need.add(i)
                 need.update(P.supp[i])
             if P.prec:
                 need.add(i)
                 need.update(P.preds[i])
-        D = 1
+        depth_range = 1
         for q in range(1, top + 1):
-            D = max(D, 1 + sum(1 for i in self.inph[q]
-                               if P.prec or (P.early_ok[i] and P.level[i] == q - 1)))
-        self.D, self.W2, self.W1 = D, D, Kmax * D
-        self.sig, self.dep, self.key = {}, {}, {}
+            depth_range = max(depth_range, 1 + sum(1 for i in self.tasks_in_phase[q]
+                                                   if P.prec or (P.early_ok[i] and P.level[i] == q - 1)))
+        self.depth_range, self.slot_weight, self.phase_weight = depth_range, depth_range, self.max_slots * depth_range
+        self.slot_of, self.depth, self.key = {}, {}, {}
         for i in sorted(need):
-            sig = m.NewIntVar(0, Kmax - 1, f"sig{i}")
-            dep = m.NewIntVar(0, D - 1, f"d{i}")
+            slot = m.new_int_var(0, self.max_slots - 1, f"slot_of{i}")
+            depth = m.new_int_var(0, depth_range - 1, f"depth{i}")
             if P.can[0][i]:
-                m.Add(sig == sum(k * z[i, q, k] for q in P.phases_of(i) for k in range(Kq[q]))
-                      ).OnlyEnforceIf(x[i])
+                m.add(slot == sum(k * self.in_slot[i, q, k] for q in P.phases_of(i)
+                                  for k in range(self.slots_in_phase[q]))).only_enforce_if(to_person[i])
             if not P.prec:
-                m.Add(dep == 0).OnlyEnforceIf(e[i].Not())   # an on-time task can always go first
-            self.sig[i], self.dep[i] = sig, dep
-            self.key[i] = (top - P.level[i] - e[i]) * self.W1 + sig * self.W2 + dep
+                m.add(depth == 0).only_enforce_if(early[i].negated())   # an on-time task can always go first
+            self.slot_of[i], self.depth[i] = slot, depth
+            self.key[i] = (top - P.level[i] - early[i]) * self.phase_weight + slot * self.slot_weight + depth
         key = self.key
-        self.s = {}
-        for i in range(n):
+        self.supported_by = {}
+        for i in range(P.n):
             if P.early_ok[i]:
                 lits = []
                 for j in P.supp[i]:
-                    s = m.NewBoolVar(f"s{i}_{j}")
-                    m.Add(key[j] + 1 <= key[i]).OnlyEnforceIf(s)
-                    m.AddImplication(s, e[i])
-                    self.s[i, j] = s
+                    s = m.new_bool_var(f"supported_by{i}_{j}")
+                    m.add(key[j] + 1 <= key[i]).only_enforce_if(s)
+                    m.add_implication(s, early[i])
+                    self.supported_by[i, j] = s
                     lits.append(s)
-                m.AddBoolOr(lits).OnlyEnforceIf(e[i])
+                m.add_bool_or(lits).only_enforce_if(early[i])
             for j in P.preds[i]:
-                m.Add(key[j] + 1 <= key[i])
-        self.value = sum(P.ri[0][i] * x[i] + P.ri[1][i] * (1 - x[i]) if P.both[i]
-                         else (P.ri[0][i] if P.can[0][i] else P.ri[1][i]) for i in range(n))
-        self.objective = self.value - P.ai * (self.runs - 1)
-        m.Maximize(self.objective)
+                m.add(key[j] + 1 <= key[i])
 
-    # ------------------------------------------------------------ hint from a sequence
-    def hint(self, seq) -> bool:
-        """Warm start from a valid sequence; False (no hint) when it does not fit the slots."""
-        P, m = self.P, self.m
-        top = P.top
-        phase = _phases(P, seq)
-        op_of = {i: op for i, op in seq}
-        slot, cur, last_tool = {}, {}, {}
-        sigma = {}
-        for i, op in seq:
-            q = phase[i]
-            if op == HUMAN:
-                if q not in cur:
-                    cur[q] = 0
-                elif P.ai > 0 and P.tool[i] != last_tool[q]:
-                    cur[q] += 1
-                last_tool[q] = P.tool[i]
-                if cur[q] >= self.Kq[q]:
-                    return False
-                slot[i] = cur[q]
-            sigma[i] = slot[i] if op == HUMAN else cur.get(q, 0)
-        depth, rank = {}, {}
-        for i, op in seq:
-            g = (phase[i], sigma[i])
-            if P.prec or phase[i] != P.level[i]:
-                rank[g] = rank.get(g, 0 if P.prec else 1)
-                depth[i] = rank[g]
-                rank[g] += 1
-            else:
-                depth[i] = 0
-        vals = {}
-        for i in range(P.n):
-            if P.both[i]:
-                vals[self.x[i]] = 1 if op_of[i] == HUMAN else 0
-            if P.early_ok[i]:
-                vals[self.e[i]] = phase[i] - P.level[i]
-        for (i, q, k), v in self.z.items():
-            vals[v] = int(op_of[i] == HUMAN and phase[i] == q and slot[i] == k)
-        used = {}
-        for q in range(1, top + 1):
-            used[q] = [P.tool[i] for i, op in seq if op == HUMAN and phase[i] == q]
-        slots_tools = {}
-        for q in range(1, top + 1):
-            st = []
-            for i, op in seq:
-                if op == HUMAN and phase[i] == q and (not st or slot[i] >= len(st)):
-                    st.append(P.tool[i])
-            slots_tools[q] = st
-            for k in range(self.Kq[q]):
-                vals[self.u[q, k]] = int(k < len(st))
-                for t in self.tools_q[q]:
-                    if (q, k, t) in self.b:
-                        vals[self.b[q, k, t]] = int(k < len(st) and st[k] == t)
-        for (q, t), v in self.U.items():
-            vals[v] = int(t in used[q])
-        if P.ai > 0:
-            # first / last tools, virtual ones passed on through phases without person tasks
-            first = {q: st[0] for q, st in slots_tools.items() if st}
-            last = {q: st[-1] for q, st in slots_tools.items() if st}
-            carry = next((first[q] for q in range(top, 0, -1) if q in first), 0)
-            for q in range(top, 0, -1):
-                if q in first:
-                    fq, gq = first[q], last[q]
-                    carry = gq
-                else:
-                    fq = gq = carry
-                for t in range(P.ntools):
-                    vals[self.F[q, t]] = int(t == fq)
-                    vals[self.G[q, t]] = int(t == gq)
-            for q in range(2, top + 1):
-                for t in range(P.ntools):
-                    vals[self.w[q, t]] = int(vals[self.G[q, t]] and vals[self.F[q - 1, t]])
-        for i in self.key:
-            vals[self.sig[i]] = sigma[i]
-            vals[self.dep[i]] = depth[i]
-        keyv = {i: (top - phase[i]) * self.W1 + sigma[i] * self.W2 + depth[i] for i in range(P.n)}
-        pos = {i: k for k, (i, _) in enumerate(seq)}
-        for (i, j), s in self.s.items():
-            vals[s] = 0
-        for i in range(P.n):
-            if P.early_ok[i] and phase[i] != P.level[i]:
-                j = min((j for j in P.supp[i] if pos[j] < pos[i]), key=lambda j: pos[j])
-                assert keyv[j] < keyv[i]
-                vals[self.s[i, j]] = 1
-        for v, val in vals.items():
-            m.AddHint(v, val)
-        return True
+    def _objective(self) -> None:
+        """The attempts' reward less α_tool per tool change."""
+        P, to_person = self.P, self.to_person
+        self.value = sum(P.ri[0][i] * to_person[i] + P.ri[1][i] * (1 - to_person[i]) if P.both[i]
+                         else (P.ri[0][i] if P.can[0][i] else P.ri[1][i]) for i in range(P.n))
+        self.objective = self.value - P.ai * (self.person_runs - 1)
+        self.m.maximize(self.objective)
 
     # ------------------------------------------------------------ reading a solution
     def sequence(self, solver: cp_model.CpSolver):
         P = self.P
         items = []
         for i in range(P.n):
-            xi = solver.Value(self.x[i]) if P.both[i] else int(P.can[0][i])
+            xi = solver.value(self.to_person[i]) if P.both[i] else int(P.can[0][i])
             op = HUMAN if xi else COBOT
             if i in self.key:
-                k = solver.Value(self.key[i])
+                k = solver.value(self.key[i])
             else:
-                ph = P.level[i] + (solver.Value(self.e[i]) if P.early_ok[i] else 0)
-                sig = 0
+                ph = P.level[i] + (solver.value(self.early[i]) if P.early_ok[i] else 0)
+                slot = 0
                 if xi:
-                    sig = next(k for q in P.phases_of(i) for k in range(self.Kq[q])
-                               if solver.Value(self.z[i, q, k]))
-                k = (P.top - ph) * self.W1 + sig * self.W2
+                    slot = next(k for q in P.phases_of(i) for k in range(self.slots_in_phase[q])
+                                if solver.value(self.in_slot[i, q, k]))
+                k = (P.top - ph) * self.phase_weight + slot * self.slot_weight
             items.append((k, i, op))
         items.sort()
         return [(i, op) for _, i, op in items]
 
 
+def _hint_reward_model(rm: _RewardModel, seq) -> bool:
+    """Warm start the reward model from a valid sequence; False (no hint) when it does not fit the slots."""
+    P, m = rm.P, rm.m
+    top = P.top
+    phase = _phases(P, seq)
+    op_of = {i: op for i, op in seq}
+    slot, cur, last_tool = {}, {}, {}
+    slot_of = {}
+    for i, op in seq:
+        q = phase[i]
+        if op == HUMAN:
+            if q not in cur:
+                cur[q] = 0
+            elif P.ai > 0 and P.tool[i] != last_tool[q]:
+                cur[q] += 1
+            last_tool[q] = P.tool[i]
+            if cur[q] >= rm.slots_in_phase[q]:
+                return False
+            slot[i] = cur[q]
+        slot_of[i] = slot[i] if op == HUMAN else cur.get(q, 0)
+    depth, rank = {}, {}
+    for i, op in seq:
+        g = (phase[i], slot_of[i])
+        if P.prec or phase[i] != P.level[i]:
+            rank[g] = rank.get(g, 0 if P.prec else 1)
+            depth[i] = rank[g]
+            rank[g] += 1
+        else:
+            depth[i] = 0
+    vals = {}
+    for i in range(P.n):
+        if P.both[i]:
+            vals[rm.to_person[i]] = 1 if op_of[i] == HUMAN else 0
+        if P.early_ok[i]:
+            vals[rm.early[i]] = phase[i] - P.level[i]
+    for (i, q, k), v in rm.in_slot.items():
+        vals[v] = int(op_of[i] == HUMAN and phase[i] == q and slot[i] == k)
+    used = {}
+    for q in range(1, top + 1):
+        used[q] = [P.tool[i] for i, op in seq if op == HUMAN and phase[i] == q]
+    slots_tools = {}
+    for q in range(1, top + 1):
+        st = []
+        for i, op in seq:
+            if op == HUMAN and phase[i] == q and (not st or slot[i] >= len(st)):
+                st.append(P.tool[i])
+        slots_tools[q] = st
+        for k in range(rm.slots_in_phase[q]):
+            vals[rm.slot_used[q, k]] = int(k < len(st))
+            for t in rm.person_tools_in_phase[q]:
+                if (q, k, t) in rm.slot_tool:
+                    vals[rm.slot_tool[q, k, t]] = int(k < len(st) and st[k] == t)
+    for (q, t), v in rm.tool_used.items():
+        vals[v] = int(t in used[q])
+    if P.ai > 0:
+        # first / last tools, virtual ones passed on through phases without person tasks
+        first = {q: st[0] for q, st in slots_tools.items() if st}
+        last = {q: st[-1] for q, st in slots_tools.items() if st}
+        carry = next((first[q] for q in range(top, 0, -1) if q in first), 0)
+        for q in range(top, 0, -1):
+            if q in first:
+                fq, gq = first[q], last[q]
+                carry = gq
+            else:
+                fq = gq = carry
+            for t in range(P.ntools):
+                vals[rm.first_tool[q, t]] = int(t == fq)
+                vals[rm.last_tool[q, t]] = int(t == gq)
+        for q in range(2, top + 1):
+            for t in range(P.ntools):
+                vals[rm.tool_carried[q, t]] = int(vals[rm.last_tool[q, t]] and vals[rm.first_tool[q - 1, t]])
+    for i in rm.key:
+        vals[rm.slot_of[i]] = slot_of[i]
+        vals[rm.depth[i]] = depth[i]
+    keyv = {i: (top - phase[i]) * rm.phase_weight + slot_of[i] * rm.slot_weight + depth[i] for i in range(P.n)}
+    pos = {i: k for k, (i, _) in enumerate(seq)}
+    for s in rm.supported_by.values():
+        vals[s] = 0
+    for i in range(P.n):
+        if P.early_ok[i] and phase[i] != P.level[i]:
+            j = min((j for j in P.supp[i] if pos[j] < pos[i]), key=lambda j: pos[j])
+            assert keyv[j] < keyv[i]
+            vals[rm.supported_by[i, j]] = 1
+    for v, val in vals.items():
+        m.add_hint(v, val)
+    return True
+
+
 # ---------------------------------------------------------------- stage 2: the makespan
 class _TimeModel:
-    """Start times, no overlap, eligibility in time, the person's tool runs as time windows."""
+    """Start times, no overlap, eligibility in time, the cobot's mode, the person's tool runs as
+    time windows: one method per constraint family; the warm start is :func:`_hint_time_model`.
+
+    Built from a cell state (:class:`_Problem` with ``state``, for ``rolling``), time 0 is now:
+    the components removed end at 0 and take no operator, a task in progress is its operator's
+    from 0 for its remaining nominal time, and its reward is no longer the model's to earn."""
 
     def __init__(self, P: _Problem, horizon: int, runs_cap: int, best_scaled: int | None = None,
                  reward_ub: int | None = None):
@@ -587,242 +625,307 @@ class _TimeModel:
         that is the best reward less the cycle's cost and, among those, the least makespan;
         ``reward_ub`` (a bound on the reward part, from stage 1) is added as a cut."""
         self.P = P
-        n = P.n
-        m = self.m = cp_model.CpModel()
-        H = self.H = horizon
-        self.pd = pd = P.pd
-        self.x = x = [m.NewBoolVar(f"x{i}") if P.both[i] else m.NewConstant(1 if P.can[0][i] else 0)
-                      for i in range(n)]
-        self.S = S = [m.NewIntVar(0, H, f"S{i}") for i in range(n)]
-        self.E = E = [m.NewIntVar(0, H, f"E{i}") for i in range(n)]
-        ivs = [[], []]
-        for i in range(n):
+        self.m = cp_model.CpModel()
+        self.horizon = horizon
+        self.pd = P.pd
+        # the tasks the model places (not removed, not in progress)
+        self.free = [i for i in range(P.n) if i not in P.removed and i not in P.in_progress]
+        self._assignment()
+        self._sequence()
+        self._cobot_mode()
+        self._tool_windows(runs_cap)
+        self._objective(best_scaled, reward_ub)
+
+    def _work(self, op: int, i: int):
+        """The time ``op`` spends on ``i`` in this model (an expression of the assignment)."""
+        P = self.P
+        if i in P.in_progress:
+            o, rem = P.in_progress[i]
+            return rem if o == op else 0
+        if not P.can[op][i]:
+            return 0
+        if P.both[i]:
+            return self.pd[op][i] * (self.to_person[i] if op == HUMAN else 1 - self.to_person[i])
+        return self.pd[op][i]
+
+    def _assignment(self) -> None:
+        """Who does each task, its start and end, no overlap per operator."""
+        P, m, H, pd = self.P, self.m, self.horizon, self.pd
+        self.to_person, self.start, self.end = [], [], []
+        intervals = [[], []]
+        for i in range(P.n):
+            if i in P.removed:
+                self.to_person.append(m.new_constant(0))
+                self.start.append(m.new_constant(0))
+                self.end.append(m.new_constant(0))
+                continue
+            if i in P.in_progress:
+                op, rem = P.in_progress[i]
+                self.to_person.append(m.new_constant(int(op == HUMAN)))
+                self.start.append(m.new_constant(0))
+                self.end.append(m.new_constant(rem))
+                intervals[op].append(m.new_fixed_size_interval_var(0, rem, f"busy{op}_{i}"))
+                continue
+            x = m.new_bool_var(f"to_person{i}") if P.both[i] else m.new_constant(1 if P.can[0][i] else 0)
+            s, e = m.new_int_var(0, H, f"start{i}"), m.new_int_var(0, H, f"end{i}")
+            self.to_person.append(x)
+            self.start.append(s)
+            self.end.append(e)
             for op in (HUMAN, COBOT):
                 if not P.can[op][i]:
                     continue
                 if P.both[i]:
-                    lit = x[i] if op == HUMAN else x[i].Not()
-                    ivs[op].append(m.NewOptionalIntervalVar(S[i], pd[op][i], E[i], lit, f"I{op}_{i}"))
+                    lit = x if op == HUMAN else x.negated()
+                    intervals[op].append(m.new_optional_interval_var(s, pd[op][i], e, lit, f"on{op}_{i}"))
                 else:
-                    ivs[op].append(m.NewIntervalVar(S[i], pd[op][i], E[i], f"I{op}_{i}"))
-        m.AddNoOverlap(ivs[0])
-        m.AddNoOverlap(ivs[1])
-        self.e, self.s = {}, {}
-        self.ME, self.SM = {}, {}
+                    intervals[op].append(m.new_interval_var(s, pd[op][i], e, f"on{op}_{i}"))
+        m.add_no_overlap(intervals[0])
+        m.add_no_overlap(intervals[1])
+
+    def _sequence(self) -> None:
+        """Eligibility in time: explicit precedence, or the level rule (per-level latest ends;
+        an early task needs one supporter ended)."""
+        P, m, H = self.P, self.m, self.horizon
+        start, end = self.start, self.end
+        self.early, self.supported_by = {}, {}
+        self.level_end, self.levels_end_from = {}, {}
         if P.prec:
-            for i in range(n):
+            for i in self.free:
                 for j in P.preds[i]:
-                    m.Add(S[i] >= E[j])
-        else:
-            top = P.top
-            for l in range(1, top + 1):
-                self.ME[l] = m.NewIntVar(0, H, f"ME{l}")
-                m.AddMaxEquality(self.ME[l], [E[j] for j in range(n) if P.level[j] == l])
-            for l in range(top, 0, -1):
-                v = m.NewIntVar(0, H, f"SM{l}")
-                m.AddMaxEquality(v, [self.ME[l]] + ([self.SM[l + 1]] if l < top else []))
-                self.SM[l] = v
-            for i in range(n):
-                l = P.level[i]
-                if l + 2 <= top:
-                    m.Add(S[i] >= self.SM[l + 2])
-                if l + 1 > top:
-                    continue
-                if not P.early_ok[i]:
-                    m.Add(S[i] >= self.ME[l + 1])
-                    continue
-                e = self.e[i] = m.NewBoolVar(f"e{i}")
-                m.Add(S[i] >= self.ME[l + 1]).OnlyEnforceIf(e.Not())
-                lits = []
-                for j in P.supp[i]:
-                    s = self.s[i, j] = m.NewBoolVar(f"s{i}_{j}")
-                    m.Add(S[i] >= E[j]).OnlyEnforceIf(s)
-                    m.AddImplication(s, e)
-                    lits.append(s)
-                m.AddBoolOr(lits).OnlyEnforceIf(e)
-        # the cobot's mode (Algorithm 2): it starts a task that is not a starter only while some
-        # starter is eligible and not yet started (one the person starts at that instant counts)
-        self.EL, self.y = {}, {}
-        sup = self.supporters = P.mode_supporters()
+                    m.add(start[i] >= end[j])
+            return
+        top = P.top
+        for l in range(1, top + 1):
+            self.level_end[l] = m.new_int_var(0, H, f"level_end{l}")
+            m.add_max_equality(self.level_end[l], [end[j] for j in range(P.n) if P.level[j] == l])
+        for l in range(top, 0, -1):
+            v = m.new_int_var(0, H, f"levels_end_from{l}")
+            m.add_max_equality(v, [self.level_end[l]] + ([self.levels_end_from[l + 1]] if l < top else []))
+            self.levels_end_from[l] = v
+        for i in self.free:
+            l = P.level[i]
+            if l + 2 <= top:
+                m.add(start[i] >= self.levels_end_from[l + 2])
+            if l + 1 > top:
+                continue
+            if not P.early_ok[i]:
+                m.add(start[i] >= self.level_end[l + 1])
+                continue
+            early = self.early[i] = m.new_bool_var(f"early{i}")
+            m.add(start[i] >= self.level_end[l + 1]).only_enforce_if(early.negated())
+            lits = []
+            for j in P.supp[i]:
+                s = self.supported_by[i, j] = m.new_bool_var(f"supported_by{i}_{j}")
+                m.add(start[i] >= end[j]).only_enforce_if(s)
+                m.add_implication(s, early)
+                lits.append(s)
+            m.add_bool_or(lits).only_enforce_if(early)
+
+    def _cobot_mode(self) -> None:
+        """Algorithm 2: the cobot starts a task that is not a starter only while some starter
+        is eligible and not yet started (one the person starts at that instant counts)."""
+        P, m, H = self.P, self.m, self.horizon
+        start, end, to_person = self.start, self.end, self.to_person
+        free = set(self.free)
+        self.eligible_at, self.covered_by = {}, {}
+        # in a cell state only a starter still to place (and open to the cobot) can cover
+        sup = self.supporters = {i: [j for j in js if j in free] for i, js in P.mode_supporters().items()
+                                 if i in free}
         for j in sorted({j for js in sup.values() for j in js}):
             if P.prec:
-                parts = [E[k] for k in P.preds[j]]
+                parts = [end[k] for k in P.preds[j]]
             else:
                 l = P.level[j]
-                parts = [self.SM[l + 2]] if l + 2 <= P.top else []
+                parts = [self.levels_end_from[l + 2]] if l + 2 <= P.top else []
                 if l + 1 <= P.top:
-                    b = m.NewIntVar(0, H, f"EB{j}")
-                    m.AddMinEquality(b, [self.ME[l + 1]] + [E[k] for k in P.nbrs[j] if P.level[k] in (l, l + 1)])
+                    b = m.new_int_var(0, H, f"neighbour_end{j}")
+                    m.add_min_equality(b, [self.level_end[l + 1]]
+                                       + [end[k] for k in P.nbrs[j] if P.level[k] in (l, l + 1)])
                     parts.append(b)
             if parts:
-                v = m.NewIntVar(0, H, f"EL{j}")
-                m.AddMaxEquality(v, parts)
+                v = m.new_int_var(0, H, f"eligible_at{j}")
+                m.add_max_equality(v, parts)
             else:
-                v = m.NewConstant(0)
-            self.EL[j] = v
+                v = m.new_constant(0)
+            self.eligible_at[j] = v
         for i, js in sup.items():
-            lit = x[i].Not() if P.both[i] else None
+            lit = to_person[i].negated() if P.both[i] else None
             ys = []
             for j in js:
-                y = self.y[i, j] = m.NewBoolVar(f"y{i}_{j}")
-                m.Add(S[j] >= S[i]).OnlyEnforceIf(y)
-                m.Add(self.EL[j] <= S[i]).OnlyEnforceIf(y)
+                y = self.covered_by[i, j] = m.new_bool_var(f"covered_by{i}_{j}")
+                m.add(start[j] >= start[i]).only_enforce_if(y)
+                m.add(self.eligible_at[j] <= start[i]).only_enforce_if(y)
                 if lit is not None:
-                    m.AddImplication(y, lit)
+                    m.add_implication(y, lit)
                 ys.append(y)
             if not ys:
                 if lit is None:
-                    m.Add(S[i] < 0)          # the cobot can never start it: no plan obeys the rule
+                    m.add(start[i] < 0)          # the cobot can never start it: no plan obeys the rule
                 else:
-                    m.Add(x[i] == 1)
+                    m.add(to_person[i] == 1)
             elif lit is None:
-                m.AddBoolOr(ys)
+                m.add_bool_or(ys)
             else:
-                m.AddBoolOr(ys).OnlyEnforceIf(lit)
-        # the person's tool runs: ordered time windows, one tool each
-        self.z = {}
-        R = self.R = runs_cap if P.ai > 0 else 0
-        if R:
-            T = P.ntools
-            self.A = A = [m.NewIntVar(0, H, f"A{k}") for k in range(R)]
-            self.B = B = [m.NewIntVar(0, H, f"B{k}") for k in range(R)]
-            self.u = u = [m.NewBoolVar(f"u{k}") for k in range(R)]
-            self.b = b = [[m.NewBoolVar(f"b{k}_{t}") for t in range(T)] for k in range(R)]
-            m.Add(u[0] == 1)
-            for k in range(R):
-                m.Add(A[k] <= B[k])
-                m.Add(sum(b[k]) == u[k])
-                if k:
-                    m.Add(A[k] >= B[k - 1])
-                    m.AddImplication(u[k], u[k - 1])
-                    for t in range(T):
-                        m.AddBoolOr([b[k][t].Not(), b[k - 1][t].Not()])
-            for i in range(n):
-                if not P.can[0][i]:
-                    continue
-                zs = []
-                for k in range(R):
-                    v = self.z[i, k] = m.NewBoolVar(f"z{i}_{k}")
-                    m.AddImplication(v, b[k][P.tool[i]])
-                    m.Add(S[i] >= A[k]).OnlyEnforceIf(v)
-                    m.Add(E[i] <= B[k]).OnlyEnforceIf(v)
-                    zs.append(v)
-                m.Add(sum(zs) == x[i])
-            changes = sum(u) - 1
+                m.add_bool_or(ys).only_enforce_if(lit)
+
+    def _tool_windows(self, runs_cap: int) -> None:
+        """The person's tool runs: ordered time windows, one tool each; ``tool_changes``."""
+        P, m, H = self.P, self.m, self.horizon
+        start, end, to_person = self.start, self.end, self.to_person
+        self.in_window = {}
+        n_windows = self.n_windows = runs_cap if P.ai > 0 else 0
+        if not n_windows:
+            self.tool_changes = 0
+            return
+        T = P.ntools
+        self.window_start = ws = [m.new_int_var(0, H, f"window_start{k}") for k in range(n_windows)]
+        self.window_end = we = [m.new_int_var(0, H, f"window_end{k}") for k in range(n_windows)]
+        self.window_used = used = [m.new_bool_var(f"window_used{k}") for k in range(n_windows)]
+        self.window_tool = tool = [[m.new_bool_var(f"window_tool{k}_{t}") for t in range(T)]
+                                   for k in range(n_windows)]
+        m.add(used[0] == 1)
+        for k in range(n_windows):
+            m.add(ws[k] <= we[k])
+            m.add(sum(tool[k]) == used[k])
+            if k:
+                m.add(ws[k] >= we[k - 1])
+                m.add_implication(used[k], used[k - 1])
+                for t in range(T):
+                    m.add_bool_or([tool[k][t].negated(), tool[k - 1][t].negated()])
+        person_busy = [i for i, (op, _) in P.in_progress.items() if op == HUMAN]
+        for i in range(P.n):
+            if i in P.removed or not (P.can[0][i] or i in person_busy):
+                continue
+            if i in P.in_progress and i not in person_busy:
+                continue
+            zs = []
+            for k in range(n_windows):
+                v = self.in_window[i, k] = m.new_bool_var(f"in_window{i}_{k}")
+                m.add_implication(v, tool[k][P.tool[i]])
+                m.add(start[i] >= ws[k]).only_enforce_if(v)
+                m.add(end[i] <= we[k]).only_enforce_if(v)
+                zs.append(v)
+            m.add(sum(zs) == to_person[i])
+        if P.last_tool is not None and not person_busy:
+            # the person's last tool is in hand: the first window pays a change unless it keeps it
+            self.tool_changes = sum(used) - tool[0][P.last_tool]
         else:
-            changes = 0
-        value = sum(P.ri[0][i] * x[i] + P.ri[1][i] * (1 - x[i]) if P.both[i]
-                    else (P.ri[0][i] if P.can[0][i] else P.ri[1][i]) for i in range(n))
-        self.value = value - P.ai * changes
-        self.M = M = m.NewIntVar(0, H, "makespan")
-        m.AddMaxEquality(M, E)
+            self.tool_changes = sum(used) - 1
+
+    def _objective(self, best_scaled: int | None, reward_ub: int | None) -> None:
+        """The reward, the makespan with redundant load cuts, and the stage's objective."""
+        P, m, H = self.P, self.m, self.horizon
+        to_person = self.to_person
+        value = sum(P.ri[0][i] * to_person[i] + P.ri[1][i] * (1 - to_person[i]) if P.both[i]
+                    else (P.ri[0][i] if P.can[0][i] else P.ri[1][i]) for i in self.free)
+        self.value = value - P.ai * self.tool_changes
+        self.makespan = M = m.new_int_var(0, H, "makespan")
+        m.add_max_equality(M, self.end)
         for op in (HUMAN, COBOT):   # redundant: each operator's load
-            load = []
-            for i in range(n):
-                if P.can[op][i]:
-                    load.append(pd[op][i] * (x[i] if op == HUMAN else 1 - x[i]) if P.both[i] else pd[op][i])
+            load = [self._work(op, i) for i in range(P.n) if i not in P.removed]
+            load = [w for w in load if not (isinstance(w, int) and w == 0)]
             if load:
-                m.Add(M >= sum(load))
+                m.add(M >= sum(load))
         if not P.prec:
             # redundant: levels >= l are all over before any task of level <= l - 2 starts
             def load(op, keep):
-                return sum((pd[op][i] * (x[i] if op == HUMAN else 1 - x[i]) if P.both[i] else pd[op][i])
-                           for i in range(n) if P.can[op][i] and keep(P.level[i]))
+                return sum(self._work(op, i) for i in range(P.n) if i not in P.removed and keep(P.level[i]))
             for l in range(3, P.top + 1):
                 for op in (HUMAN, COBOT):
-                    m.Add(self.SM[l] >= load(op, lambda lv: lv >= l))
-                    m.Add(M >= self.SM[l] + load(op, lambda lv: lv <= l - 2))
-        self.W = H + 1
+                    m.add(self.levels_end_from[l] >= load(op, lambda lv: lv >= l))
+                    m.add(M >= self.levels_end_from[l] + load(op, lambda lv: lv <= l - 2))
+        self.weight = H + 1
         if best_scaled is not None:
-            m.Add(self.value >= best_scaled)
-            m.Minimize(M)
+            m.add(self.value >= best_scaled)
+            m.minimize(M)
         else:
             if reward_ub is not None:
-                m.Add(self.value <= reward_ub)
-            m.Maximize(self.W * (self.value - P.ci * M) - M)
-
-    def hint(self, seq, start: dict | None = None) -> None:
-        """Warm start from a sequence, scheduled as given (``start``, in time steps) or as early
-        as possible (which may break the cobot's mode rule: CP-SAT then repairs the hint)."""
-        P, m = self.P, self.m
-        if start is None:
-            start, end = _list_schedule(P, seq, self.pd)
-        else:
-            op_of = dict(seq)
-            end = {i: start[i] + self.pd[op_of[i]][i] for i in start}
-        op_of = dict(seq)
-        vals = {}
-        for i in range(P.n):
-            vals[self.S[i]] = start[i]
-            vals[self.E[i]] = end[i]
-            if P.both[i]:
-                vals[self.x[i]] = int(op_of[i] == HUMAN)
-        if not P.prec:
-            for l, v in self.ME.items():
-                vals[v] = max(end[j] for j in range(P.n) if P.level[j] == l)
-            for l, v in self.SM.items():
-                vals[v] = max(end[j] for j in range(P.n) if P.level[j] >= l)
-            for i, e in self.e.items():
-                l = P.level[i]
-                on_time = start[i] >= vals[self.ME[l + 1]]
-                vals[e] = int(not on_time)
-                chosen = None
-                if not on_time:
-                    chosen = min((j for j in P.supp[i] if end[j] <= start[i]), key=lambda j: end[j])
-                for j in P.supp[i]:
-                    vals[self.s[i, j]] = int(j == chosen)
-        if self.R:
-            person = sorted((i for i, op in seq if op == HUMAN), key=lambda i: start[i])
-            runs = []
-            for i in person:
-                if runs and P.tool[runs[-1][-1]] == P.tool[i]:
-                    runs[-1].append(i)
-                else:
-                    runs.append([i])
-            if len(runs) > self.R:
-                return
-            last_b = 0
-            for k in range(self.R):
-                if k < len(runs):
-                    a, bb = start[runs[k][0]], end[runs[k][-1]]
-                    last_b = bb
-                    tool = P.tool[runs[k][0]]
-                else:
-                    a = bb = last_b
-                    tool = None
-                vals[self.A[k]], vals[self.B[k]] = a, bb
-                vals[self.u[k]] = int(k < len(runs) or k == 0)
-                for t in range(P.ntools):
-                    vals[self.b[k][t]] = int(t == tool) if (k < len(runs) or k) else int(t == 0)
-            member = {i: k for k, run in enumerate(runs) for i in run}
-            for (i, k), v in self.z.items():
-                vals[v] = int(member.get(i) == k)
-        vals[self.M] = max(end.values())
-        el = P.eligible_from(end)
-        for j, v in self.EL.items():
-            vals[v] = el[j]
-        op_of = dict(seq)
-        for i, js in self.supporters.items():
-            chosen = None
-            if op_of[i] == COBOT:
-                chosen = next((j for j in js if el[j] <= start[i] <= start[j]), None)
-            for j in js:
-                vals[self.y[i, j]] = int(j == chosen)
-        for v, val in vals.items():
-            m.AddHint(v, val)
+                m.add(self.value <= reward_ub)
+            m.maximize(self.weight * (self.value - P.ci * M) - M)
 
     def schedule(self, solver: cp_model.CpSolver) -> dict[int, int]:
         """Each task's start, in time steps."""
-        return {i: solver.Value(self.S[i]) for i in range(self.P.n)}
+        return {i: solver.value(self.start[i]) for i in range(self.P.n)}
 
     def sequence(self, solver: cp_model.CpSolver):
         P = self.P
         items = []
         for i in range(P.n):
-            xi = solver.Value(self.x[i]) if P.both[i] else int(P.can[0][i])
-            items.append((solver.Value(self.S[i]), 0 if xi else 1, i))
+            xi = solver.value(self.to_person[i]) if P.both[i] else int(P.can[0][i])
+            items.append((solver.value(self.start[i]), 0 if xi else 1, i))
         items.sort()
         return [(i, HUMAN if o == 0 else COBOT) for _, o, i in items]
+
+
+def _hint_time_model(tm: _TimeModel, seq, start: dict | None = None) -> None:
+    """Warm start the scheduling model from a sequence, scheduled as given (``start``, in time
+    steps) or as early as possible (which may break the cobot's mode rule: CP-SAT then repairs
+    the hint)."""
+    P, m = tm.P, tm.m
+    if start is None:
+        start, end = _list_schedule(P, seq, tm.pd)
+    else:
+        op_of = dict(seq)
+        end = {i: start[i] + tm.pd[op_of[i]][i] for i in start}
+    op_of = dict(seq)
+    vals = {}
+    for i in range(P.n):
+        vals[tm.start[i]] = start[i]
+        vals[tm.end[i]] = end[i]
+        if P.both[i]:
+            vals[tm.to_person[i]] = int(op_of[i] == HUMAN)
+    if not P.prec:
+        for l, v in tm.level_end.items():
+            vals[v] = max(end[j] for j in range(P.n) if P.level[j] == l)
+        for l, v in tm.levels_end_from.items():
+            vals[v] = max(end[j] for j in range(P.n) if P.level[j] >= l)
+        for i, e in tm.early.items():
+            l = P.level[i]
+            on_time = start[i] >= vals[tm.level_end[l + 1]]
+            vals[e] = int(not on_time)
+            chosen = None
+            if not on_time:
+                chosen = min((j for j in P.supp[i] if end[j] <= start[i]), key=lambda j: end[j])
+            for j in P.supp[i]:
+                vals[tm.supported_by[i, j]] = int(j == chosen)
+    if tm.n_windows:
+        person = sorted((i for i, op in seq if op == HUMAN), key=lambda i: start[i])
+        runs = []
+        for i in person:
+            if runs and P.tool[runs[-1][-1]] == P.tool[i]:
+                runs[-1].append(i)
+            else:
+                runs.append([i])
+        if len(runs) > tm.n_windows:
+            return
+        last_end = 0
+        for k in range(tm.n_windows):
+            if k < len(runs):
+                a, b = start[runs[k][0]], end[runs[k][-1]]
+                last_end = b
+                tool = P.tool[runs[k][0]]
+            else:
+                a = b = last_end
+                tool = None
+            vals[tm.window_start[k]], vals[tm.window_end[k]] = a, b
+            vals[tm.window_used[k]] = int(k < len(runs) or k == 0)
+            for t in range(P.ntools):
+                vals[tm.window_tool[k][t]] = int(t == tool) if (k < len(runs) or k) else int(t == 0)
+        member = {i: k for k, run in enumerate(runs) for i in run}
+        for (i, k), v in tm.in_window.items():
+            vals[v] = int(member.get(i) == k)
+    vals[tm.makespan] = max(end.values())
+    el = P.eligible_from(end)
+    for j, v in tm.eligible_at.items():
+        vals[v] = el[j]
+    for i, js in tm.supporters.items():
+        chosen = None
+        if op_of[i] == COBOT:
+            chosen = next((j for j in js if el[j] <= start[i] <= start[j]), None)
+        for j in js:
+            vals[tm.covered_by[i, j]] = int(j == chosen)
+    for v, val in vals.items():
+        m.add_hint(v, val)
 
 
 # ---------------------------------------------------------------- solving
@@ -868,32 +971,19 @@ def _check(cell: Cell) -> None:
 
 
 def _replay(cell: Cell, seq, start: dict, dur) -> list[Attempt]:
-    """The attempts of a schedule, through the simulator (rewards and tool changes from
-    Episode.resolve); raises AssertionError when a start breaks eligibility or the cobot's mode."""
+    """The attempts of a schedule, through the simulator (``Episode.replay``: rewards and tool
+    changes from Episode.resolve); raises AssertionError when a start breaks eligibility or the
+    cobot's mode."""
     ep = cell.episode()
-    events = []
-    for i, op in seq:
-        s, e = start[i], start[i] + dur[op][i]
-        events.append((s, 1, op, i, e))
-        events.append((e, 0, op, i, e))
-    events.sort(key=lambda ev: (ev[0], ev[1], ev[2]))
-    out, pending = [], {}
-    for t, kind, op, i, e in events:
-        ep.time = t
-        if kind == 1:
-            if not ep.open_mask(op) & (1 << i) or ep.current[op] is not None:
-                raise AssertionError(f"task {cell.task_id(i)} cannot start at {t}")
-            if op == COBOT and not ep.cobot_collaborative():
-                raise AssertionError(f"the cobot is inactive at {t}: task {cell.task_id(i)} cannot start")
-            att = ep.resolve(op, i, True, "done", t, e, "optimal")
-            ep.begin(att)
-            pending[i] = att
-            out.append(att)
-        else:
-            ep.finish(op, pending.pop(i))
+
+    def refused(i, t, reason):
+        raise AssertionError(f"task {cell.task_id(i)} cannot start at {t}: {reason}")
+
+    begun = ep.replay([(i, op, i, start[i], start[i] + dur[op][i], True, "done", "optimal") for i, op in seq],
+                      on_refused=refused)
     if not ep.done:
         raise AssertionError("the schedule leaves components")
-    return out
+    return sorted(begun.values(), key=lambda a: (a.start, a.operator))
 
 
 def _play_orders(cell: Cell, seq) -> list[Attempt] | None:
@@ -986,20 +1076,20 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
     # ---- stage 1: the attempts' reward, without the mode rule (a bound)
     t1 = time.perf_counter()
     rm = _RewardModel(P, _runs_cap(P, g_scaled))
-    rm.m.Add(rm.objective >= g_scaled)
-    stats["hinted"] = rm.hint(greedy_seq)
+    rm.m.add(rm.objective >= g_scaled)
+    stats["hinted"] = _hint_reward_model(rm, greedy_seq)
     solver = _solver(left() * STAGE1_SHARE, workers, seed, stage=1)
-    st = solver.Solve(rm.m) if left() > 0 else cp_model.UNKNOWN
+    st = solver.solve(rm.m) if left() > 0 else cp_model.UNKNOWN
     stats["stage1_seconds"] = time.perf_counter() - t1
-    stats["stage1_status"] = stage1_status = solver.StatusName(st)
+    stats["stage1_status"] = stage1_status = solver.status_name(st)
     if st in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         seq1 = rm.sequence(solver)
         _phases(P, seq1)
         best1 = _scaled_reward(P, seq1)
-        bound1 = solver.BestObjectiveBound()
-        if st == cp_model.OPTIMAL and best1 != round(solver.ObjectiveValue()):
+        bound1 = solver.best_objective_bound
+        if st == cp_model.OPTIMAL and best1 != round(solver.objective_value):
             # the model is exact: at its optimum its objective is the plan's reward
-            raise AssertionError(f"stage 1 claims {solver.ObjectiveValue()}, its plan earns {best1}")
+            raise AssertionError(f"stage 1 claims {solver.objective_value}, its plan earns {best1}")
         played = _play_orders(cell, seq1)
         if played is not None:
             known.append((_value(cell, played), played))
@@ -1022,14 +1112,14 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
     # (objective thesis: the answer; objective cycle: the first candidate, value V0)
     tm = _TimeModel(P, H, _runs_cap(P, best1), best_scaled=best1)
     hint_att = next((k[1] for k in known if _scaled_reward(P, _steps(P, k[1])[0]) >= best1), None)
-    tm.hint(*(_steps(P, hint_att) if hint_att else (seq1, None)))
+    _hint_time_model(tm, *(_steps(P, hint_att) if hint_att else (seq1, None)))
     solver2 = _solver(left() * (STAGE1_SHARE if cycle else 1.0), workers, seed, stage=2)
-    st2 = solver2.Solve(tm.m) if left() > 0 else cp_model.UNKNOWN
-    m_status = solver2.StatusName(st2)
+    st2 = solver2.solve(tm.m) if left() > 0 else cp_model.UNKNOWN
+    m_status = solver2.status_name(st2)
     if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         sol = (tm.sequence(solver2), tm.schedule(solver2))
-        ms_bound = (round(solver2.ObjectiveValue()) if st2 == cp_model.OPTIMAL
-                    else math.ceil(solver2.BestObjectiveBound() - 1e-9))
+        ms_bound = (round(solver2.objective_value) if st2 == cp_model.OPTIMAL
+                    else math.ceil(solver2.best_objective_bound - 1e-9))
     elif st2 == cp_model.INFEASIBLE:
         weighted = True         # the mode rule cuts off the relaxed best reward
         stats["relaxed_reward_cut"] = True
@@ -1047,19 +1137,19 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
             cap = person_tasks if P.ai <= 0 else min(person_tasks, max(1, int(math.floor(
                 (P.best_free_i - P.ci * load_lb - V0) / P.ai + 1e-9)) + 1))
             t3 = _TimeModel(P, M1 - 1, cap, reward_ub=bound1)
-            t3.m.Add(t3.value - P.ci * t3.M >= V0)
+            t3.m.add(t3.value - P.ci * t3.makespan >= V0)
             solver3 = _solver(left(), workers, seed, stage=2)
-            st3 = solver3.Solve(t3.m)
-            stats["stage3_status"] = solver3.StatusName(st3)
+            st3 = solver3.solve(t3.m)
+            stats["stage3_status"] = solver3.status_name(st3)
             if st3 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
                 sol = (t3.sequence(solver3), t3.schedule(solver3))
             if st3 == cp_model.OPTIMAL:
-                obj = round(solver3.ObjectiveValue())
-                ms_bound = (-obj) % t3.W
-                w_bound = (obj + ms_bound) // t3.W
+                obj = round(solver3.objective_value)
+                ms_bound = (-obj) % t3.weight
+                w_bound = (obj + ms_bound) // t3.weight
             elif st3 == cp_model.FEASIBLE:
                 m_status = "FEASIBLE"
-                w_bound = max(V0, int(math.floor((solver3.BestObjectiveBound() + t3.H) / t3.W + 1e-9)))
+                w_bound = max(V0, int(math.floor((solver3.best_objective_bound + t3.horizon) / t3.weight + 1e-9)))
                 ms_bound = None
             elif st3 != cp_model.INFEASIBLE:
                 m_status, w_bound, ms_bound = "UNKNOWN", None, None
@@ -1076,16 +1166,16 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
         cap = person_tasks if P.ai <= 0 else min(person_tasks, max(1, int(math.floor(
             (P.best_free_i - P.ci * load_lb - lower) / P.ai + 1e-9)) + 1))
         tm = _TimeModel(P, H, cap, reward_ub=bound1)
-        tm.hint(*((hseq, hstart) if hint_att else (seq1, None)))
+        _hint_time_model(tm, *((hseq, hstart) if hint_att else (seq1, None)))
         solver2 = _solver(left(), workers, seed, stage=2)
-        st2 = solver2.Solve(tm.m) if left() > 0 else cp_model.UNKNOWN
-        m_status = solver2.StatusName(st2)
+        st2 = solver2.solve(tm.m) if left() > 0 else cp_model.UNKNOWN
+        m_status = solver2.status_name(st2)
         if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             sol = (tm.sequence(solver2), tm.schedule(solver2))
-            W = tm.W
-            w_bound = int(math.floor((solver2.BestObjectiveBound() + H) / W + 1e-9))
+            W = tm.weight
+            w_bound = int(math.floor((solver2.best_objective_bound + H) / W + 1e-9))
             if st2 == cp_model.OPTIMAL:
-                obj = round(solver2.ObjectiveValue())
+                obj = round(solver2.objective_value)
                 ms_bound = (-obj) % W      # W·value − M with 0 <= M < W
         elif st2 == cp_model.INFEASIBLE:
             w_bound = -math.inf if not known else None

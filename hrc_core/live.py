@@ -26,12 +26,12 @@ from dataclasses import dataclass
 
 import plotly.graph_objects as go
 
-from .cell import COBOT, HUMAN, OPERATORS
+from .cell import HUMAN, OPERATORS
 from .dispatch import Dispatcher, DispatchError
 from .errors import InputError
 from .plan import Plan
 from .plots import OPERATOR_ROWS, OUTCOME_LABELS, gantt_figure
-from .product import CLASS_NAMES, Product, bits, classify, parse_product
+from .product import CLASS_NAMES, Product, classify, parse_product
 from .settings import CellSettings
 from .store import LIVE_CLOSED, LIVE_FINISHED, LIVE_OPEN, LiveConflict, LiveRecord, short_key
 
@@ -253,15 +253,11 @@ def reasons_rows(d: Dispatcher, operator: str) -> list[dict]:
 
 def override_options(d: Dispatcher, operator: str) -> list[str]:
     """Tasks an override may give ``operator`` now: eligible, not the other operator's, not closed
-    to this one, and not its current task (the same rule as :meth:`Dispatcher.override`)."""
+    to this one, and not its current task (``Episode.open_tasks``, the rule
+    :meth:`Dispatcher.override` applies)."""
     if not d.started or d.finished:
         return []
-    op = _op(operator)
-    other = d.ep.current[COBOT if op == HUMAN else HUMAN]
-    mine = d.ep.current[op]
-    taken = (1 << other.task if other is not None else 0) | (1 << mine.task if mine is not None else 0)
-    mask = d.ep.elig.mask & ~taken & ~d.ep.closed[op]
-    return [d.cell.task_id(i) for i in bits(mask)]
+    return [d.cell.task_id(i) for i in d.ep.open_tasks(_op(operator))]
 
 
 def live_gantt(session: LiveSession, now: float | None = None, title: str = "So far") -> go.Figure:

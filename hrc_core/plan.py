@@ -279,45 +279,29 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
         return problems
 
     ep = cell.episode()
-    events = []
-    for k, a, i, op in records:
-        events.append(((a.start, 1, op, k, 0), True, op, k, a, i))
-        # a zero-length attempt (possible in a measured log) finishes right after its own start
-        finish_key = (a.end, 1, op, k, 1) if a.end == a.start else (a.end, 0, op, k, 0)
-        events.append((finish_key, False, op, k, a, i))
-    # at equal times, finishes come before starts, the person first
-    events.sort(key=lambda e: e[0])
-    expected: dict[int, Attempt] = {}
-    for key, is_start, op, k, a, i in events:
-        where = f"attempt {k}"
-        time = key[0]
-        ep.time = time
-        if is_start:
-            if ep.current[op] is not None:
-                problems.append(Problem(where, "start", f"the {a.operator} is still busy with task "
-                                        f"{cell.task_id(ep.current[op].task)} at {time:g}"))
-                continue
-            if not (ep.open_mask(op) & (1 << i)):
-                why = ("already completed" if ep.removed & (1 << i) else
-                       "in progress by the other operator" if ep.busy & (1 << i) else
-                       "closed to this operator after an earlier attempt" if ep.closed[op] & (1 << i) else
-                       "not eligible yet (precedence)")
-                problems.append(Problem(where, "start", f"task {a.task} cannot start at {time:g}: {why}"))
-                continue
-            if mode_rule and op == COBOT and not ep.cobot_collaborative():
-                problems.append(Problem(where, "start", f"the cobot cannot start task {a.task} at {time:g}: "
-                                        "no open eligible task has Low difficulty and a cobot feasibility "
-                                        "above Low, so the cobot is inactive (SPEC §3, Algorithm 2)"))
-            problems += _check_outcome(cell, a, i, op, where, settings, check_durations, measured)
-            exp = ep.resolve(op, i, a.completed, a.outcome, a.start, a.end, a.decided_by)
-            if a.tool_change != exp.tool_change:
-                problems.append(Problem(where, "tool_change", f"is {a.tool_change}, the sequence gives {exp.tool_change}"))
-            if not _close(a.reward, exp.reward):
-                problems.append(Problem(where, "reward", f"is {a.reward:g}, the model gives {exp.reward:g}"))
-            ep.begin(exp)
-            expected[k] = exp
-        elif k in expected and ep.current[op] is expected[k]:
-            ep.finish(op, expected[k])
+    plan_attempt = {k: a for k, a, i, op in records}
+
+    def refused(k, start, reason):
+        a = plan_attempt[k]
+        if reason.startswith("the "):
+            problems.append(Problem(f"attempt {k}", "start", f"{reason} at {start:g}"))
+        else:
+            problems.append(Problem(f"attempt {k}", "start", f"task {a.task} cannot start at {start:g}: {reason}"))
+
+    def started(k, exp):
+        a, where, i, op = plan_attempt[k], f"attempt {k}", exp.task, exp.operator
+        if mode_rule and op == COBOT and not ep.cobot_collaborative():
+            problems.append(Problem(where, "start", f"the cobot cannot start task {a.task} at {a.start:g}: "
+                                    "no open eligible task has Low difficulty and a cobot feasibility "
+                                    "above Low, so the cobot is inactive (SPEC §3, Algorithm 2)"))
+        problems.extend(_check_outcome(cell, a, i, op, where, settings, check_durations, measured))
+        if a.tool_change != exp.tool_change:
+            problems.append(Problem(where, "tool_change", f"is {a.tool_change}, the sequence gives {exp.tool_change}"))
+        if not _close(a.reward, exp.reward):
+            problems.append(Problem(where, "reward", f"is {a.reward:g}, the model gives {exp.reward:g}"))
+
+    ep.replay([(k, op, i, a.start, a.end, a.completed, a.outcome, a.decided_by) for k, a, i, op in records],
+              on_start=started, on_refused=refused, mode_rule=False)
     if problems:
         return problems
     left = [cell.task_id(i) for i in range(cell.n) if not ep.removed & (1 << i)]

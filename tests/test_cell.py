@@ -204,3 +204,42 @@ def test_fuzzy_outcomes_and_copilot_plans_are_valid(n, seed, skill, uncertain, n
     cell = Cell(p, CellSettings(skill=skill, outcome_model="fuzzy", variable_times=uncertain, failures=uncertain))
     ep = cell.run(make_policy("fuzzy", cell, seed), seed=seed)
     assert validate_plan(episode_plan(ep), p) == []
+
+
+def test_open_tasks_is_the_one_rule_of_what_an_override_may_pick():
+    """Eligible, not the other's current task, not closed to the operator, not its own current task."""
+    s = CellSettings(failures=True, failure_theta=1e-12)   # every cobot attempt fails
+    cell = Cell(two_leaves(), s)
+    ep = cell.episode(seed=1)
+    assert ep.open_tasks(HUMAN) == ep.open_tasks(COBOT) == [1, 2]   # the base (0) is not eligible
+    ep.start(COBOT, 2, "random")
+    assert ep.open_tasks(HUMAN) == [1] and ep.open_tasks(COBOT) == [1]   # 2 is the cobot's
+    ep.start(HUMAN, 1, "random")
+    assert ep.open_tasks(HUMAN) == [] and ep.open_tasks(COBOT) == []
+    ep.advance()                                      # the person ends 1 first, then the cobot fails 2
+    ep.advance()
+    assert 2 not in ep.open_tasks(COBOT) and 2 in ep.open_tasks(HUMAN)    # closed to the cobot
+    assert ep.why_not_start(COBOT, 2) == "closed to this operator after an earlier attempt"
+
+
+def test_cancel_gives_the_task_back_and_the_clock_never_runs_backwards():
+    cell = Cell(two_leaves())
+    ep = cell.episode()
+    ep.start(HUMAN, 1, "greedy")
+    assert 1 not in ep.open_tasks(COBOT)
+    dropped = ep.cancel(HUMAN)
+    assert dropped.task == 1 and ep.current[HUMAN] is None and ep.attempts == []
+    assert 1 in ep.open_tasks(COBOT) and ep.cancel(HUMAN) is None
+    ep.move_clock(2.0)
+    with pytest.raises(ValueError, match="before the last event"):
+        ep.move_clock(1.0)
+
+
+def test_replay_refuses_a_start_the_cell_would_not_allow():
+    cell = Cell(two_leaves())
+    refused = []
+    begun = cell.episode().replay([("a", HUMAN, 0, 0.0, 1.0, True, "done", "optimal"),     # base first: not eligible
+                                   ("b", HUMAN, 1, 0.0, 1.0, True, "done", "optimal")],
+                                  on_refused=lambda k, t, why: refused.append((k, why)))
+    assert refused == [("a", "not eligible yet (precedence)")]
+    assert list(begun) == ["b"]

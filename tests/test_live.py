@@ -1,7 +1,6 @@
 """The live cell: its store table, the session helpers (hrc_core.live) and the page under AppTest."""
 from __future__ import annotations
 
-import copy
 import json
 from pathlib import Path
 
@@ -188,17 +187,8 @@ def test_helpers_for_the_page(url, meter, clock, agents_bytes):
     rows = live.reasons_rows(d, worker)
     assert 1 <= len(rows) <= 3 and rows[0]["task"] == info["task"]
     assert all(r["Q-value"] is not None and r["copilot effectiveness"] >= 0 for r in rows)
-    for op in ("human", "cobot"):                                 # exactly what Dispatcher.override accepts
-        options = set(live.override_options(d, op))
-        for task in meter.ids:
-            trial = copy.deepcopy(d.to_dict())
-            probe = type(d).resume(meter, trial, s.agents)
-            try:
-                probe.override(op, task, 0.0)
-                accepted = True
-            except DispatchError:
-                accepted = False
-            assert accepted == (task in options), (op, task)
+    for op in ("human", "cobot"):                                 # the one rule: Episode.open_tasks
+        assert live.override_options(d, op) == [d.cell.task_id(i) for i in d.ep.open_tasks(("human", "cobot").index(op))]
     clock.tick(3)
     s.report(store, worker, info["task"], "done")
     fig = live.live_gantt(s)
