@@ -67,7 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("product", metavar="PRODUCT.csv")
     s.add_argument("--out", required=True, metavar="PLAN.json", help="where to write the plan (JSON)")
     s.add_argument("--csv", metavar="PLAN.csv", help="also write the attempts as CSV")
-    s.add_argument("--policy", choices=POLICIES, default="greedy", help="random, greedy or fuzzy (default greedy)")
+    s.add_argument("--policy", choices=POLICIES, default="greedy",
+                   help="random, greedy, fuzzy, repair (the nominal optimum with repair) or rolling "
+                        "(re-solved at every event, SPEC 3.2) (default greedy)")
     _cell_options(s)
 
     t = sub.add_parser("plan", help="train the fuzzy-guided dual DQN and write its plan")

@@ -62,7 +62,12 @@ class Candidate:
 class Dispatcher:
     """Real-time allocation for one cell run. Ids are strings; operators ``human``/``cobot``."""
 
-    def __init__(self, product: Product, agents=None, settings: CellSettings | None = None):
+    def __init__(self, product: Product, agents=None, settings: CellSettings | None = None,
+                 mode: str | None = None):
+        """``mode``: None (the agents if given, else the copilot) or ``rolling`` (re-solve the
+        exact model at every event, SPEC §3.2; the agents, if given, only supply the settings)."""
+        if mode not in (None, "rolling"):
+            raise DispatchError(f"mode must be rolling or None, got {mode!r}")
         if agents is not None:
             if agents.cell.product.sha256 != product.sha256:
                 raise DispatchError("these agents were trained for another product")
@@ -74,6 +79,11 @@ class Dispatcher:
         self.product = product
         self.agents = agents
         self.copilot = Copilot(self.cell)
+        self.mode = mode
+        self.rolling = None
+        if mode == "rolling":
+            from .policies import RollingPolicy
+            self.rolling = RollingPolicy(self.cell)
         self.ep: Episode = self.cell.episode()
         self.events: list[dict] = []
         self.reasons: dict[str, list[Candidate]] = {"human": [], "cobot": []}
@@ -82,6 +92,11 @@ class Dispatcher:
     # ---------------------------------------------------------------- deciding
     def _policy(self, ep: Episode, op: int, cands: list[int]):
         eff = self.copilot.effectiveness[op]
+        if self.rolling is not None:
+            choice = self.rolling(ep, op, cands)
+            self.reasons[OPERATORS[op]] = [] if choice is None else [
+                Candidate(self.cell.task_id(choice[0]), None, float(eff[choice[0]]))]
+            return choice
         if self.agents is not None:
             q = self.agents.q_values(ep, op, cands)
             ranked = sorted(cands, key=lambda i: (-q[i], i))
@@ -198,13 +213,13 @@ class Dispatcher:
     def to_plan(self) -> Plan:
         """The executed log as a plan (SPEC §5); its times were measured."""
         return make_plan(self.cell, self.ep.attempts, {"policy": "live", "measured": True,
-                                                       "dispatcher": "rl" if self.agents else "fuzzy"})
+                                                       "dispatcher": "rolling" if self.mode else ("rl" if self.agents else "fuzzy")})
 
     # ---------------------------------------------------------------- resuming
     def to_dict(self) -> dict:
         return {"format": DISPATCH_FORMAT, "product_sha256": self.product.sha256,
                 "settings": self.cell.settings.to_dict(), "agents": self.agents is not None,
-                "events": list(self.events)}
+                "mode": self.mode, "events": list(self.events)}
 
     @classmethod
     def resume(cls, product: Product, data: dict, agents=None) -> "Dispatcher":
@@ -216,7 +231,7 @@ class Dispatcher:
         if bool(data.get("agents")) != (agents is not None):
             raise DispatchError("this session was run " + ("with" if data.get("agents") else "without")
                                 + " trained agents")
-        d = cls(product, agents, None if agents else CellSettings.from_dict(data["settings"]))
+        d = cls(product, agents, None if agents else CellSettings.from_dict(data["settings"]), data.get("mode"))
         for e in data["events"]:
             if e["event"] == "start":
                 d.start()

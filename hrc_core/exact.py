@@ -84,7 +84,7 @@ from .plan import Plan, make_plan, validate_plan
 from .policies import make_policy
 from .product import Eligibility
 
-__all__ = ["ExactResult", "solve", "optimal_lists"]
+__all__ = ["ExactResult", "solve", "optimal_lists", "RollingPlanner"]
 
 STAGE1_SHARE = 0.5
 """Share of the time limit stage 1 may use; what it leaves goes to stage 2."""
@@ -1247,3 +1247,68 @@ def optimal_lists(result: ExactResult) -> dict[int, list[int]]:
     for a in sorted(result.attempts, key=lambda a: (a.start, a.operator)):
         out[a.operator].append(a.task)
     return out
+
+
+# ---------------------------------------------------------------- rolling re-optimisation (SPEC §3.2)
+def _problem_from_state(cell: Cell, ep) -> _Problem:
+    """The model's facts for the rest of an episode, now being time 0: the components removed,
+    the tasks in progress (each its operator's for the rest of its *nominal* time: a policy
+    does not see the drawn duration), the tasks closed to an operator, the person's last tool."""
+    P = _Problem(cell)
+    P.removed = {i for i in range(P.n) if ep.removed >> i & 1}
+    for op in (HUMAN, COBOT):
+        att = ep.current[op]
+        if att is not None:
+            left = att.start + P.dur[op][att.task] - ep.time
+            P.in_progress[att.task] = (op, max(1, math.ceil(left * P.TS - 1e-9)))
+    for op in (HUMAN, COBOT):
+        for i in range(P.n):
+            if ep.closed[op] >> i & 1:
+                P.can[op][i] = False
+    P.both = [P.can[0][i] and P.can[1][i] for i in range(P.n)]
+    P.starter = [s and P.can[1][i] for i, s in enumerate(P.starter)]
+    P.last_tool = ep.last_tool
+    return P
+
+
+class RollingPlanner:
+    """Re-solves the scheduling model from an episode's state (``rolling``, SPEC §3.2), warm-started
+    from its last solution; :meth:`first_tasks` gives what each operator should start now."""
+
+    def __init__(self, cell: Cell, time_limit: float = 0.5, workers: int = 1, seed: int = 0):
+        """``time_limit``: CP-SAT's deterministic time per solve (about seconds of one core)."""
+        self.cell, self.time_limit, self.workers, self.seed = cell, time_limit, workers, seed
+        self.last: dict[int, tuple[int, float]] = {}     # task -> (operator, planned start, absolute)
+        self.solves = 0
+
+    def first_tasks(self, ep) -> dict[int, int]:
+        """{operator: task} of the tasks the re-solved plan starts now; {} when the solver found nothing."""
+        P = _problem_from_state(self.cell, ep)
+        free = [i for i in range(P.n) if i not in P.removed and i not in P.in_progress]
+        if not free:
+            return {}
+        horizon = (sum(max(P.pd[op][i] for op in (HUMAN, COBOT) if P.can[op][i]) for i in free)
+                   + max((rem for _, rem in P.in_progress.values()), default=0))
+        runs_cap = max(1, sum(1 for i in free if P.can[0][i]) + 1)
+        tm = _TimeModel(P, horizon, runs_cap)
+        for i in free:                                   # warm start: the last plan, shifted to now
+            if i in self.last:
+                op, t = self.last[i]
+                if P.both[i]:
+                    tm.m.add_hint(tm.to_person[i], int(op == HUMAN))
+                tm.m.add_hint(tm.start[i], max(0, min(horizon, round((t - ep.time) * P.TS))))
+        solver = _solver(10 * self.time_limit, self.workers, self.seed, stage=2)
+        # a deterministic budget: the same state gives the same answer (live sessions resume by replay)
+        solver.parameters.max_deterministic_time = self.time_limit
+        status = solver.solve(tm.m)
+        self.solves += 1
+        if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            return {}
+        first, self.last = {}, {}
+        for i in free:
+            op = HUMAN if solver.value(tm.to_person[i]) else COBOT
+            s = solver.value(tm.start[i])
+            self.last[i] = (op, ep.time + s / P.TS)
+            if s == 0:
+                first[op] = i
+        return first

@@ -6,10 +6,13 @@ ties go to the candidate listed first (the product's row order).
 from __future__ import annotations
 
 import random
+import time
 
 from .cell import COBOT, HUMAN, Cell, Episode
 
-POLICIES = ("random", "greedy", "fuzzy")
+POLICIES = ("random", "greedy", "fuzzy", "repair", "rolling")
+ROLLING_TIME_LIMIT = 0.5
+"""Seconds the ``rolling`` policy gives CP-SAT per re-solve (docs/model.md, "Rolling")."""
 
 
 class RandomPolicy:
@@ -72,13 +75,18 @@ class Copilot:
 
 
 def make_policy(name: str, cell: Cell, seed: int = 0):
-    """A built-in policy by name: ``random``, ``greedy`` or ``fuzzy``."""
+    """A built-in policy by name: ``random``, ``greedy``, ``fuzzy``, ``repair`` or ``rolling``
+    (the last two solve the exact model, SPEC §3.2: OR-Tools is imported then)."""
     if name == "random":
         return RandomPolicy(seed)
     if name == "greedy":
         return GreedyPolicy()
     if name == "fuzzy":
         return Copilot(cell)
+    if name == "repair":
+        return repair_policy(cell)
+    if name == "rolling":
+        return RollingPolicy(cell)
     raise ValueError(f"unknown policy {name!r}; choose from {', '.join(POLICIES)}")
 
 
@@ -134,3 +142,58 @@ class FixedListPolicy:
                         self.repairs += 1
                         return i, self.decided_by
         return None
+
+
+def nominal_cell(cell: Cell) -> Cell:
+    """The same product and weights without variable times or failures (what a plan made
+    beforehand, or a re-solve, can know)."""
+    s = cell.settings
+    if not (s.variable_times or s.failures):
+        return cell
+    return Cell(cell.product, s.replace(variable_times=False, failures=False))
+
+
+def repair_policy(cell: Cell, time_limit: float = 20.0) -> FixedListPolicy:
+    """``repair`` (SPEC §3.2): the nominal optimum played as per-operator lists, with repair."""
+    from .exact import optimal_lists, solve   # OR-Tools only where the exact model is used
+    return FixedListPolicy(optimal_lists(solve(nominal_cell(cell), time_limit=time_limit, workers=1)))
+
+
+class RollingPolicy:
+    """``rolling`` (SPEC §3.2): at every decision, re-solve the exact scheduling model from the
+    cell's state (tasks left, operators busy until their nominal end, tasks closed to an
+    operator) within ``time_limit`` seconds, warm-started from the last solution, and start the
+    task it gives this operator now. Both operators deciding at one instant share one solve.
+    When the solver gives this operator nothing now it waits, unless nobody would be working
+    (then it takes the greedy choice, counted in ``fallbacks``). ``decision_seconds`` holds
+    the wall time of every decision."""
+
+    name = "rolling"
+
+    def __init__(self, cell: Cell, time_limit: float = ROLLING_TIME_LIMIT, workers: int = 1, seed: int = 0):
+        from .exact import RollingPlanner   # OR-Tools only where the exact model is used
+        self.planner = RollingPlanner(nominal_cell(cell), time_limit, workers, seed)
+        self.greedy = GreedyPolicy()
+        self.decision_seconds: list[float] = []
+        self.fallbacks = 0
+        self._key = None
+        self._first: dict[int, int] = {}
+
+    def __call__(self, ep: Episode, op: int, cands: list[int]):
+        t0 = time.perf_counter()
+        key = (id(ep), ep.time, len(ep.attempts))
+        if key != self._key:
+            self._key, self._first = key, self.planner.first_tasks(ep)
+        choice = self._first.get(op)
+        if choice in cands:
+            out = choice, "optimal"
+        else:
+            other = 1 - op
+            other_will_work = ep.current[other] is not None or (op == HUMAN and other in self._first)
+            if other_will_work:
+                out = None
+            else:
+                self.fallbacks += 1
+                out = self.greedy(ep, op, cands)
+        self.decision_seconds.append(time.perf_counter() - t0)
+        return out

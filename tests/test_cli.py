@@ -154,3 +154,14 @@ def test_negative_cycle_weight_exit_2(tmp_path, capsys):
     code, _, err = run(["simulate", DATA / "hard_disk_drive.csv", "--out", tmp_path / "p.json",
                         "--cycle-weight", "-1"], capsys)
     assert code == 2 and "cycle weight" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("policy", ["repair", "rolling"])
+def test_simulate_repair_and_rolling_under_uncertainty(tmp_path, capsys, policy):
+    out = tmp_path / "plan.json"
+    code, stdout, err = run(["simulate", DATA / "hard_disk_drive.csv", "--out", out, "--policy", policy,
+                             "--variable-times", "--failures", "--seed", "3"], capsys)
+    assert code == 0, err
+    plan = Plan.from_json(out.read_text())
+    assert validate_plan(plan, load_product(DATA / "hard_disk_drive.csv")) == []
+    assert "optimal" in {a.decided_by for a in plan.attempts}

@@ -196,3 +196,16 @@ def test_times_that_are_not_finite_seconds_are_refused_and_change_nothing(meter,
     assert json.dumps(d.to_dict(), sort_keys=True) == before
     d.to_plan().to_json()                                                        # still writable
     assert Dispatcher.resume(meter, d.to_dict()).state() == d.state()            # and resumable
+
+
+def test_rolling_mode_dispatches_a_valid_run_and_resumes_the_same(meter):
+    d = Dispatcher(meter, mode="rolling")
+    first = d.start()
+    assert any(first.values()) and d.to_dict()["mode"] == "rolling"
+    for _ in range(4):
+        a = next(a for a in d.ep.current if a is not None)
+        d.report(("human", "cobot")[a.operator], d.cell.task_id(a.task), "done", a.end)
+    again = Dispatcher.resume(meter, copy.deepcopy(d.to_dict()))
+    assert again.mode == "rolling" and again.assignments() == d.assignments()
+    with pytest.raises(DispatchError, match="mode"):
+        Dispatcher(meter, mode="mpc")

@@ -92,3 +92,35 @@ def test_a_policy_may_wait():
     from hrc_core.cell import CellStuck
     with pytest.raises(CellStuck):
         cell.run(lambda ep, op, c: None)
+
+
+def test_rolling_finds_the_proven_optimum_in_a_deterministic_cell():
+    """With nothing uncertain, re-solving at every event plays the exact planner's optimum."""
+    from hrc_core import Cell, CellSettings, load_product
+    from hrc_core.exact import solve
+    from hrc_core.policies import RollingPolicy
+    from conftest import DATA
+    cell = Cell(load_product(DATA / "hard_disk_drive.csv"), CellSettings())
+    best = solve(cell, time_limit=10, workers=1)
+    policy = RollingPolicy(cell, time_limit=0.3)
+    ep = cell.run(policy)
+    assert ep.total_reward == pytest.approx(best.reward)
+    assert len(policy.decision_seconds) >= 15 and policy.planner.solves >= 1
+
+
+def test_rolling_replans_from_the_state_after_a_failure():
+    """Every cobot attempt fails: the re-solve sees the task closed to the cobot and gives it to
+    the person; the episode ends with every component removed and the plan is valid."""
+    from hrc_core import Cell, CellSettings, load_product
+    from hrc_core.plan import episode_plan, validate_plan
+    from hrc_core.policies import RollingPolicy
+    from conftest import DATA
+    product = load_product(DATA / "hard_disk_drive.csv")
+    cell = Cell(product, CellSettings(failures=True, failure_theta=1e-12, variable_times=True))
+    ep = cell.run(RollingPolicy(cell, time_limit=0.2), seed=4)
+    failed = [a.task for a in ep.attempts if a.outcome == "failed"]
+    assert failed and ep.done
+    assert all(any(b.task == i and b.operator == HUMAN and b.completed for b in ep.attempts)
+               for i in failed if cell.human_can >> i & 1)
+    plan = episode_plan(ep, {"policy": "rolling", "exploration": "none", "episodes": 0, "seed": 4})
+    assert validate_plan(plan, product) == []
