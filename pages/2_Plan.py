@@ -7,6 +7,7 @@ from hrc_core.app_state import (CYCLE_WEIGHT_HELP, OBJECTIVE_HELP, AppState, fie
                                 settings_from_inputs, training_caption, weights_from_inputs)
 from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob
 from hrc_core.markdown import md
+from hrc_core.recommend import recommendation
 from hrc_core.report import html_report
 from hrc_core.settings import OBJECTIVES, OUTCOME_MODELS, SKILLS, CellSettings
 from hrc_core.store import open_store
@@ -88,6 +89,13 @@ if job is not None and job.finished:
 running = state.job is not None
 if state.last_error:
     st.error(f"The last run failed: {md(state.last_error)}")
+
+try:
+    advice = recommendation(product.name, product.n, settings_from_inputs(state.inputs)[0])
+except ValueError:
+    advice = None
+if advice:
+    st.info(md(advice))
 
 if st.button("Train and plan", type="primary", disabled=running or weights_error is not None, key="train"):
     try:

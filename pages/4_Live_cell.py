@@ -16,6 +16,7 @@ from hrc_core.app_state import AppState, kpi_cards, settings_from_inputs
 from hrc_core.dispatch import DispatchError
 from hrc_core.errors import InputError
 from hrc_core.markdown import md
+from hrc_core.recommend import recommendation
 from hrc_core.plots import DECIDER_LABELS, OPERATOR_ROWS
 from hrc_core.product import parse_product
 from hrc_core.store import open_store
@@ -187,6 +188,10 @@ product = session.product
 st.caption(f"Live session {md(session.name)}: **{md(product.name)}**, {product.n} components, dispatched by "
            f"{session.source}. The link of this page resumes it: keep it to yourself, whoever has it can "
            "report into this cell.")
+# on the floor times vary and the cobot may fail: the advice is the one for an uncertain cell
+advice = recommendation(product.name, product.n, d.cell.settings.replace(variable_times=True, failures=True))
+if advice:
+    st.info(md(advice))
 
 
 def clock():
