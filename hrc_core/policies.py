@@ -11,8 +11,9 @@ import time
 from .cell import COBOT, HUMAN, Cell, Episode
 
 POLICIES = ("random", "greedy", "fuzzy", "repair", "rolling")
-ROLLING_TIME_LIMIT = 0.5
-"""Seconds the ``rolling`` policy gives CP-SAT per re-solve (docs/model.md, "Rolling")."""
+ROLLING_TIME_LIMIT = 0.2
+"""CP-SAT deterministic time (about seconds of one core) the ``rolling`` policy gives each re-solve
+(docs/model.md, "Rolling re-optimisation")."""
 
 
 class RandomPolicy:
