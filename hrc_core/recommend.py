@@ -47,7 +47,8 @@ def recommendation(product_name: str, n: int, settings: CellSettings, results: P
     best = max(mine, key=lambda r: r["mean_reward"])
     others = ", ".join(f"{r['policy']} {r['mean_reward']:.1f}" for r in sorted(mine, key=lambda r: -r["mean_reward"])
                        if r is not best)
-    where = key if key in CASE_STUDIES.values() else f"a generated product of {best['n']} components"
+    names = {v: k for k, v in CASE_STUDIES.items()}
+    where = f"the {names[key]}" if key in names else f"a generated product of {best['n']} components"
     return (f"Recommended under uncertainty: {LABELS.get(best['policy'], best['policy'])} — mean episode reward "
             f"{best['mean_reward']:.1f} against {others}, decision p95 {best['decision_p95_s']:.3g} s "
             f"({data['episodes']} episodes with {data['uncertainty']} on {where}, objective {settings.objective}; "
