@@ -1275,8 +1275,9 @@ class RollingPlanner:
     """Re-solves the scheduling model from an episode's state (``rolling``, SPEC §3.2), warm-started
     from its last solution; :meth:`first_tasks` gives what each operator should start now."""
 
-    def __init__(self, cell: Cell, time_limit: float = 0.5, workers: int = 1, seed: int = 0):
-        """``time_limit``: CP-SAT's deterministic time per solve (about seconds of one core)."""
+    def __init__(self, cell: Cell, time_limit: float = 0.2, workers: int = 1, seed: int = 0):
+        """``time_limit``: CP-SAT's deterministic time per re-solve (about seconds of one core);
+        the first decision of an episode runs :func:`solve` (``first_time_limit`` seconds)."""
         self.cell, self.time_limit, self.workers, self.seed = cell, time_limit, workers, seed
         self.first_time_limit = 20.0
         self.last: dict[int, tuple[int, float]] = {}     # task -> (operator, planned start, absolute)
