@@ -67,7 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("product", metavar="PRODUCT.csv")
     s.add_argument("--out", required=True, metavar="PLAN.json", help="where to write the plan (JSON)")
     s.add_argument("--csv", metavar="PLAN.csv", help="also write the attempts as CSV")
-    s.add_argument("--policy", choices=POLICIES, default=None, help="random, greedy or fuzzy (default greedy)")
+    s.add_argument("--policy", choices=POLICIES, default=None,
+                   help="random, greedy, fuzzy, repair (the nominal optimum with repair) or rolling "
+                        "(re-solved where the cell deviates from its plan, SPEC 3.2) (default greedy)")
     s.add_argument("--agents", metavar="AGENTS.pt",
                    help="play these saved trained agents instead of a built-in policy (decided_by rl); "
                         "refused when they were trained on another product")
