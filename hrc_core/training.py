@@ -29,7 +29,7 @@ import random
 import time
 import warnings
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -401,6 +401,123 @@ class AgentsError(InputError):
 
 
 # ---------------------------------------------------------------- training
+class Transition(NamedTuple):
+    """One decision of one operator, as the recorders keep it until its learning target is known."""
+
+    op: int
+    """``HUMAN`` or ``COBOT``: whose agent learns from it."""
+    state: np.ndarray
+    """The state the operator decided in."""
+    action: int
+    """The task picked (or the wait action)."""
+    prior: float
+    """The reward prior of ``action`` (0 without a prior): the target is stored less it."""
+    reward: float = 0.0
+    """The decision's own reward (shaped, less its clock share), once known."""
+
+
+class OneStepRecorder:
+    """The thesis's target ``r + γ max Q(s')`` (``lookahead = 0``): a decision is stored as soon as
+    its operator decides again, with the state, mask and prior it then sees, and an update follows."""
+
+    def __init__(self, agents: tuple[DQNAgent, DQNAgent]):
+        self.agents = agents
+
+    def start_episode(self) -> None:
+        pass
+
+    def close(self, t: Transition, reward: float, state: np.ndarray, mask: np.ndarray, prior) -> None:
+        """``t`` earned ``reward``; its operator now decides in ``state`` (allowed ``mask``, ``prior``)."""
+        agent = self.agents[t.op]
+        agent.remember(t.state, t.action, reward - t.prior, state, mask, False, prior)
+        agent.maybe_update()
+
+    def decided(self, t: Transition) -> Transition:
+        """A new decision, open until :meth:`close` or :meth:`close_last`; returns its handle."""
+        return t
+
+    def close_last(self, t: Transition, reward: float, final_state: np.ndarray, no_action: np.ndarray) -> None:
+        """``t`` was its operator's last decision: a terminal transition."""
+        agent = self.agents[t.op]
+        agent.remember(t.state, t.action, reward - t.prior, final_state, no_action, True)
+        agent.maybe_update()
+
+    def end_episode(self, no_action: np.ndarray) -> None:
+        pass
+
+
+class LookaheadRecorder:
+    """The look-ahead target (``lookahead = h > 0``): the team's rewards over the next ``h`` decisions,
+    less the decision's prior, stored (terminal, no bootstrap) when the episode ends, in decision order."""
+
+    def __init__(self, agents: tuple[DQNAgent, DQNAgent], h: int):
+        self.agents = agents
+        self.h = h
+        self.decisions: list[Transition] = []
+
+    def start_episode(self) -> None:
+        self.decisions = []
+
+    def decided(self, t: Transition) -> int:
+        self.decisions.append(t)
+        return len(self.decisions) - 1
+
+    def close(self, index: int, reward: float, state=None, mask=None, prior=None) -> None:
+        self.decisions[index] = self.decisions[index]._replace(reward=reward)
+
+    def close_last(self, index: int, reward: float, final_state=None, no_action=None) -> None:
+        self.close(index, reward)
+
+    def end_episode(self, no_action: np.ndarray) -> None:
+        returns = window_sums([d.reward for d in self.decisions], self.h)
+        for d, g in zip(self.decisions, returns):
+            agent = self.agents[d.op]
+            agent.remember(d.state, d.action, float(g) - d.prior, d.state, no_action, True)
+            agent.maybe_update()
+
+
+class TrainingCallback:
+    """Called by :func:`train` around the episodes, in the manner of Stable-Baselines3's callbacks."""
+
+    def on_training_start(self, trained: "TrainedAgents", result: TrainingResult) -> None:
+        pass
+
+    def on_episode_end(self, episode: int, trained: "TrainedAgents", result: TrainingResult) -> bool:
+        """After training episode ``episode`` (1-based); False stops the run."""
+        return True
+
+    def on_training_end(self, trained: "TrainedAgents", result: TrainingResult) -> None:
+        pass
+
+
+class KeepBest(TrainingCallback):
+    """Stable-Baselines3's ``EvalCallback`` with its best model: play the plan's greedy episode
+    before training and after every episode, and give back at the end the agents whose plan
+    earned most (``result.plan_rewards``, ``result.kept_episode``)."""
+
+    def __init__(self, seed: int):
+        self.seed = seed
+        self.best = -float("inf")
+        self.kept: list | None = None
+
+    def _evaluate(self, trained: "TrainedAgents", result: TrainingResult, episode: int) -> None:
+        r = trained.cell.run(trained.policy, seed=self.seed).total_reward
+        result.plan_rewards.append(r)
+        if r > self.best:
+            self.best, self.kept, result.kept_episode = r, [a.snapshot() for a in trained.agents], episode
+
+    def on_training_start(self, trained, result) -> None:
+        self._evaluate(trained, result, 0)
+
+    def on_episode_end(self, episode, trained, result) -> bool:
+        self._evaluate(trained, result, episode)
+        return True
+
+    def on_training_end(self, trained, result) -> None:
+        for agent, snap in zip(trained.agents, self.kept):
+            agent.restore(snap)
+
+
 def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
           on_progress: Callable[[EpisodeInfo], bool | None] | None = None,
           make_agent: Callable[..., DQNAgent] = DQNAgent) -> tuple[TrainedAgents, TrainingResult]:
@@ -426,114 +543,113 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     # ----
     agents = (human, cobot)
     trained = TrainedAgents(cell, settings, human, cobot)
-    copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
-    use_prior = settings.reward_prior
-    cs = cell.settings
-    lookahead = settings.lookahead_for(cs)
-    keep_best = settings.keep_best_for(cs)
+    lookahead = settings.lookahead_for(cell.settings)
+    recorder = LookaheadRecorder(agents, lookahead) if lookahead else OneStepRecorder(agents)
+    callbacks: list[TrainingCallback] = [KeepBest(s)] if settings.keep_best_for(cell.settings) else []
     result = TrainingResult()
-    eps = settings.epsilon if settings.exploration != "none" else 0.0
     t0 = time.perf_counter()
-    if keep_best:
-        best = cell.run(trained.policy, seed=s).total_reward
-        kept = [a.snapshot() for a in agents]
-        result.kept_episode = 0
-        result.plan_rewards.append(best)
-
-    def reward_of(op: int, action: int, ep: Episode) -> float:
-        if action == encoder.wait:
-            return 0.0
-        return encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward
-
-    def clock(op: int, now: float) -> float:
-        """The cycle's cost a decision of ``op`` pays (SPEC §2.6): half of α_c · the clock time
-        until ``op`` decides again (or the episode ends); each operator pays half the clock, so
-        an episode's charges sum to the cycle cost. 0 under objective ``thesis``."""
-        share = cell.cycle_cost(now - since[op]) / 2
-        since[op] = now
-        return share
-
+    for cb in callbacks:
+        cb.on_training_start(trained, result)
+    episode = _EpisodeLearner(cell, settings, encoder, agents, recorder, module_rng, explorer_rng)
+    eps = settings.epsilon if settings.exploration != "none" else 0.0
     for k in range(settings.episodes):
-        pending: list = [None, None]          # one-step: (state, action, prior) awaiting its reward
-        decisions: list[list] = []            # look-ahead: [op, state, action, prior, reward] in order
-        counts = [0, 0]                       # decisions, explorer decisions
-        since = [0.0, 0.0]                    # each operator's clock share runs from 0 (its first decision
-                                              # also pays for any wait before it) to its next decision
-
-        def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
-            state = encoder.state(ep, op)
-            mask = encoder.mask(cands, encoder.can_wait(ep, op))
-            prior = encoder.prior(ep, op, cands) if use_prior else None
-            if pending[op] is not None:
-                ps, pa, pp = pending[op]
-                r = reward_of(op, pa, ep) - clock(op, ep.time)
-                if lookahead:                 # pp is the decision's index
-                    decisions[pp][4] = r
-                else:
-                    agents[op].remember(ps, pa, r - pp, state, mask, False, prior)
-                    agents[op].maybe_update()
-            counts[0] += 1
-            if eps > module_rng.random():
-                counts[1] += 1
-                if copilot is not None:
-                    task, who = copilot.choose(op, cands), "fuzzy"
-                else:
-                    task, who = cands[explorer_rng.randrange(len(cands))], "random"
-            else:
-                task, who = agents[op].act(state, mask, prior), "rl"
-            p_task = float(prior[task]) if use_prior else 0.0
-            if lookahead:
-                decisions.append([op, state, task, p_task, 0.0])
-                pending[op] = (state, task, len(decisions) - 1)
-            else:
-                pending[op] = (state, task, p_task)
-            return None if task == encoder.wait else (task, who)
-
-        ep = cell.run(policy, seed=episode_seed + k)
-        no_action = np.zeros(encoder.n_actions, bool)
-        end = ep.makespan
-        # an operator that never decided leaves its half of the clock to the other one's last decision
-        idle_share = [clock(op, end) if pending[op] is None else 0.0 for op in (HUMAN, COBOT)]
-        for op in (HUMAN, COBOT):
-            if pending[op] is not None:
-                ps, pa, pp = pending[op]
-                r = reward_of(op, pa, ep) - clock(op, end) - idle_share[1 - op]
-                if lookahead:
-                    decisions[pp][4] = r
-                else:
-                    agents[op].remember(ps, pa, r - pp, encoder.state(ep, op), no_action, True)
-                    agents[op].maybe_update()
-        if lookahead:
-            # each decision's target: the team's rewards over the next `lookahead` decisions, less its prior
-            returns = window_sums([d[4] for d in decisions], lookahead)
-            for (op, state, task, p_task, _), g in zip(decisions, returns):
-                agents[op].remember(state, task, float(g) - p_task, state, no_action, True)
-                agents[op].maybe_update()
+        ep, decisions, explored = episode.play(eps, seed=episode_seed + k)
         rh, rc = ep.rewards_by_operator()
         result.rewards_human.append(rh)
         result.rewards_cobot.append(rc)
         result.rewards_total.append(ep.total_reward)
         result.epsilons.append(eps)
-        result.copilot_share.append(counts[1] / counts[0] if counts[0] else 0.0)
-        result.decisions += counts[0]
+        result.copilot_share.append(explored / decisions if decisions else 0.0)
+        result.decisions += decisions
         eps *= settings.epsilon_decay
-        if keep_best:
-            r = cell.run(trained.policy, seed=s).total_reward
-            result.plan_rewards.append(r)
-            if r > best:
-                best, kept, result.kept_episode = r, [a.snapshot() for a in agents], k + 1
+        go_on = all([cb.on_episode_end(k + 1, trained, result) for cb in callbacks])
         if on_progress is not None:
             info = EpisodeInfo(k + 1, settings.episodes, rh, rc, ep.total_reward, result.epsilons[-1],
                                result.copilot_share[-1], time.perf_counter() - t0)
             if on_progress(info) is False:
                 result.stopped = True
                 break
-    if keep_best:
-        for agent, snap in zip(agents, kept):
-            agent.restore(snap)
+        if not go_on:
+            break
+    for cb in callbacks:
+        cb.on_training_end(trained, result)
     result.wall_seconds = time.perf_counter() - t0
     result.converged_episode = convergence_episode(result.rewards_total)
     return trained, result
+
+
+class _EpisodeLearner:
+    """One training episode: the collaborative intelligence module picks, each decision is charged
+    its reward and its share of the clock, and the recorder turns decisions into transitions."""
+
+    def __init__(self, cell: Cell, settings: TrainingSettings, encoder: StateEncoder,
+                 agents: tuple[DQNAgent, DQNAgent], recorder, module_rng: random.Random,
+                 explorer_rng: random.Random):
+        self.cell = cell
+        self.encoder = encoder
+        self.agents = agents
+        self.recorder = recorder
+        self.module_rng = module_rng
+        self.explorer_rng = explorer_rng
+        self.copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
+        self.use_prior = settings.reward_prior
+        self.no_action = np.zeros(encoder.n_actions, bool)
+
+    def reward_of(self, op: int, action: int, ep: Episode) -> float:
+        """The reward a decision earned once its attempt has ended (0 for a wait)."""
+        if action == self.encoder.wait:
+            return 0.0
+        return self.encoder.shaped(ep.last[op]) if self.use_prior else ep.last[op].reward
+
+    def clock(self, op: int, now: float) -> float:
+        """The cycle's cost a decision of ``op`` pays (SPEC §2.6): half of α_c · the clock time
+        until ``op`` decides again (or the episode ends); each operator pays half the clock, so
+        an episode's charges sum to the cycle cost. 0 under objective ``thesis``."""
+        share = self.cell.cycle_cost(now - self.since[op]) / 2
+        self.since[op] = now
+        return share
+
+    def play(self, eps: float, seed: int) -> tuple[Episode, int, int]:
+        """Play one episode with exploration rate ``eps``; the episode, its decisions, the explorer's."""
+        encoder, agents, recorder = self.encoder, self.agents, self.recorder
+        recorder.start_episode()
+        pending: list = [None, None]          # each operator's open decision (the recorder's handle)
+        actions = [0, 0]                      # and its action
+        counts = [0, 0]                       # decisions, explorer decisions
+        self.since = [0.0, 0.0]               # each operator's clock share runs from 0 (its first decision
+                                              # also pays for any wait before it) to its next decision
+
+        def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
+            state = encoder.state(ep, op)
+            mask = encoder.mask(cands, encoder.can_wait(ep, op))
+            prior = encoder.prior(ep, op, cands) if self.use_prior else None
+            if pending[op] is not None:
+                r = self.reward_of(op, actions[op], ep) - self.clock(op, ep.time)
+                recorder.close(pending[op], r, state, mask, prior)
+            counts[0] += 1
+            if eps > self.module_rng.random():
+                counts[1] += 1
+                if self.copilot is not None:
+                    task, who = self.copilot.choose(op, cands), "fuzzy"
+                else:
+                    task, who = cands[self.explorer_rng.randrange(len(cands))], "random"
+            else:
+                task, who = agents[op].act(state, mask, prior), "rl"
+            p_task = float(prior[task]) if self.use_prior else 0.0
+            pending[op] = recorder.decided(Transition(op, state, task, p_task))
+            actions[op] = task
+            return None if task == encoder.wait else (task, who)
+
+        ep = self.cell.run(policy, seed=seed)
+        end = ep.makespan
+        # an operator that never decided leaves its half of the clock to the other one's last decision
+        idle_share = [self.clock(op, end) if pending[op] is None else 0.0 for op in (HUMAN, COBOT)]
+        for op in (HUMAN, COBOT):
+            if pending[op] is not None:
+                r = self.reward_of(op, actions[op], ep) - self.clock(op, end) - idle_share[1 - op]
+                recorder.close_last(pending[op], r, encoder.state(ep, op), self.no_action)
+        recorder.end_episode(self.no_action)
+        return ep, counts[0], counts[1]
 
 
 def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, seed: int | None = None) -> Plan:
