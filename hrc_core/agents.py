@@ -51,6 +51,7 @@ __all__ = [
     "DQNAgent",
     "DQNConfig",
     "ReplayMemory",
+    "configure_blas_threads",
     "configure_torch_threads",
 ]
 
@@ -76,6 +77,28 @@ def configure_torch_threads(n: int = 1) -> None:
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise ValueError(f"n: expected an integer >= 1, got {n!r}")
     torch.set_num_threads(n)
+
+
+_BLAS_CONTROLLER = None
+_FLT_MIN = np.float32(np.finfo(np.float32).tiny)  # the smallest normal float32
+
+
+def configure_blas_threads(n: int = 1) -> None:
+    """Set numpy's BLAS (OpenBLAS here) to ``n`` threads, process-wide, with threadpoolctl.
+
+    ``configure_torch_threads`` does not reach numpy's own BLAS, which starts
+    its threads for the first layer's products once a state has a few
+    thousand entries (about 1,000 components): there the threads cost more
+    than they give (``benchmarks/scale.py``). :func:`hrc_core.training.train`
+    calls this with 1, as it does ``configure_torch_threads``.
+    """
+    global _BLAS_CONTROLLER
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise ValueError(f"n: expected an integer >= 1, got {n!r}")
+    from threadpoolctl import ThreadpoolController
+    if _BLAS_CONTROLLER is None:
+        _BLAS_CONTROLLER = ThreadpoolController()
+    _BLAS_CONTROLLER.limit(limits=n, user_api="blas")
 
 
 @dataclass(frozen=True)
@@ -543,6 +566,13 @@ class DQNAgent:
         np.multiply(g, g, out=tmp)
         tmp *= np.float32(1.0 - b2)
         v += tmp
+        # Flush the moments' subnormal floats to zero, as hardware flush-to-zero does: the first
+        # layer's rows of removed components get no gradient, their moments decay into subnormals,
+        # and subnormal arithmetic made this step 5-10 times slower at 1,000 components. A step
+        # from a subnormal moment is below float32's resolution of any weight it could move.
+        np.abs(m, out=tmp)
+        np.putmask(m, tmp < _FLT_MIN, np.float32(0.0))
+        np.putmask(v, v < _FLT_MIN, np.float32(0.0))
         step_size = self.config.lr / (1.0 - b1 ** t)
         np.sqrt(v, out=tmp)
         tmp *= np.float32(1.0 / math.sqrt(1.0 - b2 ** t))
@@ -557,8 +587,14 @@ class DQNAgent:
         Raises ``ValueError`` while the memory holds fewer than
         ``batch_size`` transitions. The loss of the step is :attr:`last_loss`.
         """
-        arrays = self.memory.sample_arrays(self.config.batch_size, self._rng)
-        self._backward(*arrays)
+        mem = self.memory
+        idx = mem.sample_indices(self.config.batch_size, self._rng)
+        dones = mem.dones[idx]
+        if dones.all():      # every target is r: the next states, masks and priors are never read
+            self._backward(mem.states[idx], mem.actions[idx], mem.rewards[idx], None, None, dones)
+        else:
+            self._backward(mem.states[idx], mem.actions[idx], mem.rewards[idx], mem.next_states[idx],
+                           mem.next_masks[idx], dones, mem.next_priors[idx])
         self._adam_step_()
         self.n_updates += 1
         if self.n_updates % self.config.target_sync == 0:

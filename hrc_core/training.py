@@ -33,7 +33,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from .agents import DQNAgent, DQNConfig, configure_torch_threads
+from .agents import DQNAgent, DQNConfig, configure_blas_threads, configure_torch_threads
 from .cell import COBOT, HUMAN, Cell, Episode
 from .errors import InputError, Problem
 from .plan import Plan, episode_plan
@@ -532,6 +532,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     ``snapshot`` and ``restore``.
     """
     configure_torch_threads(1)
+    configure_blas_threads(1)
     # ---- seeding: everything random in a run comes from here
     s = settings.seed
     encoder = StateEncoder(cell, settings.tool_state, settings.wait_action)

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from hrc_core.agents import (Batch, DQNAgent, DQNConfig, ReplayMemory,
-                             configure_torch_threads)
+                             configure_blas_threads, configure_torch_threads)
 
 DIM, N_ACTIONS = 12, 6
 
@@ -480,6 +480,57 @@ def test_configure_torch_threads():
         torch.set_num_threads(before)
     with pytest.raises(ValueError, match="n"):
         configure_torch_threads(0)
+
+
+def test_configure_blas_threads_limits_numpys_blas():
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    with threadpool_limits(limits=2, user_api="blas"):   # put back as it was afterwards
+        assert blas_threads() == {2}
+        configure_blas_threads(1)
+        assert blas_threads() == {1}
+    with pytest.raises(ValueError, match="n"):
+        configure_blas_threads(0)
+
+
+def test_an_all_terminal_batch_never_reads_the_next_states():
+    """The look-ahead stores terminal transitions only: the update must not copy what it never reads."""
+    agent = DQNAgent(DIM, N_ACTIONS, small_config(), seed=1)
+    twin = DQNAgent(DIM, N_ACTIONS, small_config(), seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        s = rng.random(DIM, dtype=np.float32)
+        a, r = int(rng.integers(N_ACTIONS)), float(rng.normal())
+        agent.remember(s, a, r, s, np.zeros(N_ACTIONS, bool), True)
+        twin.remember(s, a, r, s, np.zeros(N_ACTIONS, bool), True)
+    class Unread:
+        def __getitem__(self, index):
+            raise AssertionError("read (copied) although every transition of the batch is terminal")
+
+    agent.memory.next_states = agent.memory.next_masks = agent.memory.next_priors = Unread()
+    for _ in range(5):
+        agent.update()
+        twin.update()
+    assert np.array_equal(agent.snapshot()[0], twin.snapshot()[0])
+    assert np.isfinite(agent.snapshot()[0]).all()
+
+
+def test_adam_flushes_subnormal_moments_to_zero():
+    """Rows that stop getting gradient decay their moments into subnormals, whose arithmetic is
+    slow; they are flushed to zero and the weights still move as torch's Adam moves them."""
+    agent = DQNAgent(DIM, N_ACTIONS, small_config(), seed=0)
+    for t in random_transitions(30, seed=3):
+        agent.remember(*t)
+    agent.update()
+    tiny = np.finfo(np.float32).tiny
+    agent._adam_m[:5] = tiny / 4                    # subnormal
+    agent._adam_v[:5] = tiny / 8
+    agent.update()
+    m, v = agent._adam_m, agent._adam_v
+    assert not ((m != 0) & (np.abs(m) < tiny)).any() and not ((v != 0) & (v < tiny)).any()
 
 
 def test_prior_is_added_when_acting_and_in_the_target_max():

@@ -338,3 +338,14 @@ def test_default_lookahead_is_eight_without_uncertainty_and_one_step_with_it():
     assert st.lookahead_for(CellSettings(variable_times=True)) == 0
     assert st.replace(lookahead=3).lookahead_for(CellSettings(failures=True)) == 3
     assert PRESETS["thesis"].lookahead_for(CellSettings()) == 0
+
+
+def test_training_runs_numpys_blas_on_one_thread_at_1000_components():
+    """At 1,000 components the first layer's products are where OpenBLAS would start its threads."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+    seen = []
+    cell = Cell(generate_product(1000, seed=0))
+    with threadpool_limits(limits=2, user_api="blas"):     # as a fresh process on 2 cores; put back after
+        train(cell, TrainingSettings(episodes=1, keep_best=False, exploration="none"),
+              lambda info: seen.append({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}))
+    assert seen == [{1}]
