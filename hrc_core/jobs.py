@@ -93,6 +93,14 @@ def exact_applies(settings: CellSettings) -> bool:
     return settings.outcome_model == "crisp" and not settings.variable_times and not settings.failures
 
 
+def proof_out_of_reach(status: str, res, time_limit: float) -> str:
+    """What the Plan page says of an exact plan that is not proven optimal (issue 16)."""
+    gap, bound = getattr(res, "gap", None), getattr(res, "bound", None)
+    head = status + (f", gap {100 * gap:.2f} %" if isinstance(gap, (int, float)) and gap < float("inf") else "")
+    return (f"{head}: the proof of the optimum is out of reach within {time_limit:g} s; the best plan found is shown"
+            + (f" (bound {bound:.2f})" if isinstance(bound, (int, float)) else ""))
+
+
 def exact_optimum(cell: Cell, time_limit: float) -> ExactSummary:
     """The exact planner's plan when it applies, else why not."""
     if time_limit <= 0:
@@ -113,9 +121,7 @@ def exact_optimum(cell: Cell, time_limit: float) -> ExactSummary:
     bound = getattr(res, "bound", None)
     if plan is None:
         return ExactSummary(status, f"no plan found within {time_limit:g} s", None, bound)
-    msg = ("proven optimal" if status.lower() == "optimal"
-           else f"best plan found within {time_limit:g} s (status {status}"
-                + (f", bound {bound:.2f})" if isinstance(bound, (int, float)) else ")"))
+    msg = "proven optimal" if status.lower() == "optimal" else proof_out_of_reach(status, res, time_limit)
     return ExactSummary(status, msg, plan, bound, getattr(res, "reward", None))
 
 

@@ -43,6 +43,8 @@ from .settings import CellSettings
 EXPLORATIONS = ("fuzzy", "random", "none")
 DETERMINISTIC_LOOKAHEAD = 8
 """The look-ahead of ``TrainingSettings(lookahead=None)`` in a cell without uncertainty."""
+EARLY_STOP_PATIENCE = 30
+"""The default of ``TrainingSettings.early_stop`` (measured: ``benchmarks/early_stop.py``)."""
 AGENTS_FORMAT = "hrc-agents/1"
 
 
@@ -83,6 +85,11 @@ class TrainingSettings:
     episode and keep the agents whose plan earned most, the untrained ones included, so that
     training never leaves a worse plan than it started from. With variable times or failures
     one episode says little, and the last agents are kept."""
+    early_stop: int | None = EARLY_STOP_PATIENCE
+    """With ``keep_best``: stop training once the kept plan has not improved for this many
+    episodes and the training reward is flat over them (:func:`flat_rewards`); the agents of
+    the best plan are returned as ever. ``None`` plays every episode. The default is measured
+    in ``benchmarks/early_stop.py`` (docs/training.md)."""
     human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
     """The person's agent: a zero-initialised output, so the agent starts as the reward
     prior's greedy policy, and a memory of 500 transitions, about 17 episodes of the electric
@@ -105,10 +112,17 @@ class TrainingSettings:
         if self.lookahead is not None and not (isinstance(self.lookahead, int) and not isinstance(self.lookahead, bool)
                                                and 0 <= self.lookahead <= 10_000):
             raise ValueError(f"lookahead must be None or an integer from 0 to 10000, got {self.lookahead!r}")
+        if self.early_stop is not None and not (isinstance(self.early_stop, int) and not isinstance(self.early_stop, bool)
+                                                and 1 <= self.early_stop <= 100_000):
+            raise ValueError(f"early_stop must be None or an integer from 1 to 100000, got {self.early_stop!r}")
 
     def keep_best_for(self, cell_settings) -> bool:
         """Whether the best plan's agents are kept on a cell with these settings."""
         return self.keep_best and not cell_settings.uncertain
+
+    def early_stop_for(self, cell_settings) -> int | None:
+        """The early stopping patience on a cell with these settings (None: every episode is played)."""
+        return self.early_stop if self.keep_best_for(cell_settings) else None
 
     def lookahead_for(self, cell_settings) -> int:
         """The look-ahead used on a cell with these settings (resolves ``None``)."""
@@ -131,10 +145,11 @@ class TrainingSettings:
         ``keep_best`` existed gets 0 and False, what those agents were trained with; this is
         not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
-                                "reward_prior", "wait_action", "lookahead", "keep_best") if k in d}
+                                "reward_prior", "wait_action", "lookahead", "keep_best", "early_stop") if k in d}
         # saved before these settings existed: the one-step target, the last agents kept
         kw.setdefault("lookahead", 0)
         kw.setdefault("keep_best", False)
+        kw.setdefault("early_stop", None)       # saved before early stopping: every episode was played
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -191,6 +206,8 @@ class TrainingResult:
     episode (else empty)."""
     kept_episode: int | None = None
     """With ``keep_best``: the episode after which the kept agents were saved (0: untrained)."""
+    early_stop_episode: int | None = None
+    """The episode after which early stopping ended the run (None: it did not)."""
 
     def to_dict(self) -> dict:
         """The plan file's ``training`` object (SPEC §5 keys first)."""
@@ -198,7 +215,8 @@ class TrainingResult:
                 "wall_seconds": self.wall_seconds, "rewards_human": self.rewards_human,
                 "rewards_cobot": self.rewards_cobot, "epsilons": self.epsilons,
                 "copilot_share": self.copilot_share, "decisions": self.decisions, "stopped": self.stopped,
-                "plan_rewards": self.plan_rewards, "kept_episode": self.kept_episode}
+                "plan_rewards": self.plan_rewards, "kept_episode": self.kept_episode,
+                "early_stop_episode": self.early_stop_episode}
 
 
 CONVERGENCE_WINDOW = 10
@@ -225,6 +243,19 @@ def convergence_episode(rewards: list[float], window: int = CONVERGENCE_WINDOW,
     outside = np.nonzero(np.abs(means - final) > band)[0]
     start = 0 if len(outside) == 0 else int(outside[-1]) + 1
     return start + 1
+
+
+def flat_rewards(rewards, window: int, tolerance: float = CONVERGENCE_TOLERANCE) -> bool:
+    """Whether the last ``window`` rewards are flat: the mean of their second half lies within
+    ``max(tolerance · |that mean|, 1)`` of the mean of their first half (the band of
+    :func:`convergence_episode`). Fewer than ``window`` rewards (or a window under 2) are not."""
+    r = np.asarray(rewards, float)
+    if window < 2 or len(r) < window:
+        return False
+    last = r[len(r) - window:]
+    half = window // 2
+    late, early = last[half:].mean(), last[:half].mean()
+    return bool(abs(late - early) <= max(tolerance * abs(late), 1.0))
 
 
 def window_sums(rewards, h: int) -> np.ndarray:
@@ -518,6 +549,21 @@ class KeepBest(TrainingCallback):
             agent.restore(snap)
 
 
+class EarlyStop(TrainingCallback):
+    """Stop once the kept plan has not improved for ``patience`` episodes and the training
+    reward is flat over them (in the manner of Stable-Baselines3's
+    ``StopTrainingOnNoModelImprovement``); it reads what :class:`KeepBest` records, after it."""
+
+    def __init__(self, patience: int):
+        self.patience = patience
+
+    def on_episode_end(self, episode, trained, result) -> bool:
+        if episode - result.kept_episode < self.patience or not flat_rewards(result.rewards_total, self.patience):
+            return True
+        result.early_stop_episode = episode
+        return False
+
+
 def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
           on_progress: Callable[[EpisodeInfo], bool | None] | None = None,
           make_agent: Callable[..., DQNAgent] = DQNAgent) -> tuple[TrainedAgents, TrainingResult]:
@@ -547,6 +593,8 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     lookahead = settings.lookahead_for(cell.settings)
     recorder = LookaheadRecorder(agents, lookahead) if lookahead else OneStepRecorder(agents)
     callbacks: list[TrainingCallback] = [KeepBest(s)] if settings.keep_best_for(cell.settings) else []
+    if settings.early_stop_for(cell.settings) is not None:
+        callbacks.append(EarlyStop(settings.early_stop_for(cell.settings)))
     result = TrainingResult()
     t0 = time.perf_counter()
     for cb in callbacks:
@@ -662,5 +710,6 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
            "reward_prior": st.reward_prior, "wait_action": st.wait_action,
            "lookahead": st.lookahead_for(trained.cell.settings), "keep_best": st.keep_best_for(trained.cell.settings),
+           "early_stop": st.early_stop_for(trained.cell.settings),
            "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

@@ -109,6 +109,9 @@ def test_training_caption_says_which_agents_made_the_plan():
     assert "episode 12" not in plain and "untrained" not in plain and "trained so far" in plain
     assert "best agents so far" in training_caption("meter", tr, stopped=True)
     assert training_caption("meter", None) == "meter: trained for 0 episodes in 0.0 s."
+    early = training_caption("meter", {**tr, "episode_rewards": [1.0] * 40, "early_stop_episode": 40})
+    assert "stopped at episode 40: no better plan since episode 12" in early
+    assert "stopped at" not in line
 
 
 def test_kpi_cards_and_table():

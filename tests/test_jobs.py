@@ -8,7 +8,7 @@ import pytest
 from conftest import DATA
 from hrc_core.cell import Cell
 from hrc_core.jobs import (COPILOT, LEARNED, OPTIMUM, ExactSummary, Progress, TrainingJob, exact_applies,
-                           exact_optimum, store_outcome)
+                           exact_optimum, proof_out_of_reach, store_outcome)
 from hrc_core.plan import validate_plan
 from hrc_core.product import load_product
 from hrc_core.settings import CellSettings
@@ -61,6 +61,18 @@ def test_exact_optimum_is_skipped_where_it_does_not_apply():
     res = exact_optimum(Cell(load_product(METER)), 5)
     assert res.status != "error", res.message          # the solver's own status
     assert res.plan is not None and validate_plan(res.plan, load_product(METER)) == []
+
+
+def test_an_unproven_optimum_says_its_gap_and_that_the_proof_is_out_of_reach():
+    from types import SimpleNamespace
+    msg = proof_out_of_reach("FEASIBLE", SimpleNamespace(gap=0.0262, bound=762.5), 60)
+    assert msg.startswith("FEASIBLE, gap 2.62 %: the proof of the optimum is out of reach within 60 s")
+    assert "bound 762.50" in msg
+    assert "gap" not in proof_out_of_reach("FEASIBLE", SimpleNamespace(gap=float("inf"), bound=None), 5)
+    from hrc_core.generate import generate_product
+    res = exact_optimum(Cell(generate_product(100, seed=0)), 1)      # far too short for a proof at 100
+    assert res.plan is not None and res.status == "FEASIBLE"
+    assert "gap" in res.message and "out of reach within 1 s" in res.message
 
 
 def test_exact_applies_only_to_the_deterministic_crisp_cell():

@@ -11,7 +11,7 @@ from hrc_core import Cell, CellSettings, Plan, generate_product, load_product, v
 from hrc_core.agents import DQNConfig
 from hrc_core.cli import main
 from hrc_core.training import (PRESETS, AgentsError, TrainedAgents, TrainingSettings, convergence_episode,
-                               train, trained_plan)
+                               flat_rewards, train, trained_plan)
 
 FAST = TrainingSettings(episodes=12)
 
@@ -277,7 +277,7 @@ def test_lookahead_target_sums_the_teams_next_decisions():
 
 def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
     cell = Cell(generate_product(15, seed=0), CellSettings(skill="medium"))
-    trained, res = train(cell, TrainingSettings(episodes=40))
+    trained, res = train(cell, TrainingSettings(episodes=40, early_stop=None))
     assert len(res.plan_rewards) == 41                 # before training, then after each episode
     plan = trained_plan(trained, res)
     assert plan.kpis["episode_reward"] == pytest.approx(max(res.plan_rewards))
@@ -349,3 +349,44 @@ def test_training_runs_numpys_blas_on_one_thread_at_1000_components():
         train(cell, TrainingSettings(episodes=1, keep_best=False, exploration="none"),
               lambda info: seen.append({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}))
     assert seen == [{1}]
+
+
+def test_flat_rewards():
+    assert flat_rewards([5.0] * 10, 10)
+    assert not flat_rewards([5.0] * 9, 10)                       # fewer than the window
+    assert flat_rewards([0, 0, 0, 0, 100.5, 100.0, 100.0, 100.0], 4)   # only the last window counts
+    assert not flat_rewards([100.0, 100.0, 103.0, 103.0], 4)      # 3 is outside max(2 % of 103, 1)
+    assert flat_rewards([100.0, 100.0, 101.5, 101.5], 4)          # 1.5 is inside 2.03
+    assert not flat_rewards([1.0, 1.0], 1)
+
+
+def test_early_stop_cuts_the_run_short_and_keeps_the_best_plan(hdd):
+    cell = Cell(generate_product(15, seed=0), CellSettings(skill="medium"))
+    full_agents, full = train(cell, TrainingSettings(episodes=120, early_stop=None))
+    trained, res = train(cell, TrainingSettings(episodes=120, early_stop=8))
+    k = res.early_stop_episode
+    assert k is not None and k < 120 and len(res.rewards_total) == k and not res.stopped
+    # an early stop only cuts the same seeded run short
+    assert res.rewards_total == full.rewards_total[:k] and res.plan_rewards == full.plan_rewards[:k + 1]
+    assert k - res.kept_episode >= 8 and flat_rewards(res.rewards_total, 8)
+    assert all(k2 - int(np.argmax(full.plan_rewards[:k2 + 1])) < 8 or not flat_rewards(full.rewards_total[:k2], 8)
+               for k2 in range(1, k))                            # and it stops at the first episode it may
+    plan = trained_plan(trained, res)
+    assert plan.kpis["episode_reward"] == pytest.approx(max(res.plan_rewards))
+    assert plan.training["early_stop_episode"] == k and plan.settings["early_stop"] == 8
+    # off under uncertainty (no plan to judge by) and with early_stop=None
+    _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=30, early_stop=2))
+    assert noisy.early_stop_episode is None and len(noisy.rewards_total) == 30
+    assert full.early_stop_episode is None and len(full.rewards_total) == 120
+
+
+def test_early_stop_setting_is_validated_and_old_files_played_every_episode():
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="early_stop"):
+            TrainingSettings(early_stop=bad)
+    d = TrainingSettings().to_dict()
+    assert TrainingSettings.from_dict(d).early_stop == TrainingSettings().early_stop
+    del d["early_stop"]
+    assert TrainingSettings.from_dict(d).early_stop is None
+    assert TrainingSettings().early_stop_for(CellSettings(variable_times=True)) is None
+    assert PRESETS["thesis"].early_stop_for(CellSettings()) is None      # the thesis keeps no best plan

@@ -1,0 +1,151 @@
+"""Large products (issue 16): the command line at 35 to 2,000 components, wall time and peak memory.
+
+For each size a generated product (``generate_product_csv(n, seed=0)``; 35 is the
+shipped electric meter) is written to a temporary folder and each command runs in
+a fresh process, exactly as a user runs it:
+
+    python -m hrc_core validate P.csv
+    python -m hrc_core simulate P.csv --out p.json --policy greedy
+    python -m hrc_core plan     P.csv --out p.json --episodes 100
+    python -m hrc_core optimal  P.csv --out p.json --time-limit 60
+
+The child reports its own wall time (from the start of ``main`` to its end, the
+interpreter's start-up aside) and its peak resident memory (VmHWM: its own
+address space). Beside each figure: the figure the issue measured before this
+work (same machine, same command), and the ratio of the run's time to the
+electric meter's in the same run (the machine is shared, so absolute seconds
+drift with the load; the ratio to a baseline measured in the same run does
+less). For ``plan`` the episodes actually played are shown (early stopping),
+for ``optimal`` the status the solver reached and the plan's reward against
+the greedy plan's.
+
+Targets (issue 16): ``plan`` at 1,000 components <= 60 s and at 2,000 <= 240 s,
+``plan``'s memory <= 500 MB at 2,000, ``optimal``'s <= 1 GB at 2,000.
+
+Run: python benchmarks/scale.py [--sizes 35,100,200,500,1000,2000] [--commands plan,optimal]
+     [--out benchmarks/results/scale.txt]
+The 2,000-component rows take minutes each; run them in the background.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from hrc_core.generate import generate_product_csv  # noqa: E402
+
+SIZES = (35, 100, 200, 500, 1000, 2000)
+COMMANDS = ("validate", "simulate", "plan", "optimal")
+# What issue 16 measured before this work (same machine): seconds of ``plan --episodes 100``, and what
+# the exact planner gave.
+OLD_PLAN_SECONDS = {200: "12 s", 500: "42-60 s", 1000: "501 s", 2000: "about 65 min"}
+OLD_OPTIMAL = {200: "optimum proven", 500: "reward proven, makespan not",
+               1000: "greedy plan, 1.6-3.5 GB", 2000: "greedy plan, 1.6-3.5 GB"}
+
+CHILD = """
+import json, sys, time
+sys.path.insert(0, {root!r})
+t0 = time.perf_counter()
+from hrc_core.cli import main
+code = main(sys.argv[2:])
+seconds = time.perf_counter() - t0
+with open("/proc/self/status") as f:
+    peak_kb = int(next(line.split()[1] for line in f if line.startswith("VmHWM:")))
+with open(sys.argv[1], "w") as f:
+    json.dump({{"code": code, "seconds": seconds, "rss_mb": peak_kb / 1024}}, f)
+"""
+
+
+def product_file(n: int, folder: Path) -> Path:
+    if n == 35:
+        return ROOT / "data" / "electric_meter.csv"
+    path = folder / f"generated_{n}.csv"
+    path.write_bytes(generate_product_csv(n, seed=0))
+    return path
+
+
+def run(command: str, product: Path, folder: Path, episodes: int, time_limit: float) -> dict:
+    out = folder / f"{product.stem}_{command}.json"
+    args = {"validate": ["validate", str(product)],
+            "simulate": ["simulate", str(product), "--out", str(out), "--policy", "greedy"],
+            "plan": ["plan", str(product), "--out", str(out), "--episodes", str(episodes)],
+            "optimal": ["optimal", str(product), "--out", str(out), "--time-limit", str(time_limit)]}[command]
+    report = folder / "child.json"
+    wall0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", CHILD.format(root=str(ROOT)), str(report), *args],
+                          capture_output=True, text=True)
+    row = json.loads(report.read_text()) if report.exists() else {"code": proc.returncode, "seconds": None,
+                                                                  "rss_mb": None}
+    report.unlink(missing_ok=True)
+    row["process_seconds"] = time.perf_counter() - wall0
+    row["note"] = ""
+    if row["code"] != 0:
+        row["note"] = f"exit {row['code']}: {proc.stderr.strip().splitlines()[-1][:80] if proc.stderr else ''}"
+    elif command in ("plan", "optimal", "simulate") and out.exists():
+        plan = json.loads(out.read_text())
+        row["reward"] = plan["kpis"]["episode_reward"]
+        if command == "plan":
+            tr = plan.get("training") or {}
+            played = len(tr.get("episode_rewards", []))
+            row["note"] = f"{played} episodes played, kept episode {tr.get('kept_episode')}"
+            if tr.get("early_stop"):
+                row["note"] += f"; {tr['early_stop']}"
+        elif command == "optimal":
+            lines = [ln for ln in (proc.stdout + proc.stderr).splitlines() if "OPTIMAL" in ln or "FEASIBLE" in ln]
+            row["note"] = lines[-1].split(" -> ")[0].strip()[:90] if lines else ""   # not the temporary path
+    return row
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default=",".join(map(str, SIZES)))
+    ap.add_argument("--commands", default=",".join(COMMANDS))
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--time-limit", type=float, default=60.0)
+    ap.add_argument("--out", help="also write the table to this file")
+    args = ap.parse_args(argv)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    commands = [c for c in args.commands.split(",") if c]
+    lines: list[str] = []
+
+    def say(line: str = "") -> None:
+        print(line, flush=True)
+        lines.append(line)
+
+    say(f"python benchmarks/scale.py --sizes {args.sizes} --commands {args.commands} "
+        f"(plan --episodes {args.episodes}, optimal --time-limit {args.time_limit:g})")
+    say("seconds: inside the child, from main() to its end; x35: that time over the electric meter's in this run")
+    say()
+    say(f"{'command':9} {'n':>5} {'seconds':>8} {'x35':>6} {'peak MB':>8} {'reward':>10}  "
+        f"{'before (issue 16)':26} note")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        base: dict[str, float] = {}
+        for command in commands:
+            for n in [35] + [s for s in sizes if s != 35]:    # the electric meter first: the baseline
+                product = product_file(n, folder)
+                row = run(command, product, folder, args.episodes, args.time_limit)
+                sec = row["seconds"]
+                if n == 35 and sec:
+                    base[command] = sec
+                ratio = f"{sec / base[command]:6.1f}" if sec and base.get(command) else "     -"
+                old = (OLD_PLAN_SECONDS if command == "plan" else OLD_OPTIMAL if command == "optimal"
+                       else {}).get(n, "")
+                reward = f"{row['reward']:10.2f}" if row.get("reward") is not None else " " * 10
+                sec_s = f"{sec:8.2f}" if sec is not None else "       -"
+                mb = f"{row['rss_mb']:8.0f}" if row["rss_mb"] is not None else "       -"
+                if n in sizes:
+                    say(f"{command:9} {n:5d} {sec_s} {ratio} {mb} {reward}  {old:26} {row['note']}")
+    if args.out:
+        Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
