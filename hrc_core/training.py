@@ -301,6 +301,18 @@ class StateEncoder:
         self.baseline = [max(cell.completed_reward(o, i, cell.nominal_duration(o, i))
                              for o in (HUMAN, COBOT) if cell.completes[o][i]) for i in range(n)]
         self._nbytes = (n + 7) // 8
+        # The prior of every (operator, task), worked out once: an attempt's expected reward depends
+        # on the episode only through the person's tool change, so each task has two values for the
+        # person (same tool, other tool) and one for the cobot; prior() then only picks.
+        def shaped_expected(op, i, tc):
+            if not cell.completes[op][i]:
+                return cell.fixed_reward[op][i]
+            return cell.completed_reward(op, i, cell.nominal_duration(op, i), tc) - self.baseline[i]
+
+        self._prior_same = [np.array([shaped_expected(o, i, False) for i in range(n)], np.float32)
+                            for o in (HUMAN, COBOT)]
+        self._prior_change = np.array([shaped_expected(HUMAN, i, True) for i in range(n)], np.float32)
+        self._tools = np.asarray(cell.tool)
 
     def alive(self, ep: Episode) -> np.ndarray:
         removed = np.unpackbits(np.frombuffer(ep.removed.to_bytes(self._nbytes, "little"), np.uint8),
@@ -340,9 +352,11 @@ class StateEncoder:
         """The expected immediate shaped reward of each candidate (0 elsewhere, and for waiting).
         The cycle's cost (objective ``cycle``) is not in it: the agents learn it (docs/training.md)."""
         p = np.zeros(self.n_actions, np.float32)
-        cell = ep.cell
-        for i in cands:
-            p[i] = cell.expected_reward(ep, op, i) - (self.baseline[i] if cell.completes[op][i] else 0.0)
+        idx = np.asarray(cands, np.intp)
+        if op == HUMAN and ep.last_tool is not None:      # as Cell.expected_reward, worked out in __init__
+            p[idx] = np.where(self._tools[idx] != ep.last_tool, self._prior_change[idx], self._prior_same[HUMAN][idx])
+        else:
+            p[idx] = self._prior_same[op][idx]
         return p
 
     def shaped(self, attempt) -> float:

@@ -390,3 +390,21 @@ def test_early_stop_setting_is_validated_and_old_files_played_every_episode():
     assert TrainingSettings.from_dict(d).early_stop is None
     assert TrainingSettings().early_stop_for(CellSettings(variable_times=True)) is None
     assert PRESETS["thesis"].early_stop_for(CellSettings()) is None      # the thesis keeps no best plan
+
+
+def test_the_precomputed_prior_is_cell_expected_reward_less_the_baseline():
+    from hrc_core.training import StateEncoder
+    cell = Cell(generate_product(60, seed=3, tools=4), CellSettings(skill="acceptable"))
+    enc = StateEncoder(cell, tool_state=True, wait_action=True)
+    checked = set()
+
+    def policy(ep, op, cands):
+        want = np.zeros(enc.n_actions, np.float32)
+        for i in cands:
+            want[i] = cell.expected_reward(ep, op, i) - (enc.baseline[i] if cell.completes[op][i] else 0.0)
+        assert np.array_equal(enc.prior(ep, op, cands), want)
+        checked.add((op, ep.last_tool is None))
+        return cands[len(ep.attempts) % len(cands)], "random"
+
+    cell.run(policy, seed=0)
+    assert {(0, True), (0, False)} <= checked and any(op == 1 for op, _ in checked)   # both tool cases, both agents
