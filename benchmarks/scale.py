@@ -22,7 +22,11 @@ the greedy plan's.
 Targets (issue 16): ``plan`` at 1,000 components <= 60 s and at 2,000 <= 240 s,
 ``plan``'s memory <= 500 MB at 2,000, ``optimal``'s <= 1 GB at 2,000.
 
-Run: python benchmarks/scale.py [--sizes 35,100,200,500,1000,2000] [--commands plan,optimal]
+With ``--baseline COMMIT`` every row is also run from that commit's source tree
+(``git archive``, in a temporary folder) right after, under the same load, and
+the ratio of the two times is printed: the speed-up measured in one run.
+
+Run: python benchmarks/scale.py [--baseline COMMIT] [--sizes 35,100,200,500,1000,2000] [--commands plan,optimal]
      [--out benchmarks/results/scale.txt]
 The 2,000-component rows take minutes each; run them in the background.
 """
@@ -71,7 +75,18 @@ def product_file(n: int, folder: Path) -> Path:
     return path
 
 
-def run(command: str, product: Path, folder: Path, episodes: int, time_limit: float) -> dict:
+def source_tree(commit: str, folder: Path) -> Path:
+    """The package and data of ``commit``, unpacked under ``folder``."""
+    tree = folder / f"tree-{commit[:12]}"
+    tree.mkdir()
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "hrc_core", "data"],
+                             capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    return tree
+
+
+def run(command: str, product: Path, folder: Path, episodes: int, time_limit: float,
+        root: Path = ROOT) -> dict:
     out = folder / f"{product.stem}_{command}.json"
     args = {"validate": ["validate", str(product)],
             "simulate": ["simulate", str(product), "--out", str(out), "--policy", "greedy"],
@@ -79,7 +94,7 @@ def run(command: str, product: Path, folder: Path, episodes: int, time_limit: fl
             "optimal": ["optimal", str(product), "--out", str(out), "--time-limit", str(time_limit)]}[command]
     report = folder / "child.json"
     wall0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", CHILD.format(root=str(ROOT)), str(report), *args],
+    proc = subprocess.run([sys.executable, "-c", CHILD.format(root=str(root)), str(report), *args],
                           capture_output=True, text=True)
     row = json.loads(report.read_text()) if report.exists() else {"code": proc.returncode, "seconds": None,
                                                                   "rss_mb": None}
@@ -110,6 +125,7 @@ def main(argv=None) -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--out", help="also write the table to this file")
+    ap.add_argument("--baseline", metavar="COMMIT", help="also run every row from this commit, for the ratio")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     commands = [c for c in args.commands.split(",") if c]
@@ -125,8 +141,12 @@ def main(argv=None) -> None:
     say()
     say(f"{'command':9} {'n':>5} {'seconds':>8} {'x35':>6} {'peak MB':>8} {'reward':>10}  "
         f"{'before (issue 16)':26} note")
+    if args.baseline:
+        say(f"baseline: commit {args.baseline}, each row run from it right after; 'old s' its seconds, "
+            "'speed-up' old / new")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
+        old_root = source_tree(args.baseline, folder) if args.baseline else None
         base: dict[str, float] = {}
         for command in commands:
             for n in [35] + [s for s in sizes if s != 35]:    # the electric meter first: the baseline
@@ -141,8 +161,15 @@ def main(argv=None) -> None:
                 reward = f"{row['reward']:10.2f}" if row.get("reward") is not None else " " * 10
                 sec_s = f"{sec:8.2f}" if sec is not None else "       -"
                 mb = f"{row['rss_mb']:8.0f}" if row["rss_mb"] is not None else "       -"
-                if n in sizes:
-                    say(f"{command:9} {n:5d} {sec_s} {ratio} {mb} {reward}  {old:26} {row['note']}")
+                if n not in sizes:
+                    continue
+                line = f"{command:9} {n:5d} {sec_s} {ratio} {mb} {reward}  {old:26} {row['note']}"
+                if old_root is not None:
+                    before = run(command, product, folder, args.episodes, args.time_limit, old_root)
+                    b = before["seconds"]
+                    line += (f" | old {b:.2f} s, {before['rss_mb']:.0f} MB, reward {before.get('reward', float('nan')):.2f}, "
+                             f"{before['note']}; speed-up {b / sec:.2f}" if b and sec else " | old: failed")
+                say(line)
     if args.out:
         Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
 
