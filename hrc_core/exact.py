@@ -945,7 +945,8 @@ def _steps(P: _Problem, attempts) -> tuple[list, dict[int, int]]:
     return seq, {a.task: round(a.start * P.TS) for a in attempts}
 
 
-def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0) -> ExactResult:
+def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
+          warm_start=()) -> ExactResult:
     """The plan of highest episode reward under the run's objective and, among those, of least makespan.
 
     Every plan obeys the cobot's mode rule (SPEC §2.6, §3). Objective ``thesis`` (α_c = 0):
@@ -958,6 +959,10 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
     scheduling model the rest. ``workers`` and ``seed`` go to CP-SAT. The plan is replayed
     through the simulator and checked with ``validate_plan``; when a stage finds nothing in
     time the best plan known so far (at worst the greedy policy's) is returned as FEASIBLE.
+    ``warm_start``: further plans known to be playable on ``cell`` (each a list of its
+    :class:`Attempt` objects, as an episode's, e.g. the trained agents' plan): each one that
+    completes every attempt joins the greedy plan among the known plans, so the result is never
+    worse than the best of them, and the best one hints the scheduling model.
     Raises ValueError for settings other than the deterministic crisp model (fuzzy outcomes,
     variable times, failures) and for a negative ``α_tool`` or ``α_c``.
     """
@@ -982,6 +987,11 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0)
     known = []
     if all(a.completed for a in greedy_ep.attempts):
         known.append((greedy_ep.total_reward, [a._replace(decided_by="optimal") for a in greedy_ep.attempts]))
+    for attempts in warm_start:
+        attempts = list(attempts)
+        if attempts and all(a.completed for a in attempts) and len(attempts) == cell.n:
+            known.append((_value(cell, attempts), [a._replace(decided_by="optimal") for a in attempts]))
+    stats["warm_starts"] = len(known)
 
     # ---- stage 1: the attempts' reward, without the mode rule (a bound)
     t1 = time.perf_counter()

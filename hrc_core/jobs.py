@@ -101,8 +101,8 @@ def proof_out_of_reach(status: str, res, time_limit: float) -> str:
             + (f" (bound {bound:.2f})" if isinstance(bound, (int, float)) else ""))
 
 
-def exact_optimum(cell: Cell, time_limit: float) -> ExactSummary:
-    """The exact planner's plan when it applies, else why not."""
+def exact_optimum(cell: Cell, time_limit: float, warm_start=()) -> ExactSummary:
+    """The exact planner's plan when it applies, else why not; ``warm_start`` as :func:`exact.solve`'s."""
     if time_limit <= 0:
         return ExactSummary("skipped", "not computed (time limit 0)")
     if not exact_applies(cell.settings):
@@ -110,7 +110,7 @@ def exact_optimum(cell: Cell, time_limit: float) -> ExactSummary:
                             "without variable times or failures")
     from . import exact  # OR-Tools is imported only when an optimum is computed
     try:
-        res = exact.solve(cell, time_limit=time_limit, workers=EXACT_WORKERS)
+        res = exact.solve(cell, time_limit=time_limit, workers=EXACT_WORKERS, warm_start=warm_start)
     except ValueError as exc:
         return ExactSummary("skipped", str(exc))
     except Exception as exc:  # noqa: BLE001 - the comparison is optional; the plan stands without it
@@ -129,10 +129,11 @@ def finish_run(product: Product, product_data: bytes, cell: Cell, trained, resul
                training_settings: TrainingSettings, exact_seconds: float) -> RunOutcome:
     """The plan of the trained agents and the plans to compare it with."""
     plan = trained_plan(trained, result)
+    learned = cell.run(trained.policy, seed=training_settings.seed).attempts   # the plan's episode, replayed
     return RunOutcome(product=product, product_data=product_data, cell_settings=cell.settings,
                       training_settings=training_settings, plan=plan, agents=trained.to_bytes(),
                       copilot_plan=copilot_plan(cell, training_settings.seed),
-                      exact=exact_optimum(cell, exact_seconds),
+                      exact=exact_optimum(cell, exact_seconds, warm_start=[learned]),
                       plan_problems=validate_plan(plan, product))
 
 

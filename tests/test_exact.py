@@ -355,3 +355,18 @@ def test_one_worker_and_seeds():
     assert a.reward == pytest.approx(b.reward)
     assert a.makespan == pytest.approx(b.makespan)
     assert a.plan.settings["workers"] == 1 and a.plan.settings["seed"] == 3
+
+
+def test_a_warm_start_plan_is_never_lost_when_the_time_runs_out():
+    """Issue 16: the exact planner never returns a plan worse than the best plan it was given."""
+    from hrc_core import generate_product
+    cell = Cell(generate_product(20, seed=0), CellSettings(skill="medium"))
+    best = solve(cell, time_limit=20)
+    cold = solve(cell, time_limit=0.001)
+    assert cold.reward < best.reward                     # no time: the greedy plan, below the best
+    warm = solve(cell, time_limit=0.001, warm_start=[best.attempts])
+    assert warm.reward == pytest.approx(best.reward) and warm.status == "FEASIBLE"
+    assert {a.decided_by for a in warm.plan.attempts} == {"optimal"}
+    assert validate_plan(warm.plan, cell.product) == []
+    unusable = [a._replace(completed=False) for a in best.attempts]   # not a whole plan: ignored
+    assert solve(cell, time_limit=0.001, warm_start=[unusable]).reward == pytest.approx(cold.reward)
