@@ -79,7 +79,6 @@ def configure_torch_threads(n: int = 1) -> None:
     torch.set_num_threads(n)
 
 
-_BLAS_CONTROLLER = None
 _FLT_MIN = np.float32(np.finfo(np.float32).tiny)  # the smallest normal float32
 
 
@@ -92,13 +91,12 @@ def configure_blas_threads(n: int = 1) -> None:
     than they give (``benchmarks/scale.py``). :func:`hrc_core.training.train`
     calls this with 1, as it does ``configure_torch_threads``.
     """
-    global _BLAS_CONTROLLER
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise ValueError(f"n: expected an integer >= 1, got {n!r}")
     from threadpoolctl import ThreadpoolController
-    if _BLAS_CONTROLLER is None:
-        _BLAS_CONTROLLER = ThreadpoolController()
-    _BLAS_CONTROLLER.limit(limits=n, user_api="blas")
+    # a new controller each time (0.2 ms): a BLAS loaded since the last call (scipy's, torch's) is
+    # limited too
+    ThreadpoolController().limit(limits=n, user_api="blas")
 
 
 @dataclass(frozen=True)
