@@ -12,7 +12,10 @@ changed by the other operator's work meanwhile. With a look-ahead (the
 project's default in a cell without uncertainty) ``r`` is instead the sum of
 the shaped rewards of the team's next ``lookahead`` decisions, and the
 transitions are stored when the episode ends; with ``keep_best`` the agents
-whose greedy plan earned most during training are the ones returned.
+whose greedy plan earned most during training are the ones returned, and with
+``early_stop`` training ends once that plan has not improved for that many
+episodes and the reward is flat (both as callbacks, :class:`KeepBest` and
+:class:`EarlyStop`).
 
 States (Fig. 7.4): the person sees ``[D_i, TF^h_i, H_i, E_i]`` and the cobot
 ``[D_i, TF^c_i]`` for every component, 0 once removed; D and TF are divided

@@ -254,8 +254,11 @@ def test_two_sessions_training_at_once_stay_apart(server, browser):
     assert pa.settings["weights"] == {"economic": 100, "social": 50, "environmental": 50}
     assert pb.settings["weights"] == {"economic": 50, "social": 100, "environmental": 50}
     assert validate_plan(pa, disk) == [] and validate_plan(pb, meter) == []
-    assert a.get_by_text(f"hard_disk_drive: trained for {EPISODES_TOGETHER} episodes").count() == 1
-    assert b.get_by_text(f"electric_meter: trained for {EPISODES_TOGETHER} episodes").count() == 1
+    # early stopping may end a run before EPISODES_TOGETHER: each page names its own run's count
+    played_a, played_b = len(pa.training["episode_rewards"]), len(pb.training["episode_rewards"])
+    assert 1 <= played_a <= EPISODES_TOGETHER and 1 <= played_b <= EPISODES_TOGETHER
+    assert a.get_by_text(f"hard_disk_drive: trained for {played_a} episodes").count() == 1
+    assert b.get_by_text(f"electric_meter: trained for {played_b} episodes").count() == 1
     assert a.get_by_text("electric_meter").count() == 0
     a.close()
     b.close()
