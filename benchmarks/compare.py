@@ -12,8 +12,9 @@ DQN is trained on the objective of its row.
 
 Part 2, robustness (objective ``cycle`` unless ``--robust-objectives`` says
 otherwise): seeded episodes with variable times and cobot failures; the
-real-time policies (trained agents, copilot, greedy) against the exact
-nominal plan executed as fixed per-operator lists with repair. Mean and 5th/95th
+real-time policies (trained agents: by default they learn on the nominal cell,
+``nominal_training``; and agents that learn on the uncertain cell; copilot, greedy)
+against the exact nominal plan executed as fixed per-operator lists with repair. Mean and 5th/95th
 percentile of reward and makespan, mean idle times; invalid or stuck episodes
 (must be 0).
 
@@ -54,17 +55,22 @@ KPIS = ("makespan", "human_idle", "cobot_idle", "cycle_cost", "quality", "tool_c
 TARGET_SIZES = (20, 35, 50, 100)
 
 
-def products(sizes):
-    yield "electric meter (35)", load_product(ROOT / "data" / "electric_meter.csv")
-    yield "hard disk drive (15)", load_product(ROOT / "data" / "hard_disk_drive.csv")
+EXACT_LIMIT = None
+"""Time limit of the exact planner per case (None: 20 s up to 100 components, 60 s above)."""
+
+
+def products(sizes, case_studies=True):
+    if case_studies:
+        yield "electric meter (35)", load_product(ROOT / "data" / "electric_meter.csv")
+        yield "hard disk drive (15)", load_product(ROOT / "data" / "hard_disk_drive.csv")
     for n in sizes:
         yield f"generated {n}", generate_product(n, seed=0)
 
 
 def compare(sizes, skills, episodes, seed, objectives=("cycle", "thesis"),
-            explorations=("fuzzy", "random", "none")) -> list[dict]:
+            explorations=("fuzzy", "random", "none"), case_studies=True) -> list[dict]:
     rows = []
-    for name, product in products(sizes):
+    for name, product in products(sizes, case_studies):
         for skill in skills:
             for objective in objectives:
                 rows += compare_case(name, product, skill, objective, episodes, seed, explorations)
@@ -75,7 +81,7 @@ def compare_case(name, product, skill, objective, episodes, seed, explorations) 
     rows = []
     cell = Cell(product, CellSettings(skill=skill, objective=objective))
     t0 = time.perf_counter()
-    limit = 20.0 if product.n <= 100 else 60.0
+    limit = EXACT_LIMIT or (20.0 if product.n <= 100 else 60.0)
     ex = solve(cell, time_limit=limit)
     entries = [("exact", ex.plan, time.perf_counter() - t0, ex.status)]
     for exploration in explorations:
@@ -110,8 +116,10 @@ def robustness(episodes_train, n_episodes, seed, objective="cycle") -> list[dict
         ex = solve(nominal, time_limit=20.0)
         cell = Cell(product, settings)
         trained, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed))
+        on_cell, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed, nominal_training=False))
         fixed = FixedListPolicy(optimal_lists(ex))
-        policies = {"trained agents": trained.policy, "copilot alone": make_policy("fuzzy", cell),
+        policies = {"trained agents": trained.policy,
+                    "agents trained on the uncertain cell": on_cell.policy, "copilot alone": make_policy("fuzzy", cell),
                     "greedy": make_policy("greedy", cell), "exact plan, fixed lists + repair": fixed}
         for label, pol in policies.items():
             rewards, spans, idle_h, idle_c, bad, stuck, repairs = [], [], [], [], 0, 0, 0
@@ -175,6 +183,29 @@ def summary(rows: list[dict], objective: str = "cycle") -> str:
     return "\n".join(lines)
 
 
+def short_summary(rows: list[dict], skill: str = "medium") -> str:
+    """The README's table: one line per product at one skill, both objectives, the DQN (fuzzy
+    exploration) and greedy against the proven optimum, with the makespans."""
+    cols = ["product", "cycle optimum (makespan)", "DQN gap % (makespan)", "greedy gap % (makespan)",
+            "thesis optimum (makespan)", "DQN gap % (makespan)", "greedy gap % (makespan)"]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    cases: dict = {}
+    for r in rows:
+        if r["skill"] == skill:
+            cases.setdefault(r["product"], {})[(r["objective"], r["method"])] = r
+    for product, by in cases.items():
+        cells = [product]
+        for objective in ("cycle", "thesis"):
+            ex, dqn, gr = (by.get((objective, m)) for m in ("exact", "DQN fuzzy", "greedy"))
+            if ex is None:
+                cells += ["–"] * 3
+                continue
+            cells += [f"{ex['reward']} ({ex['makespan']})", f"{dqn['gap_%']} ({dqn['makespan']})",
+                      f"{gr['gap_%']} ({gr['makespan']})"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def targets(rows: list[dict], robust: list[dict]) -> list[str]:
     """Issue 12's targets, each as one line saying met or NOT met, with the numbers."""
     out = []
@@ -232,6 +263,11 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-compare", action="store_true")
     ap.add_argument("--out", default=str(OUT), help="folder of the CSV and Markdown outputs")
+    ap.add_argument("--no-case-studies", action="store_true")
+    ap.add_argument("--exact-limit", type=float, default=None,
+                    help="the exact planner's time limit per case (default 20 s up to 100 components, 60 s above)")
+    ap.add_argument("--merge", action="store_true",
+                    help="replace, in --out's compare.csv, the rows of the cases run and keep the others")
     ap.add_argument("--summary-only", action="store_true",
                     help="print the summary tables and targets of the last run in --out and stop")
     args = ap.parse_args()
@@ -244,13 +280,27 @@ def main() -> None:
         for objective in args.objectives.split(","):
             print(f"\n## Summary, objective {objective}\n")
             print(summary(rows, objective))
+        print("\n## Short summary (README), skill medium\n")
+        print(short_summary(rows))
         print("\n## Targets (issue 12)\n")
         print("\n".join(targets(rows, robust)))
         return
     rows, robust = read(out / "compare.csv"), []
+    global EXACT_LIMIT
+    EXACT_LIMIT = args.exact_limit
     if not args.skip_compare:
-        rows = compare([int(x) for x in args.sizes.split(",") if x], args.skills.split(","), args.episodes, args.seed,
-                       tuple(args.objectives.split(",")), tuple(x for x in args.explorations.split(",") if x))
+        new = compare([int(x) for x in args.sizes.split(",") if x], args.skills.split(","), args.episodes, args.seed,
+                      tuple(args.objectives.split(",")), tuple(x for x in args.explorations.split(",") if x),
+                      not args.no_case_studies)
+        if args.merge:
+            done = {(r["product"], r["skill"], r["objective"]) for r in new}
+            kept = [r for r in rows if (r["product"], r["skill"], r["objective"]) not in done]
+            order = list(dict.fromkeys([(r["product"], r["skill"], r["objective"]) for r in rows + new]))
+            by_case: dict = {}
+            for r in kept + new:
+                by_case.setdefault((r["product"], r["skill"], r["objective"]), []).append(r)
+            new = [r for case in order for r in by_case.get(case, [])]
+        rows = new
         write(rows, "compare", out)
         print("## Comparison (deterministic crisp model; gap to the exact optimum of the row's objective, "
               "or to its bound)\n")

@@ -80,14 +80,22 @@ class TrainingSettings:
     both operators earn, this one first, less the prior: each agent learns what a choice costs
     the team a few moves later (a tool change it forces on the person, a task it takes from
     the operator who does it better). 0 gives the thesis's one-step target
-    ``r + γ max Q(s')``, with each agent's γ. ``None`` (the default) is 8 in a cell without
-    uncertainty and 0 with variable times or failures: each planned best there in
+    ``r + γ max Q(s')``, with each agent's γ. ``None`` (the default) is 8 when the agents learn
+    on a cell without uncertainty (the nominal one by default, ``nominal_training``) and 0 when
+    they learn with variable times or failures: each planned best there in
     ``benchmarks/train.py`` and ``benchmarks/compare.py`` (docs/training.md)."""
+    nominal_training: bool = True
+    """With variable times or failures, learn on the nominal cell (the same product and settings
+    without them: the look-ahead target and the kept best plan of a deterministic cell) and play
+    the plan, and dispatch, on the uncertain one. Measured better than learning on the uncertain
+    cell, whose one-step target does not see what a wait costs the cell's clock
+    (``benchmarks/compare.py``, docs/training.md). Off in ``thesis``, which learns on the cell."""
     keep_best: bool = True
     """In a cell without uncertainty, play the plan's greedy episode after every training
     episode and keep the agents whose plan earned most, the untrained ones included, so that
-    training never leaves a worse plan than it started from. With variable times or failures
-    one episode says little, and the last agents are kept."""
+    training never leaves a worse plan than it started from. When the agents learn with variable
+    times or failures (``nominal_training`` off) one episode says little, and the last agents
+    are kept."""
     early_stop: int | None = EARLY_STOP_PATIENCE
     """With ``keep_best``: stop training once the kept plan has not improved for this many
     episodes and the training reward is flat over them (:func:`flat_rewards`); the agents of
@@ -119,6 +127,12 @@ class TrainingSettings:
                                                 and 1 <= self.early_stop <= 100_000):
             raise ValueError(f"early_stop must be None or an integer from 1 to 100000, got {self.early_stop!r}")
 
+    def learns_on(self, cell_settings):
+        """The cell settings the agents learn on (the nominal ones, see ``nominal_training``)."""
+        if self.nominal_training and cell_settings.uncertain:
+            return cell_settings.replace(variable_times=False, failures=False)
+        return cell_settings
+
     def keep_best_for(self, cell_settings) -> bool:
         """Whether the best plan's agents are kept on a cell with these settings."""
         return self.keep_best and not cell_settings.uncertain
@@ -148,11 +162,14 @@ class TrainingSettings:
         ``keep_best`` existed gets 0 and False, what those agents were trained with; this is
         not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
-                                "reward_prior", "wait_action", "lookahead", "keep_best", "early_stop") if k in d}
-        # saved before these settings existed: the one-step target, the last agents kept
+                                "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training",
+                                "early_stop") if k in d}
+        # saved before these settings existed: the one-step target, the last agents kept, the cell learned on,
+        # every episode played
         kw.setdefault("lookahead", 0)
         kw.setdefault("keep_best", False)
-        kw.setdefault("early_stop", None)       # saved before early stopping: every episode was played
+        kw.setdefault("nominal_training", False)
+        kw.setdefault("early_stop", None)
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -170,6 +187,7 @@ def _config_dict(c: DQNConfig) -> dict:
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
     "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, lookahead=0, keep_best=False,
+                               nominal_training=False,
                                human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
 }
 
@@ -543,13 +561,15 @@ class KeepBest(TrainingCallback):
     before training and after every episode, and give back at the end the agents whose plan
     earned most (``result.plan_rewards``, ``result.kept_episode``)."""
 
-    def __init__(self, seed: int):
+    def __init__(self, seed: int, cell: Cell | None = None):
         self.seed = seed
+        self.cell = cell
+        """The cell the plan is played on (the cell learned on; None: the agents' own)."""
         self.best = -float("inf")
         self.kept: list | None = None
 
     def _evaluate(self, trained: "TrainedAgents", result: TrainingResult, episode: int) -> None:
-        r = trained.cell.run(trained.policy, seed=self.seed).total_reward
+        r = (self.cell or trained.cell).run(trained.policy, seed=self.seed).total_reward
         result.plan_rewards.append(r)
         if r > self.best:
             self.best, self.kept, result.kept_episode = r, [a.snapshot() for a in trained.agents], episode
@@ -607,16 +627,18 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     # ----
     agents = (human, cobot)
     trained = TrainedAgents(cell, settings, human, cobot)
-    lookahead = settings.lookahead_for(cell.settings)
+    cs = settings.learns_on(cell.settings)
+    learn = cell if cs == cell.settings else Cell(cell.product, cs)   # nominal_training: learn on the nominal
+    lookahead = settings.lookahead_for(cs)                            # cell, return agents for the run's
     recorder = LookaheadRecorder(agents, lookahead) if lookahead else OneStepRecorder(agents)
-    callbacks: list[TrainingCallback] = [KeepBest(s)] if settings.keep_best_for(cell.settings) else []
-    if settings.early_stop_for(cell.settings) is not None:
-        callbacks.append(EarlyStop(settings.early_stop_for(cell.settings)))
+    callbacks: list[TrainingCallback] = [KeepBest(s, learn)] if settings.keep_best_for(cs) else []
+    if settings.early_stop_for(cs) is not None:
+        callbacks.append(EarlyStop(settings.early_stop_for(cs)))
     result = TrainingResult()
     t0 = time.perf_counter()
     for cb in callbacks:
         cb.on_training_start(trained, result)
-    episode = _EpisodeLearner(cell, settings, encoder, agents, recorder, module_rng, explorer_rng)
+    episode = _EpisodeLearner(learn, settings, encoder, agents, recorder, module_rng, explorer_rng)
     eps = settings.epsilon if settings.exploration != "none" else 0.0
     for k in range(settings.episodes):
         ep, decisions, explored = episode.play(eps, seed=episode_seed + k)
@@ -726,7 +748,9 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
            "reward_prior": st.reward_prior, "wait_action": st.wait_action,
-           "lookahead": st.lookahead_for(trained.cell.settings), "keep_best": st.keep_best_for(trained.cell.settings),
-           "early_stop": st.early_stop_for(trained.cell.settings),
+           "lookahead": st.lookahead_for(st.learns_on(trained.cell.settings)),
+           "keep_best": st.keep_best_for(st.learns_on(trained.cell.settings)),
+           "nominal_training": st.learns_on(trained.cell.settings) != trained.cell.settings,
+           "early_stop": st.early_stop_for(st.learns_on(trained.cell.settings)),
            "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)
