@@ -12,7 +12,10 @@ changed by the other operator's work meanwhile. With a look-ahead (the
 project's default in a cell without uncertainty) ``r`` is instead the sum of
 the shaped rewards of the team's next ``lookahead`` decisions, and the
 transitions are stored when the episode ends; with ``keep_best`` the agents
-whose greedy plan earned most during training are the ones returned.
+whose greedy plan earned most during training are the ones returned, and with
+``early_stop`` training ends once that plan has not improved for that many
+episodes and the reward is flat (both as callbacks, :class:`KeepBest` and
+:class:`EarlyStop`).
 
 States (Fig. 7.4): the person sees ``[D_i, TF^h_i, H_i, E_i]`` and the cobot
 ``[D_i, TF^c_i]`` for every component, 0 once removed; D and TF are divided
@@ -29,11 +32,11 @@ import random
 import time
 import warnings
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
-from .agents import DQNAgent, DQNConfig, configure_torch_threads
+from .agents import DQNAgent, DQNConfig, configure_blas_threads, configure_torch_threads
 from .cell import COBOT, HUMAN, Cell, Episode
 from .errors import InputError, Problem
 from .plan import Plan, episode_plan
@@ -43,6 +46,8 @@ from .settings import CellSettings
 EXPLORATIONS = ("fuzzy", "random", "none")
 DETERMINISTIC_LOOKAHEAD = 8
 """The look-ahead of ``TrainingSettings(lookahead=None)`` in a cell without uncertainty."""
+EARLY_STOP_PATIENCE = 30
+"""The default of ``TrainingSettings.early_stop`` (measured: ``benchmarks/early_stop.py``)."""
 AGENTS_FORMAT = "hrc-agents/1"
 
 
@@ -91,6 +96,11 @@ class TrainingSettings:
     training never leaves a worse plan than it started from. When the agents learn with variable
     times or failures (``nominal_training`` off) one episode says little, and the last agents
     are kept."""
+    early_stop: int | None = EARLY_STOP_PATIENCE
+    """With ``keep_best``: stop training once the kept plan has not improved for this many
+    episodes and the training reward is flat over them (:func:`flat_rewards`); the agents of
+    the best plan are returned as ever. ``None`` plays every episode. The default is measured
+    in ``benchmarks/early_stop.py`` (docs/training.md)."""
     human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
     """The person's agent: a zero-initialised output, so the agent starts as the reward
     prior's greedy policy, and a memory of 500 transitions, about 17 episodes of the electric
@@ -113,6 +123,9 @@ class TrainingSettings:
         if self.lookahead is not None and not (isinstance(self.lookahead, int) and not isinstance(self.lookahead, bool)
                                                and 0 <= self.lookahead <= 10_000):
             raise ValueError(f"lookahead must be None or an integer from 0 to 10000, got {self.lookahead!r}")
+        if self.early_stop is not None and not (isinstance(self.early_stop, int) and not isinstance(self.early_stop, bool)
+                                                and 1 <= self.early_stop <= 100_000):
+            raise ValueError(f"early_stop must be None or an integer from 1 to 100000, got {self.early_stop!r}")
 
     def learns_on(self, cell_settings):
         """The cell settings the agents learn on (the nominal ones, see ``nominal_training``)."""
@@ -123,6 +136,10 @@ class TrainingSettings:
     def keep_best_for(self, cell_settings) -> bool:
         """Whether the best plan's agents are kept on a cell with these settings."""
         return self.keep_best and not cell_settings.uncertain
+
+    def early_stop_for(self, cell_settings) -> int | None:
+        """The early stopping patience on a cell with these settings (None: every episode is played)."""
+        return self.early_stop if self.keep_best_for(cell_settings) else None
 
     def lookahead_for(self, cell_settings) -> int:
         """The look-ahead used on a cell with these settings (resolves ``None``)."""
@@ -145,12 +162,14 @@ class TrainingSettings:
         ``keep_best`` existed gets 0 and False, what those agents were trained with; this is
         not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
-                                "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training")
-              if k in d}
-        # saved before these settings existed: the one-step target, the last agents kept, the cell learned on
+                                "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training",
+                                "early_stop") if k in d}
+        # saved before these settings existed: the one-step target, the last agents kept, the cell learned on,
+        # every episode played
         kw.setdefault("lookahead", 0)
         kw.setdefault("keep_best", False)
         kw.setdefault("nominal_training", False)
+        kw.setdefault("early_stop", None)
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -208,6 +227,8 @@ class TrainingResult:
     episode (else empty)."""
     kept_episode: int | None = None
     """With ``keep_best``: the episode after which the kept agents were saved (0: untrained)."""
+    early_stop_episode: int | None = None
+    """The episode after which early stopping ended the run (None: it did not)."""
 
     def to_dict(self) -> dict:
         """The plan file's ``training`` object (SPEC §5 keys first)."""
@@ -215,7 +236,8 @@ class TrainingResult:
                 "wall_seconds": self.wall_seconds, "rewards_human": self.rewards_human,
                 "rewards_cobot": self.rewards_cobot, "epsilons": self.epsilons,
                 "copilot_share": self.copilot_share, "decisions": self.decisions, "stopped": self.stopped,
-                "plan_rewards": self.plan_rewards, "kept_episode": self.kept_episode}
+                "plan_rewards": self.plan_rewards, "kept_episode": self.kept_episode,
+                "early_stop_episode": self.early_stop_episode}
 
 
 CONVERGENCE_WINDOW = 10
@@ -242,6 +264,19 @@ def convergence_episode(rewards: list[float], window: int = CONVERGENCE_WINDOW,
     outside = np.nonzero(np.abs(means - final) > band)[0]
     start = 0 if len(outside) == 0 else int(outside[-1]) + 1
     return start + 1
+
+
+def flat_rewards(rewards, window: int, tolerance: float = CONVERGENCE_TOLERANCE) -> bool:
+    """Whether the last ``window`` rewards are flat: the mean of their second half lies within
+    ``max(tolerance · |that mean|, 1)`` of the mean of their first half (the band of
+    :func:`convergence_episode`). Fewer than ``window`` rewards (or a window under 2) are not."""
+    r = np.asarray(rewards, float)
+    if window < 2 or len(r) < window:
+        return False
+    last = r[len(r) - window:]
+    half = window // 2
+    late, early = last[half:].mean(), last[:half].mean()
+    return bool(abs(late - early) <= max(tolerance * abs(late), 1.0))
 
 
 def window_sums(rewards, h: int) -> np.ndarray:
@@ -287,6 +322,18 @@ class StateEncoder:
         self.baseline = [max(cell.completed_reward(o, i, cell.nominal_duration(o, i))
                              for o in (HUMAN, COBOT) if cell.completes[o][i]) for i in range(n)]
         self._nbytes = (n + 7) // 8
+        # The prior of every (operator, task), worked out once: an attempt's expected reward depends
+        # on the episode only through the person's tool change, so each task has two values for the
+        # person (same tool, other tool) and one for the cobot; prior() then only picks.
+        def shaped_expected(op, i, tc):
+            if not cell.completes[op][i]:
+                return cell.fixed_reward[op][i]
+            return cell.completed_reward(op, i, cell.nominal_duration(op, i), tc) - self.baseline[i]
+
+        self._prior_same = [np.array([shaped_expected(o, i, False) for i in range(n)], np.float32)
+                            for o in (HUMAN, COBOT)]
+        self._prior_change = np.array([shaped_expected(HUMAN, i, True) for i in range(n)], np.float32)
+        self._tools = np.asarray(cell.tool)
 
     def alive(self, ep: Episode) -> np.ndarray:
         removed = np.unpackbits(np.frombuffer(ep.removed.to_bytes(self._nbytes, "little"), np.uint8),
@@ -326,9 +373,11 @@ class StateEncoder:
         """The expected immediate shaped reward of each candidate (0 elsewhere, and for waiting).
         The cycle's cost (objective ``cycle``) is not in it: the agents learn it (docs/training.md)."""
         p = np.zeros(self.n_actions, np.float32)
-        cell = ep.cell
-        for i in cands:
-            p[i] = cell.expected_reward(ep, op, i) - (self.baseline[i] if cell.completes[op][i] else 0.0)
+        idx = np.asarray(cands, np.intp)
+        if op == HUMAN and ep.last_tool is not None:      # as Cell.expected_reward, worked out in __init__
+            p[idx] = np.where(self._tools[idx] != ep.last_tool, self._prior_change[idx], self._prior_same[HUMAN][idx])
+        else:
+            p[idx] = self._prior_same[op][idx]
         return p
 
     def shaped(self, attempt) -> float:
@@ -418,6 +467,140 @@ class AgentsError(InputError):
 
 
 # ---------------------------------------------------------------- training
+class Transition(NamedTuple):
+    """One decision of one operator, as the recorders keep it until its learning target is known."""
+
+    op: int
+    """``HUMAN`` or ``COBOT``: whose agent learns from it."""
+    state: np.ndarray
+    """The state the operator decided in."""
+    action: int
+    """The task picked (or the wait action)."""
+    prior: float
+    """The reward prior of ``action`` (0 without a prior): the target is stored less it."""
+    reward: float = 0.0
+    """The decision's own reward (shaped, less its clock share), once known."""
+
+
+class OneStepRecorder:
+    """The thesis's target ``r + γ max Q(s')`` (``lookahead = 0``): a decision is stored as soon as
+    its operator decides again, with the state, mask and prior it then sees, and an update follows."""
+
+    def __init__(self, agents: tuple[DQNAgent, DQNAgent]):
+        self.agents = agents
+
+    def start_episode(self) -> None:
+        pass
+
+    def close(self, t: Transition, reward: float, state: np.ndarray, mask: np.ndarray, prior) -> None:
+        """``t`` earned ``reward``; its operator now decides in ``state`` (allowed ``mask``, ``prior``)."""
+        agent = self.agents[t.op]
+        agent.remember(t.state, t.action, reward - t.prior, state, mask, False, prior)
+        agent.maybe_update()
+
+    def decided(self, t: Transition) -> Transition:
+        """A new decision, open until :meth:`close` or :meth:`close_last`; returns its handle."""
+        return t
+
+    def close_last(self, t: Transition, reward: float, final_state: np.ndarray, no_action: np.ndarray) -> None:
+        """``t`` was its operator's last decision: a terminal transition."""
+        agent = self.agents[t.op]
+        agent.remember(t.state, t.action, reward - t.prior, final_state, no_action, True)
+        agent.maybe_update()
+
+    def end_episode(self, no_action: np.ndarray) -> None:
+        pass
+
+
+class LookaheadRecorder:
+    """The look-ahead target (``lookahead = h > 0``): the team's rewards over the next ``h`` decisions,
+    less the decision's prior, stored (terminal, no bootstrap) when the episode ends, in decision order."""
+
+    def __init__(self, agents: tuple[DQNAgent, DQNAgent], h: int):
+        self.agents = agents
+        self.h = h
+        self.decisions: list[Transition] = []
+
+    def start_episode(self) -> None:
+        self.decisions = []
+
+    def decided(self, t: Transition) -> int:
+        self.decisions.append(t)
+        return len(self.decisions) - 1
+
+    def close(self, index: int, reward: float, state=None, mask=None, prior=None) -> None:
+        self.decisions[index] = self.decisions[index]._replace(reward=reward)
+
+    def close_last(self, index: int, reward: float, final_state=None, no_action=None) -> None:
+        self.close(index, reward)
+
+    def end_episode(self, no_action: np.ndarray) -> None:
+        returns = window_sums([d.reward for d in self.decisions], self.h)
+        for d, g in zip(self.decisions, returns):
+            agent = self.agents[d.op]
+            agent.remember(d.state, d.action, float(g) - d.prior, d.state, no_action, True)
+            agent.maybe_update()
+
+
+class TrainingCallback:
+    """Called by :func:`train` around the episodes, in the manner of Stable-Baselines3's callbacks."""
+
+    def on_training_start(self, trained: "TrainedAgents", result: TrainingResult) -> None:
+        pass
+
+    def on_episode_end(self, episode: int, trained: "TrainedAgents", result: TrainingResult) -> bool:
+        """After training episode ``episode`` (1-based); False stops the run."""
+        return True
+
+    def on_training_end(self, trained: "TrainedAgents", result: TrainingResult) -> None:
+        pass
+
+
+class KeepBest(TrainingCallback):
+    """Stable-Baselines3's ``EvalCallback`` with its best model: play the plan's greedy episode
+    before training and after every episode, and give back at the end the agents whose plan
+    earned most (``result.plan_rewards``, ``result.kept_episode``)."""
+
+    def __init__(self, seed: int, cell: Cell | None = None):
+        self.seed = seed
+        self.cell = cell
+        """The cell the plan is played on (the cell learned on; None: the agents' own)."""
+        self.best = -float("inf")
+        self.kept: list | None = None
+
+    def _evaluate(self, trained: "TrainedAgents", result: TrainingResult, episode: int) -> None:
+        r = (self.cell or trained.cell).run(trained.policy, seed=self.seed).total_reward
+        result.plan_rewards.append(r)
+        if r > self.best:
+            self.best, self.kept, result.kept_episode = r, [a.snapshot() for a in trained.agents], episode
+
+    def on_training_start(self, trained, result) -> None:
+        self._evaluate(trained, result, 0)
+
+    def on_episode_end(self, episode, trained, result) -> bool:
+        self._evaluate(trained, result, episode)
+        return True
+
+    def on_training_end(self, trained, result) -> None:
+        for agent, snap in zip(trained.agents, self.kept):
+            agent.restore(snap)
+
+
+class EarlyStop(TrainingCallback):
+    """Stop once the kept plan has not improved for ``patience`` episodes and the training
+    reward is flat over them (in the manner of Stable-Baselines3's
+    ``StopTrainingOnNoModelImprovement``); it reads what :class:`KeepBest` records, after it."""
+
+    def __init__(self, patience: int):
+        self.patience = patience
+
+    def on_episode_end(self, episode, trained, result) -> bool:
+        if episode - result.kept_episode < self.patience or not flat_rewards(result.rewards_total, self.patience):
+            return True
+        result.early_stop_episode = episode
+        return False
+
+
 def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
           on_progress: Callable[[EpisodeInfo], bool | None] | None = None,
           make_agent: Callable[..., DQNAgent] = DQNAgent) -> tuple[TrainedAgents, TrainingResult]:
@@ -432,6 +615,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     ``snapshot`` and ``restore``.
     """
     configure_torch_threads(1)
+    configure_blas_threads(1)
     # ---- seeding: everything random in a run comes from here
     s = settings.seed
     encoder = StateEncoder(cell, settings.tool_state, settings.wait_action)
@@ -443,118 +627,117 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     # ----
     agents = (human, cobot)
     trained = TrainedAgents(cell, settings, human, cobot)
-    use_prior = settings.reward_prior
     cs = settings.learns_on(cell.settings)
-    play = cell                               # the agents are returned for the run's cell ...
-    if cs != cell.settings:
-        cell = Cell(cell.product, cs)         # ... and learn on the nominal one (nominal_training)
-    copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
-    lookahead = settings.lookahead_for(cs)
-    keep_best = settings.keep_best_for(cs)
+    learn = cell if cs == cell.settings else Cell(cell.product, cs)   # nominal_training: learn on the nominal
+    lookahead = settings.lookahead_for(cs)                            # cell, return agents for the run's
+    recorder = LookaheadRecorder(agents, lookahead) if lookahead else OneStepRecorder(agents)
+    callbacks: list[TrainingCallback] = [KeepBest(s, learn)] if settings.keep_best_for(cs) else []
+    if settings.early_stop_for(cs) is not None:
+        callbacks.append(EarlyStop(settings.early_stop_for(cs)))
     result = TrainingResult()
-    eps = settings.epsilon if settings.exploration != "none" else 0.0
     t0 = time.perf_counter()
-    if keep_best:
-        best = cell.run(trained.policy, seed=s).total_reward
-        kept = [a.snapshot() for a in agents]
-        result.kept_episode = 0
-        result.plan_rewards.append(best)
-
-    def reward_of(op: int, action: int, ep: Episode) -> float:
-        if action == encoder.wait:
-            return 0.0
-        return encoder.shaped(ep.last[op]) if use_prior else ep.last[op].reward
-
-    def clock(op: int, now: float) -> float:
-        """The cycle's cost a decision of ``op`` pays (SPEC §2.6): half of α_c · the clock time
-        until ``op`` decides again (or the episode ends); each operator pays half the clock, so
-        an episode's charges sum to the cycle cost. 0 under objective ``thesis``."""
-        share = cell.cycle_cost(now - since[op]) / 2
-        since[op] = now
-        return share
-
+    for cb in callbacks:
+        cb.on_training_start(trained, result)
+    episode = _EpisodeLearner(learn, settings, encoder, agents, recorder, module_rng, explorer_rng)
+    eps = settings.epsilon if settings.exploration != "none" else 0.0
     for k in range(settings.episodes):
-        pending: list = [None, None]          # one-step: (state, action, prior) awaiting its reward
-        decisions: list[list] = []            # look-ahead: [op, state, action, prior, reward] in order
-        counts = [0, 0]                       # decisions, explorer decisions
-        since = [0.0, 0.0]                    # each operator's clock share runs from 0 (its first decision
-                                              # also pays for any wait before it) to its next decision
-
-        def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
-            state = encoder.state(ep, op)
-            mask = encoder.mask(cands, encoder.can_wait(ep, op))
-            prior = encoder.prior(ep, op, cands) if use_prior else None
-            if pending[op] is not None:
-                ps, pa, pp = pending[op]
-                r = reward_of(op, pa, ep) - clock(op, ep.time)
-                if lookahead:                 # pp is the decision's index
-                    decisions[pp][4] = r
-                else:
-                    agents[op].remember(ps, pa, r - pp, state, mask, False, prior)
-                    agents[op].maybe_update()
-            counts[0] += 1
-            if eps > module_rng.random():
-                counts[1] += 1
-                if copilot is not None:
-                    task, who = copilot.choose(op, cands), "fuzzy"
-                else:
-                    task, who = cands[explorer_rng.randrange(len(cands))], "random"
-            else:
-                task, who = agents[op].act(state, mask, prior), "rl"
-            p_task = float(prior[task]) if use_prior else 0.0
-            if lookahead:
-                decisions.append([op, state, task, p_task, 0.0])
-                pending[op] = (state, task, len(decisions) - 1)
-            else:
-                pending[op] = (state, task, p_task)
-            return None if task == encoder.wait else (task, who)
-
-        ep = cell.run(policy, seed=episode_seed + k)
-        no_action = np.zeros(encoder.n_actions, bool)
-        end = ep.makespan
-        # an operator that never decided leaves its half of the clock to the other one's last decision
-        idle_share = [clock(op, end) if pending[op] is None else 0.0 for op in (HUMAN, COBOT)]
-        for op in (HUMAN, COBOT):
-            if pending[op] is not None:
-                ps, pa, pp = pending[op]
-                r = reward_of(op, pa, ep) - clock(op, end) - idle_share[1 - op]
-                if lookahead:
-                    decisions[pp][4] = r
-                else:
-                    agents[op].remember(ps, pa, r - pp, encoder.state(ep, op), no_action, True)
-                    agents[op].maybe_update()
-        if lookahead:
-            # each decision's target: the team's rewards over the next `lookahead` decisions, less its prior
-            returns = window_sums([d[4] for d in decisions], lookahead)
-            for (op, state, task, p_task, _), g in zip(decisions, returns):
-                agents[op].remember(state, task, float(g) - p_task, state, no_action, True)
-                agents[op].maybe_update()
+        ep, decisions, explored = episode.play(eps, seed=episode_seed + k)
         rh, rc = ep.rewards_by_operator()
         result.rewards_human.append(rh)
         result.rewards_cobot.append(rc)
         result.rewards_total.append(ep.total_reward)
         result.epsilons.append(eps)
-        result.copilot_share.append(counts[1] / counts[0] if counts[0] else 0.0)
-        result.decisions += counts[0]
+        result.copilot_share.append(explored / decisions if decisions else 0.0)
+        result.decisions += decisions
         eps *= settings.epsilon_decay
-        if keep_best:
-            r = cell.run(trained.policy, seed=s).total_reward
-            result.plan_rewards.append(r)
-            if r > best:
-                best, kept, result.kept_episode = r, [a.snapshot() for a in agents], k + 1
+        go_on = all([cb.on_episode_end(k + 1, trained, result) for cb in callbacks])
         if on_progress is not None:
             info = EpisodeInfo(k + 1, settings.episodes, rh, rc, ep.total_reward, result.epsilons[-1],
                                result.copilot_share[-1], time.perf_counter() - t0)
             if on_progress(info) is False:
                 result.stopped = True
                 break
-    if keep_best:
-        for agent, snap in zip(agents, kept):
-            agent.restore(snap)
+        if not go_on:
+            break
+    for cb in callbacks:
+        cb.on_training_end(trained, result)
     result.wall_seconds = time.perf_counter() - t0
     result.converged_episode = convergence_episode(result.rewards_total)
-    assert trained.cell is play
     return trained, result
+
+
+class _EpisodeLearner:
+    """One training episode: the collaborative intelligence module picks, each decision is charged
+    its reward and its share of the clock, and the recorder turns decisions into transitions."""
+
+    def __init__(self, cell: Cell, settings: TrainingSettings, encoder: StateEncoder,
+                 agents: tuple[DQNAgent, DQNAgent], recorder, module_rng: random.Random,
+                 explorer_rng: random.Random):
+        self.cell = cell
+        self.encoder = encoder
+        self.agents = agents
+        self.recorder = recorder
+        self.module_rng = module_rng
+        self.explorer_rng = explorer_rng
+        self.copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
+        self.use_prior = settings.reward_prior
+        self.no_action = np.zeros(encoder.n_actions, bool)
+
+    def reward_of(self, op: int, action: int, ep: Episode) -> float:
+        """The reward a decision earned once its attempt has ended (0 for a wait)."""
+        if action == self.encoder.wait:
+            return 0.0
+        return self.encoder.shaped(ep.last[op]) if self.use_prior else ep.last[op].reward
+
+    def clock(self, op: int, now: float) -> float:
+        """The cycle's cost a decision of ``op`` pays (SPEC §2.6): half of α_c · the clock time
+        until ``op`` decides again (or the episode ends); each operator pays half the clock, so
+        an episode's charges sum to the cycle cost. 0 under objective ``thesis``."""
+        share = self.cell.cycle_cost(now - self.since[op]) / 2
+        self.since[op] = now
+        return share
+
+    def play(self, eps: float, seed: int) -> tuple[Episode, int, int]:
+        """Play one episode with exploration rate ``eps``; the episode, its decisions, the explorer's."""
+        encoder, agents, recorder = self.encoder, self.agents, self.recorder
+        recorder.start_episode()
+        pending: list = [None, None]          # each operator's open decision (the recorder's handle)
+        actions = [0, 0]                      # and its action
+        counts = [0, 0]                       # decisions, explorer decisions
+        self.since = [0.0, 0.0]               # each operator's clock share runs from 0 (its first decision
+                                              # also pays for any wait before it) to its next decision
+
+        def policy(ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:
+            state = encoder.state(ep, op)
+            mask = encoder.mask(cands, encoder.can_wait(ep, op))
+            prior = encoder.prior(ep, op, cands) if self.use_prior else None
+            if pending[op] is not None:
+                r = self.reward_of(op, actions[op], ep) - self.clock(op, ep.time)
+                recorder.close(pending[op], r, state, mask, prior)
+            counts[0] += 1
+            if eps > self.module_rng.random():
+                counts[1] += 1
+                if self.copilot is not None:
+                    task, who = self.copilot.choose(op, cands), "fuzzy"
+                else:
+                    task, who = cands[self.explorer_rng.randrange(len(cands))], "random"
+            else:
+                task, who = agents[op].act(state, mask, prior), "rl"
+            p_task = float(prior[task]) if self.use_prior else 0.0
+            pending[op] = recorder.decided(Transition(op, state, task, p_task))
+            actions[op] = task
+            return None if task == encoder.wait else (task, who)
+
+        ep = self.cell.run(policy, seed=seed)
+        end = ep.makespan
+        # an operator that never decided leaves its half of the clock to the other one's last decision
+        idle_share = [self.clock(op, end) if pending[op] is None else 0.0 for op in (HUMAN, COBOT)]
+        for op in (HUMAN, COBOT):
+            if pending[op] is not None:
+                r = self.reward_of(op, actions[op], ep) - self.clock(op, end) - idle_share[1 - op]
+                recorder.close_last(pending[op], r, encoder.state(ep, op), self.no_action)
+        recorder.end_episode(self.no_action)
+        return ep, counts[0], counts[1]
 
 
 def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, seed: int | None = None) -> Plan:
@@ -568,5 +751,6 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
            "lookahead": st.lookahead_for(st.learns_on(trained.cell.settings)),
            "keep_best": st.keep_best_for(st.learns_on(trained.cell.settings)),
            "nominal_training": st.learns_on(trained.cell.settings) != trained.cell.settings,
+           "early_stop": st.early_stop_for(st.learns_on(trained.cell.settings)),
            "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

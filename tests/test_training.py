@@ -11,7 +11,7 @@ from hrc_core import Cell, CellSettings, Plan, generate_product, load_product, v
 from hrc_core.agents import DQNConfig
 from hrc_core.cli import main
 from hrc_core.training import (PRESETS, AgentsError, TrainedAgents, TrainingSettings, convergence_episode,
-                               train, trained_plan)
+                               flat_rewards, train, trained_plan)
 
 FAST = TrainingSettings(episodes=12)
 
@@ -277,7 +277,7 @@ def test_lookahead_target_sums_the_teams_next_decisions():
 
 def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
     cell = Cell(generate_product(15, seed=0), CellSettings(skill="medium"))
-    trained, res = train(cell, TrainingSettings(episodes=40))
+    trained, res = train(cell, TrainingSettings(episodes=40, early_stop=None))
     assert len(res.plan_rewards) == 41                 # before training, then after each episode
     plan = trained_plan(trained, res)
     assert plan.kpis["episode_reward"] == pytest.approx(max(res.plan_rewards))
@@ -355,3 +355,77 @@ def test_default_lookahead_is_eight_without_uncertainty_and_one_step_with_it():
     assert st.lookahead_for(CellSettings(variable_times=True)) == 0
     assert st.replace(lookahead=3).lookahead_for(CellSettings(failures=True)) == 3
     assert PRESETS["thesis"].lookahead_for(CellSettings()) == 0
+
+
+def test_training_runs_numpys_blas_on_one_thread_at_1000_components():
+    """At 1,000 components the first layer's products are where OpenBLAS would start its threads."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+    seen = []
+    cell = Cell(generate_product(1000, seed=0))
+    with threadpool_limits(limits=2, user_api="blas"):     # as a fresh process on 2 cores; put back after
+        train(cell, TrainingSettings(episodes=1, keep_best=False, exploration="none"),
+              lambda info: seen.append({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}))
+    assert seen == [{1}]
+
+
+def test_flat_rewards():
+    assert flat_rewards([5.0] * 10, 10)
+    assert not flat_rewards([5.0] * 9, 10)                       # fewer than the window
+    assert flat_rewards([0, 0, 0, 0, 100.5, 100.0, 100.0, 100.0], 4)   # only the last window counts
+    assert not flat_rewards([100.0, 100.0, 103.0, 103.0], 4)      # 3 is outside max(2 % of 103, 1)
+    assert flat_rewards([100.0, 100.0, 101.5, 101.5], 4)          # 1.5 is inside 2.03
+    assert not flat_rewards([1.0, 1.0], 1)
+
+
+def test_early_stop_cuts_the_run_short_and_keeps_the_best_plan(hdd):
+    cell = Cell(generate_product(15, seed=0), CellSettings(skill="medium"))
+    full_agents, full = train(cell, TrainingSettings(episodes=120, early_stop=None))
+    trained, res = train(cell, TrainingSettings(episodes=120, early_stop=8))
+    k = res.early_stop_episode
+    assert k is not None and k < 120 and len(res.rewards_total) == k and not res.stopped
+    # an early stop only cuts the same seeded run short
+    assert res.rewards_total == full.rewards_total[:k] and res.plan_rewards == full.plan_rewards[:k + 1]
+    assert k - res.kept_episode >= 8 and flat_rewards(res.rewards_total, 8)
+    assert all(k2 - int(np.argmax(full.plan_rewards[:k2 + 1])) < 8 or not flat_rewards(full.rewards_total[:k2], 8)
+               for k2 in range(1, k))                            # and it stops at the first episode it may
+    plan = trained_plan(trained, res)
+    assert plan.kpis["episode_reward"] == pytest.approx(max(res.plan_rewards))
+    assert plan.training["early_stop_episode"] == k and plan.settings["early_stop"] == 8
+    # off when the agents learn on an uncertain cell (no plan to judge by) and with early_stop=None;
+    # on when they learn on its nominal cell (nominal_training, the default)
+    noisy_cell = Cell(hdd, CellSettings(failures=True))
+    _, noisy = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, nominal_training=False))
+    assert noisy.early_stop_episode is None and len(noisy.rewards_total) == 30
+    _, nominal = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2))
+    assert nominal.early_stop_episode is not None and len(nominal.rewards_total) == nominal.early_stop_episode < 30
+    assert full.early_stop_episode is None and len(full.rewards_total) == 120
+
+
+def test_early_stop_setting_is_validated_and_old_files_played_every_episode():
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="early_stop"):
+            TrainingSettings(early_stop=bad)
+    d = TrainingSettings().to_dict()
+    assert TrainingSettings.from_dict(d).early_stop == TrainingSettings().early_stop
+    del d["early_stop"]
+    assert TrainingSettings.from_dict(d).early_stop is None
+    assert TrainingSettings().early_stop_for(CellSettings(variable_times=True)) is None   # the cell learned on
+    assert PRESETS["thesis"].early_stop_for(CellSettings()) is None      # the thesis keeps no best plan
+
+
+def test_the_precomputed_prior_is_cell_expected_reward_less_the_baseline():
+    from hrc_core.training import StateEncoder
+    cell = Cell(generate_product(60, seed=3, tools=4), CellSettings(skill="acceptable"))
+    enc = StateEncoder(cell, tool_state=True, wait_action=True)
+    checked = set()
+
+    def policy(ep, op, cands):
+        want = np.zeros(enc.n_actions, np.float32)
+        for i in cands:
+            want[i] = cell.expected_reward(ep, op, i) - (enc.baseline[i] if cell.completes[op][i] else 0.0)
+        assert np.array_equal(enc.prior(ep, op, cands), want)
+        checked.add((op, ep.last_tool is None))
+        return cands[len(ep.attempts) % len(cands)], "random"
+
+    cell.run(policy, seed=0)
+    assert {(0, True), (0, False)} <= checked and any(op == 1 for op, _ in checked)   # both tool cases, both agents
