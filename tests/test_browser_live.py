@@ -85,9 +85,12 @@ def test_live_cell_reports_survive_a_reload_and_export_a_plan(server, browser):
     assert page.locator('[data-testid="stException"]').count() == 0
 
     for _ in range(40):                                     # report everything done, whoever is busy
+        _settled(page)                                      # decide on the page as it is now, not mid-redraw
         if page.get_by_text("All 15 components are done").count():
             break
-        _click(page, "live_done_human" if _op_busy(page, "human") else "live_done_cobot")
+        busy = [op for op in ("human", "cobot") if _op_busy(page, op)]
+        assert busy, "nobody is working, but the session is not finished"
+        _click(page, f"live_done_{busy[0]}")
     page.get_by_text("All 15 components are done").wait_for(timeout=10_000)
     plan = Plan.from_json(tb.download(page, "Plan (JSON)"))
     assert validate_plan(plan, load_product(DATA / "hard_disk_drive.csv")) == []
