@@ -20,6 +20,7 @@ Run: python benchmarks/study.py [--rows 8] [--rounds 2] [--no-simplex]
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import shutil
 import sys
@@ -55,6 +56,8 @@ def main(argv=None) -> None:
     ap.add_argument("--rows", type=int, default=8, help="rows in the speed batch (default 8)")
     ap.add_argument("--rounds", type=int, default=2, help="alternate 1 and 2 workers this many times (default 2)")
     ap.add_argument("--no-simplex", action="store_true", help="skip the whole simplex study")
+    ap.add_argument("--full-rows", action="store_true",
+                    help="train every row all 300 episodes (no early stopping): rows of seconds, not tenths")
     args = ap.parse_args(argv)
     # Ray runs its workers 15 nicer than the driver (its default, kept by hrc_core.study_ray). At
     # niceness 15 a row gets only what other work leaves idle, so neither the baseline nor a second
@@ -62,6 +65,8 @@ def main(argv=None) -> None:
     # (RAY_worker_niceness=0), the in-process baseline's.
     os.environ["RAY_worker_niceness"] = "0"
     study = load_study(SIMPLEX)
+    if args.full_rows:   # early stopping ends a meter row after ~40 episodes (~0.4 s): Ray's overhead then dominates
+        study = dataclasses.replace(study, training={**study.training, "early_stop": None})
     specs = expand(study)[: args.rows]
     lines = [f"# Speed of a study (benchmarks/study.py)", "",
              f"{os.cpu_count()} CPUs; load average before: {load()}", ""]
@@ -84,7 +89,8 @@ def main(argv=None) -> None:
         ex.close()
     rates = {w: args.rounds * len(specs) / seconds[w] for w in seconds}
     base = len(specs) / serial
-    lines += [f"Speed batch: the first {len(specs)} rows of the simplex study (trained, 300 episodes, "
+    lines += [f"Speed batch: the first {len(specs)} rows of the simplex study (trained, 300 episodes"
+              f"{', no early stopping' if args.full_rows else ', early stopping as by default'}, "
               f"electric meter) on one local Ray of 2 CPUs, workers warmed first; 1 and 2 rows in flight "
               f"measured alternately, {args.rounds} rounds each.", "",
               "| run | rows/s | vs. in-process |", "|---|---|---|",
@@ -117,8 +123,9 @@ def main(argv=None) -> None:
     lines += [f"Load average after: {load()}", ""]
     print(lines[-2])
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text("\n".join(lines), encoding="utf-8")
-    print(f"-> {RESULTS.relative_to(ROOT)}")
+    results = RESULTS.with_name("study_full_rows.md") if args.full_rows else RESULTS
+    results.write_text("\n".join(lines), encoding="utf-8")
+    print(f"-> {results.relative_to(ROOT)}")
 
 
 if __name__ == "__main__":
