@@ -1,15 +1,15 @@
 """The dashboard's start page. The other pages are in pages/ (Streamlit's pages-folder convention).
 
 Run it with ``streamlit run app.py``. Each page keeps its session's data in
-one :class:`hrc_core.app_state.AppState` under ``st.session_state["hrc"]``.
+one :class:`hrc_core.dashboard.app_state.AppState` under ``st.session_state["hrc"]``.
 """
 import streamlit as st
 
 import page_session
 from hrc_gate import require_password
 
-from hrc_core.app_state import AppState
-from hrc_core.markdown import md
+from hrc_core.dashboard.app_state import AppState
+from hrc_core.dashboard.markdown import md
 
 st.set_page_config(page_title="HRC disassembly planner", layout="wide")
 require_password()

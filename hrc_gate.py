@@ -1,4 +1,4 @@
-"""The app's optional shared password (hrc_core.access): every page calls ``require_password()`` first.
+"""The app's optional shared password (hrc_core.dashboard.access): every page calls ``require_password()`` first.
 
 Without a password configured it does nothing. With one, a browser session
 that has not given it sees only the password field; a wrong guess waits a
@@ -9,7 +9,7 @@ import time
 
 import streamlit as st
 
-from hrc_core import access
+from hrc_core.dashboard import access
 
 PASSED = "hrc_password_ok"
 WRONG_GUESS_SECONDS = 1.0

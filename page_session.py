@@ -1,4 +1,4 @@
-"""The pages' one way into their browser session (the Streamlit side of :mod:`hrc_core.browser_session`).
+"""The pages' one way into their browser session (the Streamlit side of :mod:`hrc_core.dashboard.browser_session`).
 
 Every page starts with ``state = page_session.state()`` and calls
 ``page_session.save()`` where its work may have changed: the working product,
@@ -8,8 +8,8 @@ key in the URL (``?s=...``), so a reload finds them again.
 import streamlit as st
 from streamlit.runtime.scriptrunner_utils.script_run_context import get_script_run_ctx
 
-from hrc_core import browser_session
-from hrc_core.app_state import AppState
+from hrc_core.dashboard import browser_session
+from hrc_core.dashboard.app_state import AppState
 
 
 def session_id() -> str | None:

@@ -40,11 +40,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from hrc_core import plots  # noqa: E402
-from hrc_core.app_state import ProductSlot, kpi_cards, kpi_table, reopen_run, run_rows  # noqa: E402
+from hrc_core.dashboard.app_state import ProductSlot, kpi_cards, kpi_table, reopen_run, run_rows  # noqa: E402
 from hrc_core.cell import Cell  # noqa: E402
 from hrc_core.generate import generate_product_csv  # noqa: E402
-from hrc_core.jobs import RunOutcome, copilot_plan, exact_optimum, store_outcome  # noqa: E402
-from hrc_core.report import html_report  # noqa: E402
+from hrc_core.dashboard.jobs import RunOutcome, copilot_plan, exact_optimum, store_outcome  # noqa: E402
+from hrc_core.dashboard.report import html_report  # noqa: E402
 from hrc_core.rewards import PillarWeights  # noqa: E402
 from hrc_core.settings import CellSettings  # noqa: E402
 from hrc_core.store import RunStore  # noqa: E402

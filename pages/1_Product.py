@@ -5,10 +5,10 @@ import streamlit as st
 import page_session
 from hrc_gate import require_password
 
-from hrc_core.app_state import (CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, highlighted_problem_rows,
-                                problem_rows)
-from hrc_core.markdown import md
-from hrc_core.plots import product_graph_figure
+from hrc_core.dashboard.app_state import (CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, highlighted_problem_rows,
+                                           problem_rows)
+from hrc_core.dashboard.markdown import md
+from hrc_core.dashboard.plots import product_graph_figure
 from hrc_core.product import (CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds,
                               spreadsheet_safe_csv)
 

@@ -6,15 +6,15 @@ import streamlit as st
 import page_session
 from hrc_gate import require_password
 
-from hrc_core import plots
-from hrc_core.app_state import (CYCLE_WEIGHT_HELP, OBJECTIVE_HELP, AppState, field_doc, kpi_cards, kpi_table,
-                                result_notes, result_staleness, settings_from_inputs, training_caption,
-                                weights_from_inputs)
+from hrc_core.dashboard import plots
+from hrc_core.dashboard.app_state import (CYCLE_WEIGHT_HELP, OBJECTIVE_HELP, AppState, field_doc, kpi_cards, kpi_table,
+                                          result_notes, result_staleness, settings_from_inputs, training_caption,
+                                          weights_from_inputs)
 from hrc_core.errors import InputError
-from hrc_core.job_registry import JobLimitReached, registry
-from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob, plan_with_agents
-from hrc_core.markdown import md
-from hrc_core.report import html_report
+from hrc_core.dashboard.job_registry import JobLimitReached, registry
+from hrc_core.dashboard.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob, plan_with_agents
+from hrc_core.dashboard.markdown import md
+from hrc_core.dashboard.report import html_report
 from hrc_core.settings import OBJECTIVES, OUTCOME_MODELS, SKILLS, CellSettings
 from hrc_core.store import open_store
 from hrc_core.training import EXPLORATIONS, TrainingSettings
@@ -146,7 +146,7 @@ with st.expander("Or plan with saved agents, without training"):
 
 # What the page redraws during training, and how often (benchmarks/app_latency.py measures what watching
 # costs): one fragment, the progress line every PROGRESS_SECONDS and the reward curve, from a snapshot, at
-# most every CURVE_SECONDS. Training runs in a process of its own (hrc_core.jobs), so these redraws do not
+# most every CURVE_SECONDS. Training runs in a process of its own (hrc_core.dashboard.jobs), so these redraws do not
 # take its turn on the server's interpreter lock.
 CARDS_PER_ROW = 5
 PROGRESS_SECONDS = 0.4

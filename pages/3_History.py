@@ -4,13 +4,13 @@ import streamlit as st
 import page_session
 from hrc_gate import require_password
 
-from hrc_core import plots
-from hrc_core.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows, same_importances
-from hrc_core.kpi_info import REWARD_KEYS
+from hrc_core.dashboard import plots
+from hrc_core.dashboard.app_state import AppState, kpi_cards, kpi_table, reopen_run, run_rows, same_importances
+from hrc_core.dashboard.kpi_info import REWARD_KEYS
 from hrc_core.errors import InputError
-from hrc_core.markdown import md
+from hrc_core.dashboard.markdown import md
 from hrc_core.product import spreadsheet_safe_csv
-from hrc_core.report import html_report
+from hrc_core.dashboard.report import html_report
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="History · HRC planner", layout="wide")

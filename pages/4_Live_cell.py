@@ -13,20 +13,19 @@ import streamlit as st
 import page_session
 from hrc_gate import require_password
 
-from hrc_core import live
-from hrc_core.app_state import AppState, kpi_cards, settings_from_inputs
+from hrc_core.dashboard import live, plots
+from hrc_core.dashboard.app_state import AppState, kpi_cards, settings_from_inputs
 from hrc_core.dispatch import DispatchError
 from hrc_core.errors import InputError
-from hrc_core.markdown import md
-from hrc_core.plots import DECIDER_LABELS, OPERATOR_ROWS
-from hrc_core.product import parse_product
+from hrc_core.dashboard.markdown import md
+from hrc_core.dashboard.plots import DECIDER_LABELS, OPERATOR_ROWS
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="Live cell · HRC planner", layout="wide")
 require_password()
 state: AppState = page_session.state()
 
-LIVE = "hrc_live"  # this browser session's hrc_core.live.LiveSession (kept beside the AppState)
+LIVE = "hrc_live"  # this browser session's hrc_core.dashboard.live.LiveSession (kept beside the AppState)
 MESSAGE = "hrc_live_message"
 KNOWN = "hrc_live_keys"  # the keys of the sessions this browser session started or opened
 CLOCK_SECONDS = 1.0  # how often the clock redraws (and checks whether another window reported)
@@ -120,14 +119,7 @@ def start_panel():
                  or (source == FILE_SOURCE and agents_file is None)):
         try:
             if source == RUN_SOURCE:
-                record = store.get_run(int(st.session_state["live_run"]))
-                if record is None:
-                    raise live.LiveError("that run is no longer in the history")
-                if not record.agents:
-                    raise live.LiveError(f"run #{record.id} has no trained agents")
-                product = parse_product(record.product_csv, record.product_name)
-                new = live.start_live(store, product, record.product_csv, agents_bytes=record.agents,
-                                      run_id=record.id)
+                new = live.start_from_run(store, int(st.session_state["live_run"]))
             elif source == FILE_SOURCE:
                 new = live.start_live(store, state.product.product, state.product.data,
                                       agents_bytes=agents_file.getvalue())
@@ -314,7 +306,7 @@ with right:
 if session.is_open and not session.finished and all(v is None for v in d.assignments().values()):
     st.warning("Nobody has a task now, though components remain: give one with an override.")
 
-st.plotly_chart(live.live_gantt(session), key="live_gantt")
+st.plotly_chart(plots.live_gantt(session), key="live_gantt")
 
 if snap["log"]:
     with st.expander("What has happened (the log)"):

@@ -6,36 +6,23 @@ import page_session
 from hrc_gate import require_password
 
 from hrc_core import ergonomics as E
-from hrc_core.app_state import AppState, problem_rows
+from hrc_core.dashboard.app_state import AppState, problem_rows
+from hrc_core.dashboard.ergonomics_state import ErgonomicsState
 from hrc_core.errors import Problem
-from hrc_core.markdown import md
-from hrc_core.plots import cumulative_verdict_figure, ergonomic_heatmap_figure
-from hrc_core.product import ProductError, spreadsheet_safe_csv, with_ergonomic_risks
+from hrc_core.dashboard.markdown import md
+from hrc_core.dashboard.plots import cumulative_verdict_figure, ergonomic_heatmap_figure
+from hrc_core.product import ProductError, spreadsheet_safe_csv
 
 st.set_page_config(page_title="Ergonomics · HRC planner", layout="wide")
 require_password()
 state: AppState = page_session.state()
 slot = state.product
 
-# The page's own data (kept across reruns and page changes; widget state is not):
-# the last file read without problems, the last refused one, the last result.
-if "ergonomics" not in st.session_state:
-    st.session_state["ergonomics"] = {
-        "rows": None, "name": "", "kind": "", "upload_key": None, "problems": [], "refused": "",
-        "cycle_time": 35.0, "result": None, "result_for": None, "applied": None}
-erg: dict = st.session_state["ergonomics"]
+# The page's own data (kept across reruns and page changes; widget state is not)
+erg: ErgonomicsState = st.session_state.setdefault("ergonomics", ErgonomicsState())
 
 KINDS = {"angles": "Angles CSV (one row per task)", "keypoints": "Keypoint CSV (one row per frame or task)"}
 UPLOAD_MB = 2  # the server's limit (.streamlit/config.toml, server.maxUploadSize)
-RISKS_FROM = "; ergonomic risks from "
-
-
-def read_upload(data: bytes, kind: str, aggregate: str, mirrored: bool) -> list:
-    """Task rows from an uploaded file; raises ErgonomicsError (or ValueError) on bad input."""
-    if kind == "angles":
-        return E.read_angles_csv(data)
-    facing = {"left": 1, "right": -1} if mirrored else E.DEFAULT_FACING
-    return E.angles_from_keypoints(E.read_keypoints_csv(data), facing=facing, aggregate=aggregate)
 
 
 def show_problems(problems: list[Problem], key: str) -> None:
@@ -62,37 +49,27 @@ with right:
         mirrored = st.checkbox("The side cameras' images are mirrored", key="erg_mirrored",
                                help="Unticked: the camera on the operator's left sees them face the "
                                     "image's left edge, the right camera its right edge.")
-    cycle_time = st.number_input("Cycle time (s)", min_value=0.0, value=float(erg["cycle_time"]), step=1.0,
+    cycle_time = st.number_input("Cycle time (s)", min_value=0.0, value=float(erg.cycle_time), step=1.0,
                                  key="erg_cycle_time",
                                  help="The whole cycle, at least the sum of the tasks' durations; the time "
                                       "in no task counts as low-risk time. The thesis's standing fan: 35 s.")
-    erg["cycle_time"] = float(cycle_time)
+    erg.cycle_time = float(cycle_time)
 with left:
     uploaded = st.file_uploader(f"Upload the {kind} file (CSV, UTF-8, at most {UPLOAD_MB} MB)", type=["csv"],
                                 key="erg_upload",
                                 help="A refused file leaves what was loaded before as it was.")
     if uploaded is not None:
-        key = (uploaded.file_id, kind, aggregate, mirrored)
-        if key != erg["upload_key"]:
-            erg["upload_key"] = key
-            try:
-                rows = read_upload(uploaded.getvalue(), kind, aggregate, mirrored)
-            except E.ErgonomicsError as exc:
-                erg["problems"], erg["refused"] = exc.problems, uploaded.name
-            except ValueError as exc:   # e.g. a bad option; never a traceback
-                erg["problems"], erg["refused"] = [Problem("", "", str(exc))], uploaded.name
-            else:
-                erg.update(rows=rows, name=uploaded.name, kind=kind, problems=[], refused="",
-                           result=None, result_for=None, applied=None)
-    elif erg["upload_key"] is not None:   # the uploader was emptied: forget the refused file, keep the data
-        erg.update(upload_key=None, problems=[], refused="")
+        erg.upload((uploaded.file_id, kind, aggregate, mirrored), uploaded.getvalue(), uploaded.name, kind,
+                   aggregate, mirrored)
+    else:
+        erg.upload_cleared()
 
-if erg["problems"]:
-    kept = (f" What was loaded before (**{md(erg['name'])}**) is kept." if erg["rows"] is not None else "")
-    st.error(f"**{md(erg['refused'])}** was refused ({len(erg['problems'])} problem(s)).{kept}")
-    show_problems(erg["problems"], "erg_upload_problems")
+if erg.problems:
+    kept = (f" What was loaded before (**{md(erg.name)}**) is kept." if erg.rows is not None else "")
+    st.error(f"**{md(erg.refused)}** was refused ({len(erg.problems)} problem(s)).{kept}")
+    show_problems(erg.problems, "erg_upload_problems")
 
-rows = erg["rows"]
+rows = erg.rows
 if rows is None:
     st.info("Upload an angles or keypoint file to see the risks. A sample: `data/standing_fan_angles.csv` "
             "(the thesis's standing fan, 5 tasks, cycle time 35 s).")
@@ -100,18 +77,11 @@ if rows is None:
 
 # ---------------------------------------------------------------- assessment
 total = sum(r.duration for r in rows)
-st.caption(f"Loaded **{md(erg['name'])}** ({md(erg['kind'])}): {len(rows)} task(s), {total:g} s of tasks.")
-signature = (id(rows), erg["cycle_time"])
-if erg["result_for"] != signature:
-    try:
-        erg["result"], erg["assess_problems"] = E.assess(rows, erg["cycle_time"]), []
-    except E.ErgonomicsError as exc:
-        erg["result"], erg["assess_problems"] = None, exc.problems
-    erg["result_for"] = signature
-result = erg["result"]
+st.caption(f"Loaded **{md(erg.name)}** ({md(erg.kind)}): {len(rows)} task(s), {total:g} s of tasks.")
+result = erg.assessment()
 if result is None:
     st.error("The risks cannot be computed with this cycle time; the loaded file is kept.")
-    show_problems(erg.get("assess_problems", []), "erg_assess_problems")
+    show_problems(erg.assess_problems, "erg_assess_problems")
     st.stop()
 
 st.subheader("Risk per task and body part")
@@ -127,7 +97,7 @@ st.caption("Shares of the cycle time at each risk (weighted by the fuzzy degrees
            "3 High > 20 % → High; 4 High in (0, 20 %] and Low > 50 % → Minor; 5 High in (0, 20 %] "
            "and Low < 50 % → Medium.")
 
-stem = erg["name"].rsplit(".", 1)[0] or "ergonomics"
+stem = erg.file_stem
 d1, d2, _ = st.columns([1, 1, 2])
 d1.download_button("Download the risks (CSV)", E.risks_csv(result), file_name=f"{stem}-risks.csv",
                    mime="text/csv", key="erg_download_risks", on_click="ignore",
@@ -143,18 +113,16 @@ p = slot.product
 if p is None:
     st.info("Open a product on the Product page to apply these risks to it.")
     st.stop()
-if erg["applied"] and erg["applied"][0] == p.sha256:   # until another product is opened
-    st.success(erg["applied"][1])
-levels = E.task_levels(result)
-known = set(p.ids)
-applicable = {t: lv for t, lv in levels.items() if t in known}
-not_applied = [t for t in levels if t not in known]
+applied = erg.applied_message(p)   # until another product is opened
+if applied:
+    st.success(applied)
 try:
-    _, changes = with_ergonomic_risks(p, applicable)
+    preview = erg.preview(p)
 except ProductError as exc:    # not expected: the ids were filtered, the levels are the module's
     st.error("The risks cannot be applied to this product.")
     show_problems(exc.problems, "erg_apply_problems")
     st.stop()
+levels, applicable, not_applied, changes = preview.levels, preview.applicable, preview.not_applied, preview.changes
 
 names = {c.id: c.name for c in p.components}
 st.markdown(f"Current product: **{md(p.name)}**, {p.n} components ({md(slot.source)}). "
@@ -187,16 +155,10 @@ if st.button(f"Apply {len(changes)} change(s) to {md(p.name)}", key="erg_apply",
              disabled=not changes or not confirmed,
              help="Only the ergonomic_risk of the components listed above changes."
                   + ("" if confirmed else " Tick the confirmation first: some tasks do not match.")):
-    origin = slot.source.rpartition(RISKS_FROM)[0] or slot.source   # the last apply's name replaces any earlier
-    problems = slot.set_cells("ergonomic_risk", {cid: new for cid, _, new in changes},
-                              f"{origin}{RISKS_FROM}{erg['name']}")
+    problems = erg.apply(slot, changes)
     if problems:
         st.error("The product was not changed.")
         show_problems(problems, "erg_set_problems")
     else:
-        erg["applied"] = (slot.product.sha256, f"Applied {len(changes)} change(s) to **{md(p.name)}**: "
-                          + ", ".join(f"{md(cid)} {old} → {new}" for cid, old, new in changes[:10])
-                          + (f" and {len(changes) - 10} more" if len(changes) > 10 else "")
-                          + ". The Product and Plan pages now use these values.")
         page_session.save()
         st.rerun()

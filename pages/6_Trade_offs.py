@@ -4,13 +4,14 @@ from pathlib import Path
 import streamlit as st
 
 from hrc_gate import require_password
-from hrc_core import plots
-from hrc_core.markdown import md
-from hrc_core.app_state import CASE_STUDIES, DATA_DIR, AppState, kpi_cards
+from hrc_core.dashboard import plots
+from hrc_core.dashboard.markdown import md
+from hrc_core.dashboard.app_state import CASE_STUDIES, DATA_DIR, AppState, kpi_cards
 from hrc_core.plan import Plan
 from hrc_core.product import parse_product
-from hrc_core.study_job import StudyJob, list_studies
-from hrc_core.study_plots import KPIS, WEIGHT_COLUMNS, figure_image, pareto_figure, pareto_mask, ternary_figure
+from hrc_core.dashboard.study_job import StudyJob, list_studies
+from hrc_core.dashboard.study_plots import (KPI_COLUMNS, WEIGHT_COLUMNS, figure_image, pareto_figure, pareto_mask,
+                                            ternary_figure)
 from hrc_core.study_table import read_plan, read_product_csv, read_table
 
 st.set_page_config(page_title="Trade-offs · HRC planner", layout="wide")
@@ -85,8 +86,8 @@ if df.empty or not all(c in df.columns for c in WEIGHT_COLUMNS):
     st.stop()
 df = df.reset_index(drop=True)
 
-kpi = st.selectbox("Colour the weights by", list(k for k in KPIS if k in df.columns), format_func=KPIS.get,
-                   key="to_kpi")
+kpi = st.selectbox("Colour the weights by", [k for k in KPI_COLUMNS if k in df.columns],
+                   format_func=KPI_COLUMNS.get, key="to_kpi")
 ternary = ternary_figure(df, kpi)
 pareto = pareto_figure(df)
 left, right = st.columns([2, 3])

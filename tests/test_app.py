@@ -1,5 +1,5 @@
 """Every page of the dashboard under Streamlit's AppTest, without a browser (the service modules
-have their own tests: test_app_state.py, test_jobs.py)."""
+have their own tests: test_dashboard_app_state.py, test_dashboard_jobs.py)."""
 from __future__ import annotations
 
 import json
@@ -10,9 +10,9 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from conftest import DATA, csv_bytes, mini_rows, set_cell, table_starting_with
-from hrc_core.app_state import AppState, ProductSlot, default_inputs, table_from_csv
+from hrc_core.dashboard.app_state import AppState, ProductSlot, default_inputs, table_from_csv
 from hrc_core.plan import validate_plan
-from hrc_core.jobs import TrainingJob
+from hrc_core.dashboard.jobs import TrainingJob
 from hrc_core.product import MAX_BYTES, load_product
 from hrc_core.settings import CellSettings
 from hrc_core.training import TrainingSettings
@@ -292,7 +292,7 @@ def test_history_page_reopens_a_product():
 
 
 def test_objective_and_cycle_weight_inputs_reach_the_settings():
-    from hrc_core.app_state import CYCLE_WEIGHT_HELP, default_inputs, settings_from_inputs
+    from hrc_core.dashboard.app_state import CYCLE_WEIGHT_HELP, default_inputs, settings_from_inputs
     inputs = default_inputs()
     assert inputs["objective"] == "cycle" and inputs["own_cycle_weight"] is False
     cell, _ = settings_from_inputs(inputs)
@@ -322,7 +322,7 @@ def test_plan_page_has_the_objective_and_the_cycle_weight():
 
 
 def test_result_staleness_names_the_product_and_the_settings_that_changed():
-    from hrc_core.app_state import result_staleness
+    from hrc_core.dashboard.app_state import result_staleness
     product = load_product(METER)
     job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=2), exact_seconds=0).start()
     assert job.join(60)
@@ -335,7 +335,7 @@ def test_result_staleness_names_the_product_and_the_settings_that_changed():
 
 
 def test_result_notes_explain_a_plan_where_the_cobot_does_nothing():
-    from hrc_core.app_state import result_notes
+    from hrc_core.dashboard.app_state import result_notes
     from hrc_core.plan import Plan
     plan = Plan.from_json(json.dumps({"schema": "hrc-plan/1", "product": {"name": "m", "sha256": "", "components": 0},
                                       "settings": {"weights": {"economic": 0, "social": 0, "environmental": 100}},
@@ -347,7 +347,7 @@ def test_result_notes_explain_a_plan_where_the_cobot_does_nothing():
 
 
 def test_time_left_follows_the_recent_rate_not_the_first_episodes():
-    from hrc_core.jobs import seconds_left
+    from hrc_core.dashboard.jobs import seconds_left
     # 10 fast episodes (0.1 s) then 10 slow ones (1 s): 20 done of 40
     times = [0.1 * i for i in range(1, 11)] + [1.0 + 1.0 * i for i in range(1, 11)]
     left = seconds_left(times, 20, 40, times[-1])
@@ -398,7 +398,7 @@ def test_live_cell_starts_with_uploaded_agents(meter_agents):
 
 
 def test_bad_cells_are_marked_in_the_rows_with_problems():
-    from hrc_core.app_state import BAD_CELL_STYLE, highlighted_problem_rows, problem_cells
+    from hrc_core.dashboard.app_state import BAD_CELL_STYLE, highlighted_problem_rows, problem_cells
     from hrc_core.product import ProductError, parse_product
     bad = csv_bytes(set_cell(set_cell(mini_rows(), "3", "weight", "heavy"), "2", "origin", "7"))
     with pytest.raises(ProductError) as err:

@@ -15,7 +15,7 @@ from streamlit.runtime.memory_media_file_storage import MemoryMediaFileStorage
 from streamlit.testing.v1 import AppTest
 
 from conftest import DATA, HEADER, csv_bytes, mini_rows, set_cell
-from hrc_core import live
+from hrc_core.dashboard import live
 from hrc_core.cell import Cell
 from hrc_core.dispatch import Dispatcher
 from hrc_core.plan import episode_plan

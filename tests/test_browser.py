@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from conftest import DATA
-from hrc_core import plots
+from hrc_core.dashboard import plots
 from hrc_core.plan import Plan, validate_plan
 from hrc_core.product import load_product
 

@@ -11,7 +11,7 @@ import pytest
 
 from conftest import DATA
 from test_browser import browser, download, go, open_page, server, set_number, until, wait_idle  # noqa: F401
-from hrc_core.app_state import csv_from_table, table_from_csv
+from hrc_core.dashboard.app_state import csv_from_table, table_from_csv
 from hrc_core.plan import Plan, validate_plan
 from hrc_core.product import parse_product
 

@@ -5,7 +5,7 @@ import pytest
 
 from conftest import csv_bytes, mini_rows
 from hrc_core import csvio
-from hrc_core.app_state import table_from_csv
+from hrc_core.dashboard.app_state import table_from_csv
 from hrc_core.csvio import CsvError, decode, read_file, read_table, safe_cell
 from hrc_core.ergonomics import ErgonomicsError, read_angles_csv
 from hrc_core.product import ProductError, load_product, parse_product

@@ -184,7 +184,7 @@ def test_times_that_are_not_finite_seconds_are_refused_and_change_nothing(meter,
         op = next(o for o, t in d.assignments().items() if t is not None)
         call = lambda: d.report(op, d.assignments()[op], "done", time)          # noqa: E731
     else:
-        from hrc_core.live import override_options
+        from hrc_core.dashboard.live import override_options
         while not any(override_options(d, o) for o in ("human", "cobot")):
             op = next(o for o, t in d.assignments().items() if t is not None)
             d.report(op, d.assignments()[op], "done")

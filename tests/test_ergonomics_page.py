@@ -12,7 +12,7 @@ from streamlit.testing.v1 import AppTest
 
 from conftest import DATA, table_starting_with
 from hrc_core import ergonomics as E
-from hrc_core.app_state import AppState, ProductSlot, table_from_csv
+from hrc_core.dashboard.app_state import AppState, ProductSlot, table_from_csv
 
 APP = str(Path(__file__).resolve().parent.parent / "app.py")
 PAGE = "pages/5_Ergonomics.py"

@@ -53,7 +53,8 @@ def test_validate_and_product_import_leave_the_heavy_frameworks_out():
 
 def test_the_services_of_every_page_import_without_torch():
     # what the pages import at their first load; training, saving and loading import torch when used
-    code = "import hrc_core.app_state, hrc_core.jobs, hrc_core.live, hrc_core.report, hrc_core.store, hrc_core.training"
+    code = ("import hrc_core.dashboard.app_state, hrc_core.dashboard.jobs, hrc_core.dashboard.live, "
+            "hrc_core.dashboard.report, hrc_core.store, hrc_core.training")
     assert "torch" not in _loaded_after(code)
 
 

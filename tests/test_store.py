@@ -13,7 +13,7 @@ import pytest
 
 from conftest import DATA
 from hrc_core.cell import Cell
-from hrc_core.jobs import TrainingJob
+from hrc_core.dashboard.jobs import TrainingJob
 from hrc_core.plan import Plan, validate_plan
 from hrc_core.product import load_product
 from hrc_core.settings import CellSettings

@@ -1,21 +1,25 @@
 """Plot builders: pure functions from a product or a plan to a plotly Figure.
 
 Nothing here knows Streamlit. The dashboard pages and the HTML report
-(:mod:`hrc_core.report`) draw the same figures from these functions, and the
+(:mod:`hrc_core.dashboard.report`) draw the same figures from these functions, and the
 tests check their structure (traces, rows, colours, hover text) without a
 browser.
 """
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 from html import escape
 
 import plotly.graph_objects as go
 
 from . import kpi_info
-from .plan import Plan
-from .product import CLASS_NAMES, DifficultyWeights, Product, Thresholds, classify
-from .rewards import PillarWeights
+from ..plan import Plan
+from ..product import CLASS_NAMES, DifficultyWeights, Product, Thresholds, classify
+from ..rewards import PillarWeights
+
+if TYPE_CHECKING:  # the live session is only read here, never imported at run time
+    from .live import LiveSession
 
 # Colours (colour-blind safe, Okabe-Ito / Tableau)
 OUTCOME_COLOURS = {"done": "#2E7D32", "failed": "#C62828", "infeasible": "#9E9E9E"}
@@ -33,6 +37,8 @@ OPERATOR_ROWS = {"human": "Person", "cobot": "Cobot"}
 DECIDER_LABELS = {"rl": "learned agent", "fuzzy": "fuzzy copilot", "random": "random exploration",
                   "greedy": "greedy rule", "optimal": "exact optimum", "person": "a person"}
 COLOUR_BY = ("level", "difficulty")
+IN_PROGRESS_COLOUR = "#90A4AE"
+"""A live cell's task in progress (hatched)."""
 
 
 def _layout(fig: go.Figure, title: str, height: int) -> go.Figure:
@@ -258,12 +264,6 @@ def plan_reward_curves(plan: Plan, title: str = "Reward per training episode") -
                                 plan.settings.get("episodes"), title)
 
 
-KPI_LABELS = {k.key: k.label for k in kpi_info.KPIS}
-"""People's names of the KPIs, in display order (from :mod:`hrc_core.kpi_info`, their one home)."""
-KPI_BETTER = {k.key: k.better for k in kpi_info.KPIS}
-"""+1 where more is better, -1 where less is better (cobot tasks cost energy)."""
-
-
 def kpi_comparison_figure(kpis_by_plan: dict[str, dict], title: str = "KPIs side by side") -> go.Figure:
     """Grouped bars, one group per KPI, one bar per plan, each KPI scaled to its largest |value|.
 
@@ -384,4 +384,38 @@ def cumulative_verdict_figure(result, title: str = "Cumulative risk of each body
         cells=dict(values=values, fill_color=fills, align="left", height=28)))
     _layout(fig, escape(title), height=70 + 30 * (len(rows) + 1))
     fig.update_layout(margin=dict(l=10, r=10, t=40, b=0))
+    return fig
+
+
+def live_gantt(session: "LiveSession", now: float | None = None, title: str = "So far") -> go.Figure:
+    """A live cell's Gantt: the executed log (:func:`gantt_figure`), the tasks in progress and a line at the clock.
+
+    Reads the session's public data only (:meth:`~hrc_core.dashboard.live.LiveSession.plan`,
+    ``in_progress``, ``moving_clock``); a closed or finished session's clock stands
+    still: no bar grows, no clock line.
+    """
+    plan = session.plan()
+    fig = gantt_figure(plan, session.product, title)
+    # idle gaps are a finished plan's: here the tasks in progress would overlap them
+    fig.data = [t for t in fig.data if t.name != IDLE_NAME]
+    for trace in fig.data:              # on the floor either operator may report a failure
+        if trace.name == OUTCOME_LABELS["failed"]:
+            trace.name = "failed"
+    clock = session.moving_clock(now)
+    running = session.in_progress() if clock is not None else []
+    if running:
+        names = {c.id: c.name for c in session.product.components}
+        fig.add_trace(go.Bar(
+            y=[OPERATOR_ROWS[r.operator] for r in running], x=[max(clock - r.start, 0.0) for r in running],
+            base=[r.start for r in running], orientation="h", name="in progress",
+            marker=dict(color=IN_PROGRESS_COLOUR, pattern=dict(shape="/"), line=dict(color="white", width=1)),
+            text=[r.task for r in running], textposition="inside", insidetextanchor="middle",
+            hovertext=[f"<b>{r.task}</b> {names.get(r.task, '')}<br>in progress since {r.start:g} s"
+                       for r in running],
+            hoverinfo="text", customdata=[r.task for r in running]))
+    if clock is not None:
+        fig.add_vline(x=clock, line=dict(color="#333333", dash="dot", width=1))
+    fig.update_xaxes(title="seconds since the start", rangemode="tozero")
+    fig.update_layout(title_text=f"{title}: {len(plan.attempts)} attempt(s), last event at "
+                                 f"{session.last_event_time:g} s")
     return fig

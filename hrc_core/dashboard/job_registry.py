@@ -1,8 +1,8 @@
 """The server's training jobs: at most a few at once, found again by their browser's key.
 
 One :class:`JobRegistry` per server process (:func:`registry`). The Plan
-page starts a :class:`hrc_core.jobs.TrainingJob` through :meth:`JobRegistry.start`
-under the browser's key (:mod:`hrc_core.browser_session`), so that
+page starts a :class:`hrc_core.dashboard.jobs.TrainingJob` through :meth:`JobRegistry.start`
+under the browser's key (:mod:`hrc_core.dashboard.browser_session`), so that
 
 * no more than ``limit`` jobs train at once (``HRC_MAX_TRAINING_JOBS``,
   default: the number of CPU cores); one more is refused with a message;

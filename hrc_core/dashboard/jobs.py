@@ -19,12 +19,12 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from .cell import Cell
-from .plan import Plan, episode_plan, validate_plan
-from .policies import make_policy
-from .product import Product, parse_product
-from .settings import CellSettings
-from .training import EpisodeInfo, TrainingSettings, train, trained_plan
+from ..cell import Cell
+from ..plan import Plan, episode_plan, validate_plan
+from ..policies import make_policy
+from ..product import Product, parse_product
+from ..settings import CellSettings
+from ..training import EpisodeInfo, TrainingSettings, train, trained_plan
 
 log = logging.getLogger(__name__)
 
@@ -104,7 +104,7 @@ def exact_optimum(cell: Cell, time_limit: float) -> ExactSummary:
     if not exact_applies(cell.settings):
         return ExactSummary("skipped", "the exact optimum is computed only for the crisp outcome model "
                             "without variable times or failures")
-    from . import exact  # OR-Tools is imported only when an optimum is computed
+    from .. import exact  # OR-Tools is imported only when an optimum is computed
     try:
         res = exact.solve(cell, time_limit=time_limit, workers=EXACT_WORKERS)
     except ValueError as exc:
@@ -142,7 +142,7 @@ def plan_with_agents(product: Product, product_data: bytes, agents_bytes: bytes,
     agents or they were trained on another product. Stored like a run when
     ``store`` is given (``store_error`` says why not, when it fails).
     """
-    from .training import TrainedAgents
+    from ..training import TrainedAgents
     saved = TrainedAgents.load(agents_bytes, product)
     cell = Cell(product, cell_settings)
     trained = TrainedAgents(cell, saved.settings, *saved.agents)
@@ -216,7 +216,7 @@ def _context():
     if _CONTEXT is None:
         try:
             ctx = multiprocessing.get_context("forkserver")
-            ctx.set_forkserver_preload(["hrc_core.jobs", "hrc_core.training"])
+            ctx.set_forkserver_preload(["hrc_core.dashboard.jobs", "hrc_core.training"])
         except ValueError:  # no fork server on this platform
             ctx = multiprocessing.get_context("spawn")
         _CONTEXT = ctx

@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from hrc_core.job_registry import JobLimitReached, JobRegistry, default_limit
+from hrc_core.dashboard.job_registry import JobLimitReached, JobRegistry, default_limit
 
 
 class FakeJob:
@@ -114,7 +114,7 @@ def test_the_limit_setting_defaults_to_the_cores_and_refuses_nonsense(monkeypatc
 
 
 def test_a_real_cancelled_job_stops_early_skips_the_optimum_and_is_still_kept(tmp_path):
-    from hrc_core.jobs import TrainingJob
+    from hrc_core.dashboard.jobs import TrainingJob
     from hrc_core.product import load_product
     from hrc_core.settings import CellSettings
     from hrc_core.store import RunStore

@@ -1,14 +1,14 @@
-"""hrc_core.app_state without Streamlit: the product slot, tables, inputs, help texts, KPIs, runs reopened."""
+"""hrc_core.dashboard.app_state without Streamlit: the product slot, tables, inputs, help texts, KPIs, runs reopened."""
 from __future__ import annotations
 
 import pytest
 
 from conftest import DATA, csv_bytes, mini_rows, set_cell
-from hrc_core.app_state import (CASE_STUDIES, COLUMN_HELP, ProductSlot, csv_from_table, default_inputs, field_doc,
-                                kpi_cards, kpi_table, problem_rows, reopen_run, run_rows, settings_from_inputs,
-                                table_from_csv, weights_from_inputs)
+from hrc_core.dashboard.app_state import (CASE_STUDIES, COLUMN_HELP, ProductSlot, csv_from_table, default_inputs,
+                                          field_doc, kpi_cards, kpi_table, problem_rows, reopen_run, run_rows,
+                                          settings_from_inputs, table_from_csv, weights_from_inputs)
 from hrc_core.errors import Problem
-from hrc_core.jobs import COPILOT, LEARNED, OPTIMUM
+from hrc_core.dashboard.jobs import COPILOT, LEARNED, OPTIMUM
 from hrc_core.product import MAX_BYTES, load_product
 from hrc_core.settings import CellSettings
 from hrc_core.training import TrainingSettings
@@ -99,7 +99,7 @@ def test_settings_from_the_default_inputs_are_the_documented_defaults():
 
 
 def test_training_caption_says_which_agents_made_the_plan():
-    from hrc_core.app_state import training_caption
+    from hrc_core.dashboard.app_state import training_caption
     tr = {"episode_rewards": [1.0] * 30, "wall_seconds": 2.04, "kept_episode": 12}
     line = training_caption("meter", tr, run_id=4)
     assert line.startswith("meter: trained for 30 episodes in 2.0 s")
@@ -130,7 +130,7 @@ def test_kpis_show_makespan_and_idle_first_and_any_key_a_plan_has():
     assert [c.key for c in cards][:3] == ["makespan", "human_idle", "cobot_idle"]
     assert cards[0].value == "9 s" and cards[1].value == "2 s"
     assert [c.key for c in cards][-1] == "something_new" and cards[-1].label == "Something new"
-    from hrc_core.kpi_info import KPIS
+    from hrc_core.dashboard.kpi_info import KPIS
     assert all(k.help and "§" not in k.help and "α" not in k.help for k in KPIS)
     no_rewards = kpi_table({"a": kpis}, rewards=False)
     assert "Reward" not in set(no_rewards["KPI"]) and "Cycle cost" not in set(no_rewards["KPI"])

@@ -1,4 +1,4 @@
-"""hrc_core.jobs: the training thread, its progress, the plans beside the learned one, a finished run stored."""
+"""hrc_core.dashboard.jobs: the training thread, its progress, the plans beside the learned one, a run stored."""
 from __future__ import annotations
 
 import time
@@ -7,8 +7,8 @@ import pytest
 
 from conftest import DATA
 from hrc_core.cell import Cell
-from hrc_core.jobs import (COPILOT, LEARNED, OPTIMUM, ExactSummary, Progress, TrainingJob, exact_applies,
-                           exact_optimum, store_outcome)
+from hrc_core.dashboard.jobs import (COPILOT, LEARNED, OPTIMUM, ExactSummary, Progress, TrainingJob, exact_applies,
+                                     exact_optimum, store_outcome)
 from hrc_core.plan import validate_plan
 from hrc_core.product import load_product
 from hrc_core.settings import CellSettings

@@ -4,9 +4,9 @@ from __future__ import annotations
 import pytest
 
 from conftest import DATA
-from hrc_core import browser_session as bs
-from hrc_core.app_state import AppState, csv_from_table
-from hrc_core.jobs import TrainingJob
+from hrc_core.dashboard import browser_session as bs
+from hrc_core.dashboard.app_state import AppState, csv_from_table
+from hrc_core.dashboard.jobs import TrainingJob
 from hrc_core.product import load_product
 from hrc_core.settings import CellSettings
 from hrc_core.store import RunStore

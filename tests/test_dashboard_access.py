@@ -1,4 +1,4 @@
-"""The optional shared password (hrc_core.access and hrc_gate.py on every page)."""
+"""The optional shared password (hrc_core.dashboard.access and hrc_gate.py on every page)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from hrc_core.access import ENV_VAR, configured_password, password_matches
+from hrc_core.dashboard.access import ENV_VAR, configured_password, password_matches
 
 APP = str(Path(__file__).resolve().parent.parent / "app.py")
 PAGES = ["pages/1_Product.py", "pages/2_Plan.py", "pages/3_History.py", "pages/4_Live_cell.py",

@@ -1,11 +1,11 @@
-"""hrc_core.markdown.md: data inside Markdown shows as its characters, never as syntax."""
+"""hrc_core.dashboard.markdown.md: data inside Markdown shows as its characters, never as syntax."""
 from __future__ import annotations
 
 import re
 
 import pytest
 
-from hrc_core.markdown import md
+from hrc_core.dashboard.markdown import md
 
 
 @pytest.mark.parametrize("text, expected", [

@@ -16,36 +16,41 @@ store; a write that fails puts the dispatcher back as it was stored.
 :func:`load_live` rebuilds a session from its row with
 :meth:`Dispatcher.resume` (a reload, a server restart, another browser).
 The rest are pure helpers for the Live cell page: the current task's data,
-the reasons, the tasks an override may choose, the Gantt so far. Nothing
-here knows Streamlit.
+the reasons, the tasks an override may choose, what is in progress (the
+Gantt so far is :func:`hrc_core.dashboard.plots.live_gantt`'s). Nothing here
+knows Streamlit or plotly.
 """
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
-import plotly.graph_objects as go
+from ..cell import COBOT, HUMAN, OPERATORS
+from ..dispatch import Dispatcher, DispatchError
+from ..errors import InputError
+from ..plan import Plan
+from ..product import CLASS_NAMES, Product, bits, classify, parse_product
+from ..settings import CellSettings
+from ..store import LIVE_CLOSED, LIVE_FINISHED, LIVE_OPEN, LiveConflict, LiveRecord, short_key
 
-from .cell import COBOT, HUMAN, OPERATORS
-from .dispatch import Dispatcher, DispatchError
-from .errors import InputError
-from .plan import Plan
-from .plots import IDLE_NAME, OPERATOR_ROWS, OUTCOME_LABELS, gantt_figure
-from .product import CLASS_NAMES, Product, bits, classify, parse_product
-from .settings import CellSettings
-from .store import LIVE_CLOSED, LIVE_FINISHED, LIVE_OPEN, LiveConflict, LiveRecord, short_key
-
-__all__ = ["LiveError", "LiveSession", "start_live", "load_live", "wall_clock", "task_details", "reasons_rows",
-           "override_options", "live_gantt", "CLOCK_DECIMALS"]
+__all__ = ["LiveError", "LiveSession", "InProgress", "start_live", "start_from_run", "load_live", "wall_clock",
+           "task_details", "reasons_rows", "override_options", "CLOCK_DECIMALS"]
 
 CLOCK_DECIMALS = 1
 """Reported times are the clock's seconds rounded to this many decimals."""
-IN_PROGRESS_COLOUR = "#90A4AE"
 
 
 def wall_clock() -> float:
     """Seconds since the epoch (the page reads the clock through this, so tests can set it)."""
     return time.time()
+
+
+class InProgress(NamedTuple):
+    """A task an operator is on now: who (``human``/``cobot``), the task's id, when it started."""
+    operator: str
+    task: str
+    start: float
 
 
 class LiveError(RuntimeError):
@@ -55,7 +60,7 @@ class LiveError(RuntimeError):
 def _agents(agents_bytes: bytes | None, product: Product):
     if not agents_bytes:
         return None
-    from .training import TrainedAgents   # torch: only when agents are used
+    from ..training import TrainedAgents   # torch: only when agents are used
     return TrainedAgents.load(agents_bytes, product)
 
 
@@ -107,6 +112,23 @@ class LiveSession:
 
     def plan(self) -> Plan:
         return self.dispatcher.to_plan()
+
+    @property
+    def last_event_time(self) -> float:
+        """The clock's time of the last report or override (0 before the first)."""
+        return float(self.dispatcher.ep.time)
+
+    def moving_clock(self, now: float | None = None) -> float | None:
+        """The clock now while the cell works; None once it stands still (finished or closed)."""
+        return self.clock_time(now) if not self.finished and self.is_open else None
+
+    def in_progress(self) -> list[InProgress]:
+        """The tasks in progress, person first (none once the session stands still)."""
+        d = self.dispatcher
+        if d.finished or not self.is_open:
+            return []
+        return [InProgress(OPERATORS[op], d.cell.task_id(a.task), a.start)
+                for op, a in enumerate(d.ep.current) if a is not None]
 
     # ---------------------------------------------------------------- acting
     def refresh(self, store) -> bool:
@@ -208,6 +230,20 @@ def start_live(store, product: Product, product_csv: bytes, *, agents_bytes: byt
                        LIVE_FINISHED if d.finished else LIVE_OPEN)
 
 
+def start_from_run(store, run_id: int) -> LiveSession:
+    """A new live session dispatched by the trained agents of stored run ``run_id``, on that run's product.
+
+    Raises LiveError when the run is gone or has no agents (an InputError when its product no longer reads).
+    """
+    record = store.get_run(int(run_id))
+    if record is None:
+        raise LiveError("that run is no longer in the history")
+    if not record.agents:
+        raise LiveError(f"run #{record.id} has no trained agents")
+    product = parse_product(record.product_csv, record.product_name)
+    return start_live(store, product, record.product_csv, agents_bytes=record.agents, run_id=record.id)
+
+
 def load_live(store, live_id: str) -> LiveSession:
     """The stored session whose key is ``live_id``, resumed where it was (its events replayed)."""
     live_id = str(live_id).strip()
@@ -304,33 +340,3 @@ def override_options(d: Dispatcher, operator: str) -> list[str]:
     taken = (1 << other.task if other is not None else 0) | (1 << mine.task if mine is not None else 0)
     mask = d.ep.elig.mask & ~taken & ~d.ep.closed[op]
     return [d.cell.task_id(i) for i in bits(mask)]
-
-
-def live_gantt(session: LiveSession, now: float | None = None, title: str = "So far") -> go.Figure:
-    """The plots module's Gantt of the executed log, plus the tasks in progress and a line at the clock."""
-    d = session.dispatcher
-    fig = gantt_figure(d.to_plan(), session.product, title)
-    # idle gaps are a finished plan's: here the tasks in progress would overlap them
-    fig.data = [t for t in fig.data if t.name != IDLE_NAME]
-    for trace in fig.data:              # on the floor either operator may report a failure
-        if trace.name == OUTCOME_LABELS["failed"]:
-            trace.name = "failed"
-    live_now = not d.finished and session.is_open
-    t_now = session.clock_time(now) if live_now else float(d.ep.time)
-    # a closed session's clock stands still: no bar grows, no clock line
-    running = [(OPERATORS[op], a) for op, a in enumerate(d.ep.current) if a is not None] if live_now else []
-    if running:
-        names = {c.id: c.name for c in session.product.components}
-        fig.add_trace(go.Bar(
-            y=[OPERATOR_ROWS[o] for o, _ in running], x=[max(t_now - a.start, 0.0) for _, a in running],
-            base=[a.start for _, a in running], orientation="h", name="in progress",
-            marker=dict(color=IN_PROGRESS_COLOUR, pattern=dict(shape="/"), line=dict(color="white", width=1)),
-            text=[d.cell.task_id(a.task) for _, a in running], textposition="inside", insidetextanchor="middle",
-            hovertext=[f"<b>{d.cell.task_id(a.task)}</b> {names.get(d.cell.task_id(a.task), '')}<br>"
-                       f"in progress since {a.start:g} s" for _, a in running],
-            hoverinfo="text", customdata=[d.cell.task_id(a.task) for _, a in running]))
-    if live_now:
-        fig.add_vline(x=t_now, line=dict(color="#333333", dash="dot", width=1))
-    fig.update_xaxes(title="seconds since the start", rangemode="tozero")
-    fig.update_layout(title_text=f"{title}: {len(d.ep.attempts)} attempt(s), last event at {d.ep.time:g} s")
-    return fig

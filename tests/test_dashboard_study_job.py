@@ -7,7 +7,7 @@ import pytest
 
 from conftest import DATA
 from hrc_core.study import expand, load_study
-from hrc_core.study_job import StudyJob, list_studies, simplex_folder
+from hrc_core.dashboard.study_job import StudyJob, list_studies, simplex_folder
 from hrc_core.study_table import StudyTable
 
 DISK = (DATA / "hard_disk_drive.csv").read_bytes()

@@ -1,7 +1,8 @@
 """The KPIs in people's words: label, unit, help text, which way is better, display order.
 
 The one home of the KPI vocabulary: the Plan, History and Live cell pages'
-cards and tables, the comparison figure and the HTML report all read it.
+cards and tables, the comparison figure, the study figures of the Trade-offs
+page and the HTML report all read it.
 Keys follow SPEC §5 and §2.6 (``cycle_cost``, ``human_idle``, ``cobot_idle``);
 a plan shows whichever of them it has, in this order, and an unknown key
 after them under its own name. Help texts are plain words; the model's
@@ -49,6 +50,9 @@ KPIS: tuple[KpiInfo, ...] = (
             "Tasks the person finishes that expose them to hazardous substances."),
     KpiInfo("human_ergonomic", "Person's ergonomic risk", "risk points", -1,
             "The ergonomic risk of the person's finished tasks added up: Low counts 0, Medium 0.5, High 1."),
+    KpiInfo("human_exposure", "Person's exposure", "points", -1,
+            "The person's hazardous tasks and ergonomic risk added up: a study's trade-off objective (its table "
+            "has it; a single plan shows the two apart)."),
     KpiInfo("failures", "Cobot failures", "attempts", -1,
             "Cobot attempts that failed and went back to the person (only with cobot failures switched on)."),
     KpiInfo("cycle_cost", "Cycle cost", "reward points", -1,
@@ -60,11 +64,19 @@ KPIS: tuple[KpiInfo, ...] = (
 BY_KEY = {k.key: k for k in KPIS}
 REWARD_KEYS = ("episode_reward", "cycle_cost")
 """KPIs whose value depends on the importances: compared only between runs of the same importances."""
+STUDY_KEYS = ("makespan", "human_exposure", "cobot_tasks", "quality", "episode_reward", "tool_changes", "total_time",
+              "human_hazardous", "human_ergonomic")
+"""The KPIs a study's table offers on the Trade-offs page (its columns ``kpi.<key>``), in this order."""
 
 
 def info(key: str) -> KpiInfo:
     """The vocabulary of ``key``; an unknown key gets its own name, no unit, and 'less is better' unknown (0)."""
     return BY_KEY.get(key) or KpiInfo(key, key.replace("_", " ").capitalize(), "", 0, "")
+
+
+def in_sentence(kpi: KpiInfo) -> str:
+    """The label inside a sentence or on an axis: ``Person's exposure`` -> ``person's exposure``."""
+    return kpi.label[:1].lower() + kpi.label[1:]
 
 
 def keys_of(*kpi_dicts: dict | None) -> list[str]:

@@ -6,7 +6,7 @@ import shutil
 import pandas as pd
 import pytest
 
-from hrc_core.study_plots import (IMAGE_FORMATS, figure_image, pareto_figure, pareto_mask, ternary_figure)
+from hrc_core.dashboard.study_plots import (IMAGE_FORMATS, figure_image, pareto_figure, pareto_mask, ternary_figure)
 
 
 def table():

@@ -5,7 +5,7 @@ its URL (``?s=KEY``). Its working product (the opened file, the draft with
 the user's edits, the last valid version), the Plan page's inputs and its
 latest result are written to the run database (table ``browser_sessions``)
 whenever they change; a page opened with a known key restores them, and
-finds the training job of that key if one still runs (:mod:`hrc_core.job_registry`).
+finds the training job of that key if one still runs (:mod:`hrc_core.dashboard.job_registry`).
 
 Anyone with the URL has the work: the key is as private as the link.
 Only JSON and the trained agents' bytes are stored (nothing is unpickled).
@@ -27,8 +27,8 @@ from sqlalchemy.orm import Mapped, Session, mapped_column
 
 from .app_state import AppState, ProductSlot, table_from_csv
 from .jobs import _b64, _unb64, outcome_doc, restore_outcome
-from .product import ProductError, parse_product
-from .store import Base, open_store
+from ..product import ProductError, parse_product
+from ..store import Base, open_store
 
 log = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""The live cell: its store table, the session helpers (hrc_core.live) and the page under AppTest."""
+"""The live cell: its store table, the session helpers (hrc_core.dashboard.live) and the page under AppTest."""
 from __future__ import annotations
 
 import copy
@@ -10,10 +10,10 @@ from streamlit.runtime.memory_media_file_storage import MemoryMediaFileStorage
 from streamlit.testing.v1 import AppTest
 
 from conftest import DATA
-from hrc_core import live
+from hrc_core.dashboard import live, plots
 from hrc_core.cell import Cell
 from hrc_core.dispatch import DispatchError
-from hrc_core.markdown import md
+from hrc_core.dashboard.markdown import md
 from hrc_core.plan import Plan, validate_plan
 from hrc_core.product import load_product
 from hrc_core.settings import CellSettings
@@ -29,7 +29,7 @@ DISK = "Hard disk drive (15 components, thesis Table 5.3)"
 
 
 class Clock:
-    """A wall clock the test moves by hand (hrc_core.live reads time through ``wall_clock``)."""
+    """A wall clock the test moves by hand (hrc_core.dashboard.live reads time through ``wall_clock``)."""
 
     def __init__(self, t: float = 1_000_000.0):
         self.t = t
@@ -201,7 +201,7 @@ def test_helpers_for_the_page(url, meter, clock, agents_bytes):
             assert accepted == (task in options), (op, task)
     clock.tick(3)
     s.report(store, worker, info["task"], "done")
-    fig = live.live_gantt(s)
+    fig = plots.live_gantt(s)
     names = [t.name for t in fig.data]
     assert names[0] == "done" and names[-1] == "in progress"
     assert {y for t in fig.data for y in t.y} <= {"Person", "Cobot"} and fig.layout.xaxis.title.text.startswith(
@@ -456,8 +456,35 @@ def test_a_closed_session_has_no_growing_in_progress_bar(url, meter, clock):
     store = RunStore(url)
     s = live.start_live(store, meter, METER_BYTES)
     clock.tick(5)
-    assert any(t.name == "in progress" for t in live.live_gantt(s).data)
+    assert any(t.name == "in progress" for t in plots.live_gantt(s).data)
     s.close(store)
     clock.tick(500)
-    fig = live.live_gantt(s)
+    fig = plots.live_gantt(s)
     assert not any(t.name == "in progress" for t in fig.data) and not fig.layout.shapes
+
+
+def test_start_from_a_run_uses_its_product_and_agents_or_says_why_not(url, meter, clock, agents_bytes):
+    store = RunStore(url)
+    plan_json = json.dumps({"product": {"components": 35}})
+    common = dict(product_name="electric_meter", product_csv=METER_BYTES, cell_settings={"weights": {}},
+                  training_settings={"episodes": 3}, plan_json=plan_json, kpis={})
+    rid = store.add_run(**common, agents=agents_bytes)
+    s = live.start_from_run(store, rid)
+    assert s.run_id == rid and s.agents is not None and s.product.sha256 == meter.sha256
+    assert s.source == f"the trained agents of run #{rid}"
+    bare = store.add_run(**common)
+    with pytest.raises(live.LiveError, match=f"run #{bare} has no trained agents"):
+        live.start_from_run(store, bare)
+    with pytest.raises(live.LiveError, match="no longer in the history"):
+        live.start_from_run(store, 10_000)
+
+
+def test_in_progress_and_the_moving_clock_stop_when_the_session_does(url, meter, clock):
+    store = RunStore(url)
+    s = live.start_live(store, meter, METER_BYTES)
+    clock.tick(4)
+    running = s.in_progress()
+    assert running and all(r.operator in ("human", "cobot") and r.task in meter.ids for r in running)
+    assert s.moving_clock() == s.clock_time() == 4.0 and s.last_event_time == 0.0
+    s.close(store)
+    assert s.in_progress() == [] and s.moving_clock() is None

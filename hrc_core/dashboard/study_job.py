@@ -24,11 +24,11 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from .study_table import CSV_NAME, MANIFEST, StudyTable
+from ..study_table import CSV_NAME, MANIFEST, StudyTable
 
 ENV_VAR = "HRC_STUDY_DIR"
 DEFAULT_DIR = "study_runs"
-PRESET = Path(__file__).resolve().parent.parent / "studies" / "weights_simplex.toml"
+PRESET = Path(__file__).resolve().parents[2] / "studies" / "weights_simplex.toml"
 LOG = "progress.log"
 
 
@@ -112,7 +112,7 @@ class StudyJob:
         if self.workers:
             cmd += ["--workers", str(self.workers)]
         env = dict(os.environ)
-        root = str(Path(__file__).resolve().parent.parent)
+        root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         self.log = open(self.folder / LOG, "w", encoding="utf-8")
         self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=self.log, env=env,

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from conftest import DATA
-from hrc_core import plots
+from hrc_core.dashboard import plots
 from hrc_core.cell import Cell
 from hrc_core.plan import episode_plan
 from hrc_core.policies import make_policy

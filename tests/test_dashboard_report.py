@@ -8,11 +8,11 @@ import pytest
 
 from conftest import DATA, csv_bytes, mini_rows, set_cell
 from hrc_core.cell import Cell
-from hrc_core.jobs import copilot_plan
+from hrc_core.dashboard.jobs import copilot_plan
 from hrc_core.plan import episode_plan
 from hrc_core.policies import make_policy
 from hrc_core.product import load_product, parse_product
-from hrc_core.report import html_report
+from hrc_core.dashboard.report import html_report
 from hrc_core.settings import CellSettings
 from hrc_core.training import TrainingSettings, train, trained_plan
 
@@ -87,7 +87,7 @@ def test_report_carries_the_objective_and_the_cycle_kpis(trained, meter):
     html = html_report(plan, meter, {"learned plan": plan.kpis, "copilot alone": cop.kpis})
     for text in ("objective", "cycle weight", "cost of one unit of cycle time against one unit of quality",
                  "cycle cost", "person idle time", "cobot idle time"):
-        assert text in html.lower(), text      # the labels are hrc_core.kpi_info's
+        assert text in html.lower(), text      # the labels are hrc_core.dashboard.kpi_info's
     k = plan.kpis
     assert f"<td class=\"num\">{k['cycle_cost']:g}</td>" in html
     thesis = Cell(meter, CellSettings(objective="thesis"))

@@ -1,6 +1,6 @@
 """A self-contained HTML report of one plan: settings, charts, KPIs.
 
-The charts are the dashboard's (:mod:`hrc_core.plots`); plotly's JavaScript
+The charts are the dashboard's (:mod:`hrc_core.dashboard.plots`); plotly's JavaScript
 is inlined once, so the file opens offline and can be mailed or archived.
 Every text from the product or the plan is HTML-escaped.
 """
@@ -12,9 +12,9 @@ from html import escape
 import plotly.graph_objects as go
 
 from . import kpi_info, plots
-from .plan import Plan
-from .product import Product
-from .rewards import PillarWeights
+from ..plan import Plan
+from ..product import Product
+from ..rewards import PillarWeights
 
 _CSS = """
 body { font-family: -apple-system, Segoe UI, Roboto, Helvetica, Arial, sans-serif; margin: 2em auto;

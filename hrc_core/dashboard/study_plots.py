@@ -11,19 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kpi_info
+
 WEIGHT_COLUMNS = ("settings.weights.economic", "settings.weights.social", "settings.weights.environmental")
-KPIS = {
-    "kpi.makespan": "makespan",
-    "kpi.human_exposure": "person's exposure (hazardous + ergonomic)",
-    "kpi.cobot_tasks": "cobot energy (tasks)",
-    "kpi.quality": "quality",
-    "kpi.episode_reward": "episode reward",
-    "kpi.tool_changes": "tool changes",
-    "kpi.total_time": "total time",
-    "kpi.human_hazardous": "person's hazardous tasks",
-    "kpi.human_ergonomic": "person's ergonomic risk",
-}
-"""KPI column -> what it is called on the page."""
+KPI_COLUMNS = {f"kpi.{key}": kpi_info.in_sentence(kpi_info.info(key)) for key in kpi_info.STUDY_KEYS}
+"""KPI column -> what it is called on the page, inside a sentence (the labels are :mod:`.kpi_info`'s)."""
 MINIMIZE = ("kpi.makespan", "kpi.human_exposure", "kpi.cobot_tasks")
 MAXIMIZE = ("kpi.quality",)
 IMAGE_FORMATS = ("png", "svg")
@@ -63,10 +55,10 @@ def ternary_figure(df, kpi: str = "kpi.makespan"):
         a=e, b=s, c=v, mode="markers", customdata=df["row_key"].tolist(), text=_hover(df),
         hovertemplate="%{text}<extra></extra>",
         marker=dict(size=11, color=df[kpi].to_numpy(float), colorscale="Viridis", showscale=True,
-                    colorbar=dict(title=KPIS.get(kpi, kpi)), line=dict(width=0.5, color="#333"))))
+                    colorbar=dict(title=KPI_COLUMNS.get(kpi, kpi)), line=dict(width=0.5, color="#333"))))
     fig.update_layout(ternary=dict(sum=1, aaxis=dict(title="economic"), baxis=dict(title="social"),
                                    caxis=dict(title="environmental")),
-                      title=f"Pillar weights coloured by {KPIS.get(kpi, kpi)}", height=520,
+                      title=f"Pillar weights coloured by {KPI_COLUMNS.get(kpi, kpi)}", height=520,
                       margin=dict(l=40, r=40, t=60, b=40))
     return fig
 
@@ -89,8 +81,8 @@ def pareto_figure(df):
                                      hovertemplate="%{text}<extra></extra>",
                                      marker=dict(color=colour, size=size, line=dict(width=0.5, color="#333"))),
                           row=1, col=col)
-        fig.update_xaxes(title_text=KPIS[x], row=1, col=col)
-    fig.update_yaxes(title_text="makespan", row=1, col=1)
+        fig.update_xaxes(title_text=KPI_COLUMNS[x], row=1, col=col)
+    fig.update_yaxes(title_text=KPI_COLUMNS["kpi.makespan"], row=1, col=1)
     fig.update_layout(title=f"Trade-offs: {int(front.sum())} of {len(df)} rows on the Pareto front "
                             f"(lower makespan, exposure and cobot energy; higher quality)",
                       height=420, margin=dict(l=50, r=20, t=60, b=50))

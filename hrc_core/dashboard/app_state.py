@@ -24,18 +24,18 @@ from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import pandas as pd
 
-from .csv_dialect import sniff
-from .errors import Problem
+from ..csv_dialect import sniff
+from ..errors import Problem
 from .jobs import COPILOT, LEARNED, OPTIMUM
-from .plan import Plan
+from ..plan import Plan
 from . import kpi_info
-from .csvio import CsvError, read_table
-from .product import MAX_BYTES, MAX_COLUMNS, MAX_ROWS, Product, ProductError, parse_product
-from .rewards import PillarWeights
-from .settings import CellSettings
-from .training import TrainingSettings
+from ..csvio import CsvError, read_table
+from ..product import MAX_BYTES, MAX_COLUMNS, MAX_ROWS, Product, ProductError, parse_product
+from ..rewards import PillarWeights
+from ..settings import CellSettings
+from ..training import TrainingSettings
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DATA_DIR = Path(__file__).resolve().parents[2] / "data"
 CASE_STUDIES = {
     "Electric meter (35 components, thesis Table 7.7)": "electric_meter.csv",
     "Hard disk drive (15 components, thesis Table 5.3)": "hard_disk_drive.csv",
@@ -528,9 +528,9 @@ class AppState:
     product: ProductSlot = field(default_factory=ProductSlot)
     inputs: dict = field(default_factory=default_inputs)
     job: object = None
-    """The :class:`hrc_core.jobs.TrainingJob` of this session (running or finished), or None."""
+    """The :class:`hrc_core.dashboard.jobs.TrainingJob` of this session (running or finished), or None."""
     outcome: object = None
-    """The last finished :class:`hrc_core.jobs.RunOutcome` of this session, or None."""
+    """The last finished :class:`hrc_core.dashboard.jobs.RunOutcome` of this session, or None."""
     last_error: str | None = None
     """Why this session's last run failed, shown until the next run starts."""
     reopened: dict = field(default_factory=dict)
