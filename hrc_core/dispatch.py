@@ -62,7 +62,12 @@ class Candidate:
 class Dispatcher:
     """Real-time allocation for one cell run. Ids are strings; operators ``human``/``cobot``."""
 
-    def __init__(self, product: Product, agents=None, settings: CellSettings | None = None):
+    def __init__(self, product: Product, agents=None, settings: CellSettings | None = None,
+                 mode: str | None = None):
+        """``mode``: None (the agents if given, else the copilot) or ``rolling`` (re-solve the
+        exact model at every event, SPEC §3.2; the agents, if given, only supply the settings)."""
+        if mode not in (None, "rolling"):
+            raise DispatchError(f"mode must be rolling or None, got {mode!r}")
         if agents is not None:
             if agents.cell.product.sha256 != product.sha256:
                 raise DispatchError("these agents were trained for another product")
@@ -74,6 +79,11 @@ class Dispatcher:
         self.product = product
         self.agents = agents
         self.copilot = Copilot(self.cell)
+        self.mode = mode
+        self.rolling = None
+        if mode == "rolling":
+            from .policies import RollingPolicy
+            self.rolling = RollingPolicy(self.cell)
         self.ep: Episode = self.cell.episode()
         self.events: list[dict] = []
         self.reasons: dict[str, list[Candidate]] = {"human": [], "cobot": []}
@@ -82,6 +92,11 @@ class Dispatcher:
     # ---------------------------------------------------------------- deciding
     def _policy(self, ep: Episode, op: int, cands: list[int]):
         eff = self.copilot.effectiveness[op]
+        if self.rolling is not None:
+            choice = self.rolling(ep, op, cands)
+            self.reasons[OPERATORS[op]] = [] if choice is None else [
+                Candidate(self.cell.task_id(choice[0]), None, float(eff[choice[0]]))]
+            return choice
         if self.agents is not None:
             q = self.agents.q_values(ep, op, cands)
             ranked = sorted(cands, key=lambda i: (-q[i], i))
@@ -131,7 +146,7 @@ class Dispatcher:
             raise DispatchError(f"time {time} is before the task started ({current.start:g})")
         completed = outcome == "done"
         att = self.ep.resolve(op, i, completed, outcome, current.start, end, current.decided_by)
-        self.ep.time = max(self.ep.time, end)
+        self.ep.move_clock(max(self.ep.time, end))
         self.ep.finish(op, att)
         self.events.append({"event": "report", "operator": operator, "task": str(task), "outcome": outcome,
                             "time": end})
@@ -144,15 +159,12 @@ class Dispatcher:
         now = self.ep.time if time is None else _seconds(time)
         if current is not None and current.task == i:
             raise DispatchError(f"task {task} is already the {operator}'s")
-        others_busy = self.ep.busy & ~((1 << current.task) if current else 0)
-        if not (self.ep.elig.mask & ~others_busy & ~self.ep.closed[op] & (1 << i)):
+        if i not in self.ep.open_tasks(op):
             raise DispatchError(f"task {task} is not open to the {operator} now")
         if now < self.ep.time:
             raise DispatchError(f"time {time} is before the last event ({self.ep.time:g})")
-        if current is not None:
-            self.ep.busy &= ~(1 << current.task)
-            self.ep.current[op] = None
-        self.ep.time = now
+        self.ep.cancel(op)
+        self.ep.move_clock(now)
         start = current.start if current is not None and time is None else now
         units = self.cell.units[op][i] * self.cell.scale[op][i]
         completes = self.cell.completes[op][i]
@@ -201,13 +213,13 @@ class Dispatcher:
     def to_plan(self) -> Plan:
         """The executed log as a plan (SPEC §5); its times were measured."""
         return make_plan(self.cell, self.ep.attempts, {"policy": "live", "measured": True,
-                                                       "dispatcher": "rl" if self.agents else "fuzzy"})
+                                                       "dispatcher": "rolling" if self.mode else ("rl" if self.agents else "fuzzy")})
 
     # ---------------------------------------------------------------- resuming
     def to_dict(self) -> dict:
         return {"format": DISPATCH_FORMAT, "product_sha256": self.product.sha256,
                 "settings": self.cell.settings.to_dict(), "agents": self.agents is not None,
-                "events": list(self.events)}
+                "mode": self.mode, "events": list(self.events)}
 
     @classmethod
     def resume(cls, product: Product, data: dict, agents=None) -> "Dispatcher":
@@ -219,7 +231,7 @@ class Dispatcher:
         if bool(data.get("agents")) != (agents is not None):
             raise DispatchError("this session was run " + ("with" if data.get("agents") else "without")
                                 + " trained agents")
-        d = cls(product, agents, None if agents else CellSettings.from_dict(data["settings"]))
+        d = cls(product, agents, None if agents else CellSettings.from_dict(data["settings"]), data.get("mode"))
         for e in data["events"]:
             if e["event"] == "start":
                 d.start()

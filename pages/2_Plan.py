@@ -15,6 +15,7 @@ from hrc_core.dashboard.job_registry import JobLimitReached, registry
 from hrc_core.dashboard.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob, plan_with_agents
 from hrc_core.dashboard.markdown import md
 from hrc_core.dashboard.report import html_report
+from hrc_core.recommend import recommendation
 from hrc_core.settings import OBJECTIVES, OUTCOME_MODELS, SKILLS, CellSettings
 from hrc_core.store import open_store
 from hrc_core.training import EXPLORATIONS, TrainingSettings
@@ -95,6 +96,13 @@ running = state.job is not None
 page_session.save()  # the inputs and the latest result survive a reload
 if state.last_error:
     st.error(f"The last run failed: {md(state.last_error)}")
+
+try:
+    advice = recommendation(product.name, product.n, settings_from_inputs(state.inputs)[0])
+except ValueError:
+    advice = None
+if advice:
+    st.info(md(advice))
 
 if st.button("Train and plan", type="primary", disabled=running or weights_error is not None, key="train"):
     try:
