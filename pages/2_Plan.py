@@ -15,7 +15,7 @@ from hrc_core.dashboard.job_registry import JobLimitReached, registry
 from hrc_core.dashboard.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob, plan_with_agents
 from hrc_core.dashboard.markdown import md
 from hrc_core.dashboard.report import html_report
-from hrc_core.recommend import recommendation
+from hrc_core.dashboard.recommend import recommendation
 from hrc_core.settings import OBJECTIVES, OUTCOME_MODELS, SKILLS, CellSettings
 from hrc_core.store import open_store
 from hrc_core.training import EXPLORATIONS, TrainingSettings

@@ -19,7 +19,7 @@ from hrc_core.dispatch import DispatchError
 from hrc_core.errors import InputError
 from hrc_core.dashboard.markdown import md
 from hrc_core.dashboard.plots import DECIDER_LABELS, OPERATOR_ROWS
-from hrc_core.recommend import recommendation
+from hrc_core.dashboard.recommend import recommendation
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="Live cell · HRC planner", layout="wide")

@@ -14,7 +14,8 @@ them. By room:
 * what people see: :mod:`.plots` (every plan, product and live-cell figure),
   :mod:`.study_plots` (a study table's figures), :mod:`.report` (the HTML
   report), :mod:`.kpi_info` (the KPIs' labels, units, help and order: their one
-  home), :mod:`.markdown` (data shown as its characters);
+  home), :mod:`.recommend` (the method to use, from the committed robustness
+  figures), :mod:`.markdown` (data shown as its characters);
 * the gate: :mod:`.access` (the optional shared password).
 
 The run history (:mod:`hrc_core.store`) stays beside the model: the CLI and

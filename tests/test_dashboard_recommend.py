@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import json
 
-from hrc_core.recommend import RESULTS, recommendation
+from hrc_core.dashboard.recommend import RESULTS, recommendation
 from hrc_core.settings import CellSettings
 
 UNCERTAIN = CellSettings(variable_times=True, failures=True)

@@ -10,9 +10,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .settings import CellSettings
+from ..settings import CellSettings
 
-RESULTS = Path(__file__).resolve().parent / "results" / "robustness.json"
+RESULTS = Path(__file__).resolve().parents[1] / "results" / "robustness.json"
 LABELS = {"greedy": "greedy", "fuzzy": "the fuzzy copilot alone", "repair": "repair (the nominal optimum, repaired)",
           "rolling": "rolling re-optimisation", "trained": "the trained agents", "untrained": "the untrained agents"}
 CASE_STUDIES = {"hard disk drive": "hdd", "electric meter": "meter"}
