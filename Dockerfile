@@ -15,7 +15,8 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
-    HRC_DATABASE_URL=sqlite:////data/runs.sqlite
+    HRC_DATABASE_URL=sqlite:////data/runs.sqlite \
+    HRC_STUDY_DIR=/data/studies
 
 WORKDIR /app
 
@@ -32,10 +33,11 @@ RUN useradd --create-home --uid 10001 hrc \
  && mkdir -p /data \
  && chown hrc:hrc /data
 # The code belongs to root and is read-only for everyone: the user the app runs as cannot change it.
-COPY app.py hrc_gate.py ./
+COPY app.py hrc_gate.py page_session.py ./
 COPY pages/ pages/
 COPY hrc_core/ hrc_core/
 COPY data/ data/
+COPY studies/ studies/
 COPY .streamlit/ .streamlit/
 RUN chmod -R a-w /app
 

@@ -96,3 +96,19 @@ def test_the_lock_is_complete():
             if canonicalize_name(req.name) not in lock:
                 missing.append(f"{name} needs {req}")
     assert not missing, missing
+
+
+def test_the_image_holds_every_module_the_pages_import_and_the_study_presets():
+    import ast
+    copied = " ".join(args for ins, args in _instructions() if ins == "COPY").split()
+    for script in [ROOT / "app.py", *sorted((ROOT / "pages").glob("*.py"))]:
+        for node in ast.walk(ast.parse(script.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
+            for name in names:
+                top = name.split(".")[0]
+                if (ROOT / f"{top}.py").exists():            # a top-level module of this checkout
+                    assert f"{top}.py" in copied, f"{script.name} imports {top}, which the image lacks"
+    assert "studies/" in copied                               # the Trade-offs page runs studies/weights_simplex.toml
+    env = " ".join(args for ins, args in _instructions() if ins == "ENV")
+    assert "HRC_STUDY_DIR=/data/" in env                       # studies are written where the app user can write
