@@ -48,10 +48,9 @@ def clock(monkeypatch) -> Clock:
 
 
 @pytest.fixture
-def url(tmp_path, monkeypatch) -> str:
-    u = f"sqlite:///{tmp_path / 'runs.sqlite'}"
-    monkeypatch.setenv("HRC_DATABASE_URL", u)
-    return u
+def url(database) -> str:
+    """The test's own run history (conftest's ``database``), by the name these tests use."""
+    return database
 
 
 @pytest.fixture(scope="module")
