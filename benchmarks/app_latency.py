@@ -26,6 +26,7 @@ cores slows training and stretches the intervals.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import socket
 import statistics
@@ -39,7 +40,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from hrc_core import plots  # noqa: E402
+from hrc_core.dashboard import plots  # noqa: E402
 from hrc_core.dashboard.app_state import ProductSlot, kpi_cards, kpi_table, reopen_run, run_rows  # noqa: E402
 from hrc_core.cell import Cell  # noqa: E402
 from hrc_core.generate import generate_product_csv  # noqa: E402
@@ -178,19 +179,15 @@ OBSERVER = """() => {
 }"""
 
 
-def browser_updates(n: int, episodes_big: int, db_url: str) -> bool:
-    print("\nPart 2: page updates during training, in chromium")
-    if not os.path.exists(CHROMIUM):
-        print("  chromium is not installed (apt-get install chromium): skipped")
-        return True
-    from playwright.sync_api import sync_playwright
+@contextlib.contextmanager
+def streamlit_server(db_url: str):
+    """``streamlit run app.py`` on a free local port with this run history; yields its URL once healthy."""
     port = _free_port()
     env = dict(os.environ, HRC_DATABASE_URL=db_url)
     proc = subprocess.Popen([sys.executable, "-m", "streamlit", "run", "app.py", "--server.port", str(port),
                              "--server.address", "127.0.0.1", "--server.headless", "true"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     url = f"http://127.0.0.1:{port}"
-    ok = True
     try:
         deadline = time.time() + 60
         while True:
@@ -201,20 +198,30 @@ def browser_updates(n: int, episodes_big: int, db_url: str) -> bool:
                 if time.time() > deadline or proc.poll() is not None:
                     raise RuntimeError("streamlit did not start")
                 time.sleep(0.3)
-        with tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
-            gen = Path(tmp) / f"generated-{n}.csv"
-            gen.write_bytes(generate_product_csv(n, seed=0))
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            for label, path, episodes in ((f"generated {n} components", gen, episodes_big),
-                                          ("electric meter, 35 components", None, 300)):
-                ok &= _one_run(browser, url, label, path, episodes)
-            browser.close()
+        yield url
     finally:
         proc.terminate()
         try:
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+def browser_updates(n: int, episodes_big: int, db_url: str) -> bool:
+    print("\nPart 2: page updates during training, in chromium")
+    if not os.path.exists(CHROMIUM):
+        print("  chromium is not installed (apt-get install chromium): skipped")
+        return True
+    from playwright.sync_api import sync_playwright
+    ok = True
+    with streamlit_server(db_url) as url, tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
+        gen = Path(tmp) / f"generated-{n}.csv"
+        gen.write_bytes(generate_product_csv(n, seed=0))
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        for label, path, episodes in ((f"generated {n} components", gen, episodes_big),
+                                      ("electric meter, 35 components", None, 300)):
+            ok &= _one_run(browser, url, label, path, episodes)
+        browser.close()
     return ok
 
 
@@ -298,36 +305,14 @@ def watching_cost(episodes: int, repeat: int, db_url: str) -> bool:
         print("  chromium is not installed (apt-get install chromium): skipped")
         return True
     from playwright.sync_api import sync_playwright
-    port = _free_port()
-    env = dict(os.environ, HRC_DATABASE_URL=db_url)
-    proc = subprocess.Popen([sys.executable, "-m", "streamlit", "run", "app.py", "--server.port", str(port),
-                             "--server.address", "127.0.0.1", "--server.headless", "true"], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.time() + 60
-        while True:
-            try:
-                urllib.request.urlopen(f"{url}/_stcore/health", timeout=2).close()
-                break
-            except OSError:
-                if time.time() > deadline or proc.poll() is not None:
-                    raise RuntimeError("streamlit did not start")
-                time.sleep(0.3)
-        watched, unwatched = [], []
-        store = RunStore(db_url)
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            for _ in range(repeat):
-                unwatched.append(_watch_once(browser, url, store, episodes, watched=False))
-                watched.append(_watch_once(browser, url, store, episodes, watched=True))
-            browser.close()
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+    watched, unwatched = [], []
+    store = RunStore(db_url)
+    with streamlit_server(db_url) as url, sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        for _ in range(repeat):
+            unwatched.append(_watch_once(browser, url, store, episodes, watched=False))
+            watched.append(_watch_once(browser, url, store, episodes, watched=True))
+        browser.close()
     ratio = statistics.median(watched) / statistics.median(unwatched)
     ok = ratio <= 1.20
     print(f"  training wall time, unwatched: {', '.join(f'{x:.1f}' for x in unwatched)} s; "
