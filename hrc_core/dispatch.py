@@ -1,4 +1,5 @@
-"""Live dispatch: the trained agents (or the copilot alone) allocate tasks in a running cell (SPEC §7).
+"""Live dispatch: the trained agents, the copilot alone, rolling re-optimisation or the repaired
+optimal plan allocate tasks in a running cell (SPEC §7, §3.2).
 
 A :class:`Dispatcher` keeps one :class:`~hrc_core.cell.Episode` of the one
 simulator, but the outcomes come from the cell on the floor: ``report`` says
@@ -8,6 +9,13 @@ a failed cobot task moving to the person) applied by ``cell.py`` itself.
 Every assignment carries its reasons: the top three candidates with the
 agent's Q-values and the copilot's effectiveness.
 
+``mode="repair"`` plays the nominal optimum (:func:`hrc_core.exact.solve`, solved once at the
+start with one worker and ``time_limit`` seconds) as per-operator lists with repair
+(:class:`hrc_core.policies.FixedListPolicy`); when the solver proves nothing in time it plays
+the best plan it found, and when it has none (settings the exact model does not take) the
+copilot dispatches, said in :meth:`state` (``repair``). The rules are in docs/model.md,
+"Repair dispatch".
+
 The session is a list of events (start, reports, overrides); :meth:`to_dict`
 stores it and :meth:`Dispatcher.resume` replays it, so a reload or a server
 restart resumes where it was.
@@ -15,6 +23,7 @@ restart resumes where it was.
 from __future__ import annotations
 
 import math
+from time import perf_counter
 from dataclasses import dataclass
 
 from .cell import COBOT, HUMAN, OPERATORS, Cell, Episode
@@ -23,7 +32,11 @@ from .policies import Copilot
 from .product import Product, bits
 from .settings import CellSettings
 
-OUTCOMES = ("done", "failed")
+OUTCOMES = ("done", "failed", "infeasible")
+MODES = ("repair", "rolling")
+"""Dispatcher modes beside the default (None: the agents if given, else the copilot)."""
+REPAIR_TIME_LIMIT = 10.0
+"""Seconds (wall, one worker) the repair mode gives the exact planner at the start of a session."""
 WAIT = "(wait)"
 """The task name of a reason that says the agent chose to wait."""
 DISPATCH_FORMAT = "hrc-dispatch/1"
@@ -63,11 +76,20 @@ class Dispatcher:
     """Real-time allocation for one cell run. Ids are strings; operators ``human``/``cobot``."""
 
     def __init__(self, product: Product, agents=None, settings: CellSettings | None = None,
-                 mode: str | None = None):
-        """``mode``: None (the agents if given, else the copilot) or ``rolling`` (re-solve the
-        exact model at every event, SPEC §3.2; the agents, if given, only supply the settings)."""
-        if mode not in (None, "rolling"):
-            raise DispatchError(f"mode must be rolling or None, got {mode!r}")
+                 mode: str | None = None, time_limit: float = REPAIR_TIME_LIMIT, repair_plan: dict | None = None):
+        """``mode``: None (the agents if given, else the copilot), ``rolling`` (re-solve the exact
+        model at every event, SPEC §3.2) or ``repair`` (the nominal optimum, solved once here within
+        ``time_limit`` seconds, played as lists with repair); with a mode the agents, if given, only
+        supply the settings. ``repair_plan``: a repair mode's saved plan (``to_dict()["repair"]``),
+        played instead of solving again (:meth:`resume` passes it)."""
+        if mode is not None and mode not in MODES:
+            raise DispatchError(f"mode must be repair, rolling or None (the agents or the copilot), got "
+                                f"{str(mode)[:40]!r}")
+        if mode == "repair":
+            if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) \
+                    or not (math.isfinite(time_limit) and 0 < time_limit <= 600):
+                raise DispatchError(f"time_limit must be a number of seconds above 0 and at most 600, got "
+                                    f"{str(time_limit)[:40]!r}")
         if agents is not None:
             if agents.cell.product.sha256 != product.sha256:
                 raise DispatchError("these agents were trained for another product")
@@ -81,17 +103,44 @@ class Dispatcher:
         self.copilot = Copilot(self.cell)
         self.mode = mode
         self.rolling = None
+        self.repair: _Repair | None = None
+        self.repair_plan: dict | None = None
         if mode == "rolling":
             from .policies import RollingPolicy
             self.rolling = RollingPolicy(self.cell)
+        elif mode == "repair":
+            self.repair_plan = (_check_repair_plan(product, repair_plan) if repair_plan is not None
+                                else _solve_repair_plan(self.cell, float(time_limit)))
+            if self.repair_plan["lists"] is not None:
+                self.repair = _Repair(self.cell, {op: [product.index(t) for t in self.repair_plan["lists"][name]]
+                                                  for op, name in ((HUMAN, "human"), (COBOT, "cobot"))})
         self.ep: Episode = self.cell.episode()
         self.events: list[dict] = []
         self.reasons: dict[str, list[Candidate]] = {"human": [], "cobot": []}
         self.started = False
 
+    @property
+    def method(self) -> str:
+        """Who decides: ``repair``, ``rolling``, ``agents`` or ``copilot`` (a repair session without a
+        plan is ``repair`` too: its copilot fallback is in ``state()["repair"]``)."""
+        return self.mode or ("agents" if self.agents is not None else "copilot")
+
     # ---------------------------------------------------------------- deciding
     def _policy(self, ep: Episode, op: int, cands: list[int]):
         eff = self.copilot.effectiveness[op]
+        if self.repair is not None:
+            choice = self.repair(ep, op, cands)
+            if choice is None and self.repair.stalls(ep, op):
+                self.repair.fallbacks += 1          # nobody would work: the copilot's choice keeps the cell going
+                choice = self.copilot.choose(op, cands), "fuzzy"
+            if choice is None:
+                self.reasons[OPERATORS[op]] = []
+                return None
+            nxt = [i for i in self.repair.lists.lists[op] if i != choice[0]][:2]
+            self.reasons[OPERATORS[op]] = [Candidate(self.cell.task_id(i), None, float(eff[i]))
+                                           for i in [choice[0], *nxt]]
+            self.repair.holder[choice[0]] = op
+            return choice
         if self.rolling is not None:
             choice = self.rolling(ep, op, cands)
             self.reasons[OPERATORS[op]] = [] if choice is None else [
@@ -114,6 +163,8 @@ class Dispatcher:
         for op in (HUMAN, COBOT):
             if self.ep.current[op] is None:
                 self.reasons[OPERATORS[op]] = []
+        if self.repair is not None:
+            self.repair.reconcile(self.ep)          # after every event, so a replay repairs the same way
         self.ep.offer(self._policy)
         return self.assignments()
 
@@ -132,11 +183,13 @@ class Dispatcher:
         return self._assign()
 
     def report(self, operator: str, task, outcome: str, time: float | None = None) -> dict:
-        """``operator`` finished ``task`` (``done``) or could not (``failed``), at ``time``
-        seconds from the start (default: the nominal end). Returns the next assignments."""
+        """``operator`` finished ``task`` (``done``), could not this time (``failed``: the task stays
+        open, a cobot's goes to the person) or cannot at all (``infeasible``: closed to that operator
+        for the rest of the run), at ``time`` seconds from the start (default: the nominal end).
+        Returns the next assignments."""
         op, i = self._check(operator, task)
         if outcome not in OUTCOMES:
-            raise DispatchError(f"outcome must be done or failed, got {outcome!r}")
+            raise DispatchError(f"outcome must be done, failed or infeasible, got {str(outcome)[:40]!r}")
         current = self.ep.current[op]
         if current is None or current.task != i:
             doing = self.cell.task_id(current.task) if current else "nothing"
@@ -144,6 +197,9 @@ class Dispatcher:
         end = current.end if time is None else _seconds(time)
         if not end >= current.start:
             raise DispatchError(f"time {time} is before the task started ({current.start:g})")
+        if outcome == "infeasible" and self.ep.closed[1 - op] & (1 << i):
+            raise DispatchError(f"task {task} is already closed to the {OPERATORS[1 - op]}: if the {operator} "
+                                "cannot do it either, nobody can finish the run; report it failed to try again")
         completed = outcome == "done"
         att = self.ep.resolve(op, i, completed, outcome, current.start, end, current.decided_by)
         self.ep.move_clock(max(self.ep.time, end))
@@ -163,8 +219,10 @@ class Dispatcher:
             raise DispatchError(f"task {task} is not open to the {operator} now")
         if now < self.ep.time:
             raise DispatchError(f"time {time} is before the last event ({self.ep.time:g})")
-        self.ep.cancel(op)
+        displaced = self.ep.cancel(op)
         self.ep.move_clock(now)
+        if self.repair is not None:
+            self.repair.overridden(i, op, displaced.task if displaced is not None else None)
         start = current.start if current is not None and time is None else now
         units = self.cell.units[op][i] * self.cell.scale[op][i]
         completes = self.cell.completes[op][i]
@@ -203,7 +261,21 @@ class Dispatcher:
             "time": self.ep.time,
             "reasons": {k: [c.__dict__ for c in v] for k, v in self.reasons.items()},
             "finished": self.finished,
+            "method": self.method,
+            **({"repair": self._repair_state()} if self.mode == "repair" else {}),
         }
+
+    def _repair_state(self) -> dict:
+        """The repair mode's plan: how it was found (``status``: OPTIMAL, FEASIBLE or NONE for the
+        copilot fallback), ``note`` in words, the tasks each list has left, and the counts of repairs
+        (a task moved to another list) and of fallbacks (the copilot's choice where nobody would work)."""
+        p, r = self.repair_plan, self.repair
+        ids = self.cell.task_id
+        return {"status": p["status"], "note": p["note"], "solve_seconds": p["solve_seconds"],
+                "planned": p["lists"],
+                "lists": None if r is None else {OPERATORS[op]: [ids(i) for i in r.lists.lists[op]]
+                                                 for op in (HUMAN, COBOT)},
+                "repairs": 0 if r is None else r.repairs, "fallbacks": 0 if r is None else r.fallbacks}
 
     def _attempt_dict(self, a) -> dict:
         return {"task": self.cell.task_id(a.task), "operator": OPERATORS[a.operator], "start": a.start,
@@ -212,14 +284,18 @@ class Dispatcher:
 
     def to_plan(self) -> Plan:
         """The executed log as a plan (SPEC §5); its times were measured."""
-        return make_plan(self.cell, self.ep.attempts, {"policy": "live", "measured": True,
-                                                       "dispatcher": "rolling" if self.mode else ("rl" if self.agents else "fuzzy")})
+        extra = {"policy": "live", "measured": True,
+                 "dispatcher": self.mode or ("rl" if self.agents else "fuzzy")}
+        if self.mode == "repair":
+            extra["repair_plan"] = self.repair_plan["status"]
+        return make_plan(self.cell, self.ep.attempts, extra)
 
     # ---------------------------------------------------------------- resuming
     def to_dict(self) -> dict:
         return {"format": DISPATCH_FORMAT, "product_sha256": self.product.sha256,
                 "settings": self.cell.settings.to_dict(), "agents": self.agents is not None,
-                "mode": self.mode, "events": list(self.events)}
+                "mode": self.mode, "events": list(self.events),
+                **({"repair": dict(self.repair_plan)} if self.mode == "repair" else {})}
 
     @classmethod
     def resume(cls, product: Product, data: dict, agents=None) -> "Dispatcher":
@@ -231,7 +307,8 @@ class Dispatcher:
         if bool(data.get("agents")) != (agents is not None):
             raise DispatchError("this session was run " + ("with" if data.get("agents") else "without")
                                 + " trained agents")
-        d = cls(product, agents, None if agents else CellSettings.from_dict(data["settings"]), data.get("mode"))
+        d = cls(product, agents, None if agents else CellSettings.from_dict(data["settings"]), data.get("mode"),
+                repair_plan=data.get("repair"))
         for e in data["events"]:
             if e["event"] == "start":
                 d.start()
@@ -240,3 +317,98 @@ class Dispatcher:
             elif e["event"] == "override":
                 d.override(e["operator"], e["task"], e["time"])
         return d
+
+
+# ---------------------------------------------------------------- repair mode
+def _solve_repair_plan(cell: Cell, time_limit: float) -> dict:
+    """The nominal optimum as per-operator lists of ids, or no lists (the copilot) when the exact
+    model does not take these settings; what happened is in ``status`` and ``note``."""
+    t0 = perf_counter()
+    try:
+        from .exact import optimal_lists, solve     # OR-Tools only where the exact model is used
+        res = solve(cell, time_limit=time_limit, workers=1)
+    except (ValueError, AssertionError, ImportError) as exc:
+        return {"status": "NONE", "lists": None, "solve_seconds": round(perf_counter() - t0, 3),
+                "note": f"no plan: {exc}; the copilot dispatches instead"}
+    lists = optimal_lists(res)
+    secs = round(perf_counter() - t0, 3)
+    note = (f"the optimal plan, proved in {secs:g} s" if res.status == "OPTIMAL" else
+            f"the best plan found in the {time_limit:g} s limit, not proved optimal (gap at most "
+            f"{100 * res.gap:.1f} %)")
+    return {"status": res.status, "lists": {"human": [cell.task_id(i) for i in lists[HUMAN]],
+                                            "cobot": [cell.task_id(i) for i in lists[COBOT]]},
+            "solve_seconds": secs, "note": note}
+
+
+def _check_repair_plan(product: Product, plan) -> dict:
+    """A saved repair plan, checked against the product (DispatchError when it does not fit)."""
+    if not isinstance(plan, dict) or plan.get("status") not in ("OPTIMAL", "FEASIBLE", "NONE"):
+        raise DispatchError("the saved repair plan is not one this dispatcher wrote")
+    lists = plan.get("lists")
+    if lists is not None:
+        if not isinstance(lists, dict) or set(lists) != {"human", "cobot"}:
+            raise DispatchError("the saved repair plan has no human and cobot lists")
+        seen = [str(t) for v in lists.values() for t in (v if isinstance(v, list) else [None])]
+        if sorted(seen) != sorted(product.ids):
+            raise DispatchError("the saved repair plan's lists are not this product's tasks, each once")
+        lists = {k: [str(t) for t in v] for k, v in lists.items()}
+    return {"status": plan["status"], "lists": lists, "solve_seconds": plan.get("solve_seconds"),
+            "note": str(plan.get("note", ""))}
+
+
+class _Repair:
+    """The repair mode's lists (a :class:`FixedListPolicy`) and the repairs the live cell needs
+    beside the simulated one's: after every event each open task in neither list (failed, reported
+    infeasible, or displaced by an override) goes to the front of a list; an overridden task leaves
+    the lists."""
+
+    def __init__(self, cell: Cell, lists: dict[int, list[int]]):
+        from .policies import FixedListPolicy
+        self.cell = cell
+        self.lists = FixedListPolicy(lists, decided_by="optimal")
+        self.holder: dict[int, int] = {}
+        """Task → the operator that last had it (by the lists or an override)."""
+        self.displaced: set[int] = set()
+        self.repairs = 0
+        self.fallbacks = 0
+
+    def __call__(self, ep: Episode, op: int, cands: list[int]):
+        return self.lists(ep, op, cands)
+
+    def overridden(self, task: int, op: int, displaced: int | None) -> None:
+        """A person gave ``task`` to ``op`` (it leaves the lists); ``displaced`` was ``op``'s task."""
+        for v in self.lists.lists.values():
+            if task in v:
+                v.remove(task)
+        self.holder[task] = op
+        if displaced is not None:
+            self.holder[displaced] = op
+            self.displaced.add(displaced)
+
+    def reconcile(self, ep: Episode) -> None:
+        """Put every task left, not in progress and in neither list at the front of one: a task
+        displaced by an override back to its operator; one that failed or was infeasible to the
+        other operator when it can complete it (and it is not closed to it), else back to the same;
+        a task closed to its operator to the other."""
+        listed = set(self.lists.lists[HUMAN]) | set(self.lists.lists[COBOT])
+        left = ((1 << self.cell.n) - 1) & ~ep.removed & ~ep.busy
+        for i in bits(left):
+            if i in listed:
+                continue
+            op = self.holder.get(i, HUMAN)
+            other = 1 - op
+            if i in self.displaced:
+                to = op if not ep.closed[op] & (1 << i) else other
+            elif not ep.closed[other] & (1 << i) and self.cell.completes[other][i]:
+                to = other
+            else:
+                to = op if not ep.closed[op] & (1 << i) else other
+            self.displaced.discard(i)
+            self.lists.lists[to].insert(0, i)
+            self.repairs += to != op
+
+    def stalls(self, ep: Episode, op: int) -> bool:
+        """True when ``op`` waiting now would leave nobody working: the other operator is idle and
+        either has decided already (the cobot decides after the person) or has nothing to pick."""
+        other = 1 - op
+        return ep.current[other] is None and (op == COBOT or not ep.candidates(other))
