@@ -209,3 +209,212 @@ def test_rolling_mode_dispatches_a_valid_run_and_resumes_the_same(meter):
     assert again.mode == "rolling" and again.assignments() == d.assignments()
     with pytest.raises(DispatchError, match="mode"):
         Dispatcher(meter, mode="mpc")
+
+
+# ---------------------------------------------------------------- repair mode (issue 13)
+@pytest.fixture(scope="module")
+def disk():
+    return load_product(DATA / "hard_disk_drive.csv")
+
+
+def finish_nominal(d: Dispatcher, limit: int = 500) -> None:
+    """Report every assignment as the model has it (done, or failed where the operator cannot), earliest first."""
+    for _ in range(limit):
+        if d.finished:
+            return
+        end, op = min((a.end, op) for op, a in enumerate(d.ep.current) if a is not None)
+        a = d.ep.current[op]
+        d.report(("human", "cobot")[op], d.cell.task_id(a.task), "done" if a.completed else "failed", end)
+    raise AssertionError("the run did not end")
+
+
+def optimum(product, settings=None):
+    from hrc_core.exact import solve
+    return solve(Cell(product, settings or CellSettings()), time_limit=20, workers=1)
+
+
+@pytest.mark.parametrize("name", ["disk", "meter"])
+def test_repair_mode_starts_with_the_optimal_lists_and_plays_the_optimum_when_nothing_goes_wrong(name, request):
+    from hrc_core.exact import optimal_lists
+    product = request.getfixturevalue(name)
+    res = optimum(product)
+    assert res.status == "OPTIMAL"
+    lists = optimal_lists(res)
+    d = Dispatcher(product, mode="repair")
+    assert d.state()["repair"]["planned"] == {"human": [product.ids[i] for i in lists[HUMAN]],
+                                              "cobot": [product.ids[i] for i in lists[COBOT]]}
+    first = d.start()
+    at_zero = {("human", "cobot")[a.operator]: product.ids[a.task] for a in res.attempts if a.start == 0}
+    assert first == {"human": at_zero.get("human"), "cobot": at_zero.get("cobot")}
+    assert any(first.values())
+    for op in ("human", "cobot"):
+        if first[op] is not None:
+            assert first[op] == d.state()["repair"]["planned"][op][0]
+    finish_nominal(d)
+    plan = d.to_plan()
+    assert validate_plan(plan, product) == []
+    for op, name in ((HUMAN, "human"), (COBOT, "cobot")):    # each operator does its list's tasks
+        assert sorted(a.task for a in plan.attempts if a.operator == name) == sorted(product.ids[i] for i in lists[op])
+    assert plan.kpis["episode_reward"] == pytest.approx(res.reward)
+    assert {a.decided_by for a in plan.attempts} == {"optimal"}
+    assert plan.settings["dispatcher"] == "repair" and plan.settings["repair_plan"] == "OPTIMAL"
+    st = d.state()
+    assert st["method"] == "repair" and st["repair"]["status"] == "OPTIMAL" and "proved" in st["repair"]["note"]
+    assert st["repair"]["repairs"] == 0 and st["repair"]["fallbacks"] == 0
+
+
+def test_repair_mode_moves_a_failed_cobot_task_to_the_person(meter):
+    d = Dispatcher(meter, mode="repair")
+    first = d.start()
+    task = first["cobot"]
+    i = meter.index(task)
+    assert task is not None and d.cell.completes[HUMAN][i]
+    d.report("cobot", task, "failed", 1.0)
+    st = d.state()
+    assert task not in st["repair"]["lists"]["cobot"] and st["repair"]["repairs"] >= 1
+    assert task in st["repair"]["lists"]["human"] or d.assignments()["human"] == task
+    finish_nominal(d)
+    done = [a for a in d.to_plan().attempts if a.task == task and a.completed]
+    assert len(done) == 1 and done[0].operator == "human" and done[0].decided_by == "optimal"
+    assert validate_plan(d.to_plan(), meter) == []
+
+
+def test_repair_mode_repairs_around_an_override(meter):
+    d = Dispatcher(meter, mode="repair")
+    d.start()
+    for _ in range(50):                                  # until the person could be given a task of the cobot's list
+        cobot_list = d.state()["repair"]["lists"]["cobot"]
+        options = [t for t in d.state()["eligible"] if t in cobot_list and d.cell.completes[HUMAN][meter.index(t)]]
+        if options:
+            break
+        end, op = min((a.end, op) for op, a in enumerate(d.ep.current) if a is not None)
+        d.report(("human", "cobot")[op], d.cell.task_id(d.ep.current[op].task), "done", end)
+    assert options, "no override was ever possible"
+    task = options[0]
+    displaced = d.assignments()["human"]
+    after = d.override("human", task)
+    assert after["human"] == task
+    lists = d.state()["repair"]["lists"]
+    assert task not in lists["human"] + lists["cobot"]             # the overridden task left the lists
+    if displaced is not None:                                      # what the person was doing goes back to it
+        assert lists["human"][0] == displaced or d.assignments()["cobot"] == displaced
+    finish_nominal(d)
+    plan = d.to_plan()
+    assert validate_plan(plan, meter) == []
+    by = {a.task: a.decided_by for a in plan.attempts if a.completed}
+    assert by.pop(task) == "person" and set(by.values()) <= {"optimal", "fuzzy"} and "optimal" in by.values()
+    assert sorted(a.task for a in plan.attempts if a.completed) == sorted(meter.ids)
+
+
+def test_repair_session_resumes_without_solving_again_and_carries_on_the_same(meter, monkeypatch):
+    d = Dispatcher(meter, mode="repair")
+    first = d.start()
+    d.report("cobot", first["cobot"], "failed", 2.0)
+    op = next(o for o, t in d.assignments().items() if t is not None)
+    d.report(op, d.assignments()[op], "done", 4.0)
+    saved = json.loads(json.dumps(d.to_dict()))
+    assert saved["mode"] == "repair" and saved["repair"]["lists"] is not None
+
+    import hrc_core.exact
+
+    def no_solve(*a, **k):
+        raise AssertionError("resume solved again")
+    monkeypatch.setattr(hrc_core.exact, "solve", no_solve)
+    again = Dispatcher.resume(meter, copy.deepcopy(saved))
+    assert again.mode == "repair" and again.state() == d.state() and again.assignments() == d.assignments()
+    finish_nominal(d)
+    finish_nominal(again)
+    assert again.to_plan().attempts == d.to_plan().attempts
+
+
+def test_an_old_saved_session_without_a_mode_still_resumes(meter):
+    d = Dispatcher(meter)
+    a = d.start()
+    d.report("human", a["human"], "done", 3.0)
+    old = d.to_dict()
+    del old["mode"]
+    again = Dispatcher.resume(meter, old)
+    assert again.mode is None and again.method == "copilot" and again.state() == d.state()
+
+
+@pytest.mark.parametrize("data", [
+    lambda s: {**s, "repair": {"status": "PERHAPS", "lists": None}},
+    lambda s: {**s, "repair": {**s["repair"], "lists": {"human": ["nope"], "cobot": []}}},
+    lambda s: {**s, "repair": {**s["repair"], "lists": {"human": s["repair"]["lists"]["human"] * 2,
+                                                        "cobot": s["repair"]["lists"]["cobot"]}}},
+    lambda s: {**s, "repair": "lists"},
+])
+def test_a_damaged_repair_session_is_refused_with_words(disk, data):
+    d = Dispatcher(disk, mode="repair")
+    d.start()
+    with pytest.raises(DispatchError, match="saved repair plan"):
+        Dispatcher.resume(disk, data(copy.deepcopy(d.to_dict())))
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"mode": "mpc"}, "mode must be repair, rolling or None"),
+    ({"mode": "REPAIR"}, "mode must be"),
+    ({"mode": ["repair"]}, "mode must be"),
+    ({"mode": "repair", "time_limit": 0}, "time_limit"),
+    ({"mode": "repair", "time_limit": float("nan")}, "time_limit"),
+    ({"mode": "repair", "time_limit": "10"}, "time_limit"),
+])
+def test_bad_modes_and_limits_are_refused(disk, kwargs, words):
+    with pytest.raises(DispatchError, match=words):
+        Dispatcher(disk, **kwargs)
+
+
+def test_repair_plays_the_best_plan_found_when_nothing_is_proved_in_time(meter):
+    d = Dispatcher(meter, mode="repair", time_limit=0.001)
+    st = d.state()["repair"]
+    assert st["status"] == "FEASIBLE" and "not proved optimal" in st["note"] and st["planned"] is not None
+    d.start()
+    finish_nominal(d)
+    plan = d.to_plan()
+    assert validate_plan(plan, meter) == [] and "optimal" in {a.decided_by for a in plan.attempts}
+
+
+def test_repair_without_an_exact_model_falls_back_to_the_copilot_and_says_so(disk):
+    d = Dispatcher(disk, settings=CellSettings(outcome_model="fuzzy"), mode="repair")
+    st = d.state()
+    assert st["method"] == "repair" and st["repair"]["status"] == "NONE" and st["repair"]["lists"] is None
+    assert "copilot" in st["repair"]["note"] and "crisp" in st["repair"]["note"]
+    d.start()
+    finish_nominal(d)
+    assert {a.decided_by for a in d.to_plan().attempts} == {"fuzzy"}
+    again = Dispatcher.resume(disk, json.loads(json.dumps(d.to_dict())))
+    assert again.state() == d.state()
+
+
+def test_repair_bad_reports_change_nothing(disk):
+    d = Dispatcher(disk, mode="repair")
+    a = d.start()
+    op = next(o for o, t in a.items() if t is not None)
+    before = json.dumps(d.to_dict(), sort_keys=True), json.dumps(d.state(), sort_keys=True)
+    for call in (lambda: d.report(op, a[op], "finished"), lambda: d.report(op, "no-such-task", "done"),
+                 lambda: d.report("robot", a[op], "done"), lambda: d.start()):
+        with pytest.raises(DispatchError):
+            call()
+        assert (json.dumps(d.to_dict(), sort_keys=True), json.dumps(d.state(), sort_keys=True)) == before
+
+
+def test_infeasible_closes_the_task_to_that_operator_and_is_refused_when_nobody_would_be_left(disk):
+    d = Dispatcher(disk, mode="repair")
+    a = d.start()
+    op = next(o for o, t in a.items() if t is not None)
+    other = "cobot" if op == "human" else "human"
+    task = a[op]
+    d.report(op, task, "infeasible", 1.0)
+    i = disk.index(task)
+    assert d.ep.closed[("human", "cobot").index(op)] & (1 << i)
+    assert d.state()["log"][-1]["outcome"] == "infeasible"
+    for _ in range(100):                                     # until the other operator has it
+        if d.assignments()[other] == task:
+            break
+        busy = [o for o, t in d.assignments().items() if t is not None]
+        d.report(busy[0], d.assignments()[busy[0]], "done")
+    assert d.assignments()[other] == task
+    before = json.dumps(d.to_dict(), sort_keys=True)
+    with pytest.raises(DispatchError, match="nobody can finish"):
+        d.report(other, task, "infeasible")
+    assert json.dumps(d.to_dict(), sort_keys=True) == before
