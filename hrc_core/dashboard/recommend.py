@@ -4,10 +4,23 @@ The figures come from the committed output of ``benchmarks/robustness.py``
 (``hrc_core/results/robustness.json``), never from numbers written here: one line for the
 Plan and Live cell pages. A deterministic cell (crisp outcomes, no variable times, no failures)
 needs no real-time policy: the exact planner proves the optimum there.
+
+:func:`recommendation` names the best measured method of all; :func:`live_method` the one the
+Live cell's dispatcher should default to (only methods the dispatcher has: ``repair``,
+``rolling``, ``agents``, ``copilot``), skipping a method whose decisions are too slow for a
+cell that waits on them (:data:`LIVE_DECISION_P95_S`).
+
+Both read the results' rows in either form the benchmark has written: the first (``mean_reward``,
+``mean_makespan``, ``decision_p95_s``) and the later one with ``episodes``, ``p5_reward``,
+``p95_makespan``, idle times, ``build_s``, ``gap_to_rolling_pct`` and the ``trained`` and
+``untrained`` agents' rows. Where rolling was played on fewer seeds than the others, a method is
+ranked against rolling by its ``gap_to_rolling_pct`` (the mean rewards on the seeds both were
+played on); otherwise, and among the other methods, by the mean reward.
 """
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..settings import CellSettings
@@ -16,6 +29,19 @@ RESULTS = Path(__file__).resolve().parents[1] / "results" / "robustness.json"
 LABELS = {"greedy": "greedy", "fuzzy": "the fuzzy copilot alone", "repair": "repair (the nominal optimum, repaired)",
           "rolling": "rolling re-optimisation", "trained": "the trained agents", "untrained": "the untrained agents"}
 CASE_STUDIES = {"hard disk drive": "hdd", "electric meter": "meter"}
+LIVE_METHODS = {"repair": "repair", "rolling": "rolling", "trained": "agents", "fuzzy": "copilot"}
+"""The benchmark's policy → the Live cell dispatcher's method (greedy and untrained agents are not one)."""
+METHOD_LABELS = {"repair": "repair (the optimal plan, repaired as the cell goes)",
+                 "rolling": "rolling re-optimisation", "agents": "the trained agents",
+                 "copilot": "the fuzzy copilot alone"}
+LIVE_DECISION_P95_S = 1.0
+"""A live method whose measured decision time exceeds this (seconds, p95) is passed over: the person
+and the cobot would stand waiting for it at every report."""
+SOURCE = "benchmarks/results/robustness.txt"
+
+
+def deterministic(settings: CellSettings) -> bool:
+    return settings.outcome_model == "crisp" and not (settings.variable_times or settings.failures)
 
 
 def _key(product_name: str, n: int, rows: list[dict]) -> str | None:
@@ -23,33 +49,140 @@ def _key(product_name: str, n: int, rows: list[dict]) -> str | None:
     for label, key in CASE_STUDIES.items():
         if label in name.replace("_", " "):
             return key
-    generated = sorted({(r["n"], r["product"]) for r in rows if r["product"].startswith("gen")})
+    generated = sorted({(r["n"], r["product"]) for r in rows if str(r["product"]).startswith("gen")})
     if not generated:
         return None
     return min(generated, key=lambda g: (abs(g[0] - n), g[0]))[1]
 
 
-def recommendation(product_name: str, n: int, settings: CellSettings, results: Path = RESULTS) -> str | None:
-    """One line: the method to use for these settings and the measured figures behind it; None
-    when no measurement covers them (no results file, or an objective that was not measured)."""
-    if settings.outcome_model == "crisp" and not (settings.variable_times or settings.failures):
-        return ("Recommended: the exact planner (Optimal plan). The cell is deterministic, so a plan made "
-                "beforehand holds and the exact planner proves it best; learning cannot beat it here.")
+def _measured(product_name: str, n: int, settings: CellSettings, results: Path):
+    """(the results' header, the rows measured for this product and objective, where) or None."""
     try:
         data = json.loads(Path(results).read_text())
-    except (OSError, ValueError):
+        rows = [r for r in data.get("rows", []) if isinstance(r, dict) and r.get("objective") == settings.objective
+                and isinstance(r.get("mean_reward"), (int, float)) and "product" in r and "policy" in r]
+        key = _key(product_name, n, [r for r in rows if isinstance(r.get("n"), int)])
+    except (OSError, ValueError, AttributeError, TypeError):
         return None
-    rows = [r for r in data.get("rows", []) if r.get("objective") == settings.objective]
-    key = _key(product_name, n, rows)
     mine = [r for r in rows if r["product"] == key]
     if not mine:
         return None
-    best = max(mine, key=lambda r: r["mean_reward"])
-    others = ", ".join(f"{r['policy']} {r['mean_reward']:.1f}" for r in sorted(mine, key=lambda r: -r["mean_reward"])
-                       if r is not best)
     names = {v: k for k, v in CASE_STUDIES.items()}
-    where = f"the {names[key]}" if key in names else f"a generated product of {best['n']} components"
+    where = f"the {names[key]}" if key in names else f"a generated product of {mine[0].get('n', '?')} components"
+    return data, mine, where
+
+
+def _ranked(rows: list[dict]) -> list[dict]:
+    """Best first: by mean reward, except that rolling goes above a method whose gap to rolling (on
+    the seeds both were played on) is negative, and below one whose gap is not, where it is given."""
+    others = sorted((r for r in rows if r["policy"] != "rolling"), key=lambda r: -r["mean_reward"])
+    rolling = next((r for r in rows if r["policy"] == "rolling"), None)
+    if rolling is None:
+        return others
+
+    def rolling_better(r: dict) -> bool:
+        gap = r.get("gap_to_rolling_pct")
+        return gap < 0 if isinstance(gap, (int, float)) else r["mean_reward"] < rolling["mean_reward"]
+    at = next((k for k, r in enumerate(others) if rolling_better(r)), len(others))
+    return others[:at] + [rolling] + others[at:]
+
+
+def _episodes(data: dict, row: dict) -> str:
+    eps = row.get("episodes", data.get("episodes"))
+    roll = data.get("rolling_episodes")
+    extra = f", rolling on the first {roll}" if roll and roll != eps else ""
+    return f"{eps} episodes{extra}"
+
+
+def _figures(row: dict) -> str:
+    out = f"mean episode reward {row['mean_reward']:.1f}"
+    if isinstance(row.get("p5_reward"), (int, float)):
+        out += f" (p5 {row['p5_reward']:.1f})"
+    return out
+
+
+def recommendation(product_name: str, n: int, settings: CellSettings, results: Path = RESULTS) -> str | None:
+    """One line: the method to use for these settings and the measured figures behind it; None
+    when no measurement covers them (no results file, or an objective that was not measured)."""
+    if deterministic(settings):
+        return ("Recommended: the exact planner (Optimal plan). The cell is deterministic, so a plan made "
+                "beforehand holds and the exact planner proves it best; learning cannot beat it here.")
+    found = _measured(product_name, n, settings, results)
+    if found is None:
+        return None
+    data, mine, where = found
+    ranked = _ranked(mine)
+    best = ranked[0]
+    others = ", ".join(f"{r['policy']} {r['mean_reward']:.1f}" for r in ranked[1:])
     return (f"Recommended under uncertainty: {LABELS.get(best['policy'], best['policy'])} — mean episode reward "
-            f"{best['mean_reward']:.1f} against {others}, decision p95 {best['decision_p95_s']:.3g} s "
-            f"({data['episodes']} episodes with {data['uncertainty']} on {where}, objective {settings.objective}; "
-            f"benchmarks/robustness.py).")
+            f"{best['mean_reward']:.1f} against {others}, decision p95 {best.get('decision_p95_s', 0):.3g} s "
+            f"({_episodes(data, best)} with {data.get('uncertainty', 'uncertainty')} on {where}, objective "
+            f"{settings.objective}; benchmarks/robustness.py).")
+
+
+@dataclass(frozen=True)
+class LiveAdvice:
+    """The Live cell dispatcher's recommended ``method`` (``repair``, ``rolling``, ``agents`` or
+    ``copilot``) and the one line that says why; ``measured`` when the line cites measured figures."""
+    method: str
+    line: str
+    measured: bool
+
+
+def live_method(product_name: str, n: int, settings: CellSettings, results: Path = RESULTS,
+                agents: bool = True) -> LiveAdvice:
+    """The live dispatcher's method for these settings, from the robustness results.
+
+    A deterministic cell: ``repair`` (it plays the exact plan, proved at the start, as it is). A
+    fuzzy outcome model: the exact model does not take it, so ``agents`` (or ``copilot`` when
+    ``agents`` is False: none are available). Otherwise the best measured live method
+    (:func:`_ranked`), passing over one whose decision p95 exceeds :data:`LIVE_DECISION_P95_S` and
+    the trained agents when none are available; with no measurement, ``copilot`` (the API's default).
+    """
+    if deterministic(settings):
+        return LiveAdvice("repair", "Recommended live method: repair. The cell is deterministic, so the exact plan "
+                                    "(proved at the start) holds; repair plays it as it is and repairs it only if a "
+                                    "report differs.", False)
+    if settings.outcome_model != "crisp":
+        method = "agents" if agents else "copilot"
+        return LiveAdvice(method, f"Recommended live method: {METHOD_LABELS[method]}. The exact model behind repair "
+                                  "and rolling takes crisp outcomes only, and these settings have the fuzzy outcome "
+                                  "model (no measurement covers it).", False)
+    found = _measured(product_name, n, settings, results)
+    if found is None:
+        return LiveAdvice("copilot", "Recommended live method: the fuzzy copilot alone, the dispatcher's default: no "
+                                     "robustness measurement covers these settings (benchmarks/robustness.py).", False)
+    data, mine, where = found
+    ranked = [r for r in _ranked(mine) if r["policy"] in LIVE_METHODS]
+    passed = []
+    chosen = None
+    for r in ranked:
+        p95 = r.get("decision_p95_s")
+        if isinstance(p95, (int, float)) and p95 > LIVE_DECISION_P95_S:
+            passed.append(f"{LABELS.get(r['policy'], r['policy'])} ({_figures(r)}) is passed over: its decisions "
+                          f"take {p95:.2g} s at p95, over the {LIVE_DECISION_P95_S:g} s a live cell can wait")
+            continue
+        if r["policy"] == "trained" and not agents:
+            passed.append(f"the trained agents ({_figures(r)}) are passed over: none are available for this product")
+            continue
+        chosen = r
+        break
+    if chosen is None:
+        return LiveAdvice("copilot", "Recommended live method: the fuzzy copilot alone, the dispatcher's default: "
+                                     + "; ".join(passed) + f" ({SOURCE}).", True)
+    method = LIVE_METHODS[chosen["policy"]]
+    rest = [r for r in _ranked(mine) if r is not chosen]
+    against = ", ".join(f"{r['policy']} {r['mean_reward']:.1f}" for r in rest)
+    line = (f"Recommended live method: {METHOD_LABELS[method]} — {_figures(chosen)}"
+            + (f" against {against}" if against else "")
+            + f", decision p95 {chosen.get('decision_p95_s', 0):.2g} s")
+    trained = next((r for r in mine if r["policy"] == "trained"), None)
+    if trained is not None and chosen is not trained:
+        gap = trained.get("gap_to_rolling_pct")
+        line += (f"; the trained agents do not reach it ({trained['mean_reward']:.1f}"
+                 + (f", {gap:+.1f} % against rolling" if isinstance(gap, (int, float)) else "") + ")")
+    if passed:
+        line += "; " + "; ".join(passed)
+    line += (f" ({_episodes(data, chosen)} with {data.get('uncertainty', 'uncertainty')} on {where}, objective "
+             f"{settings.objective}; {SOURCE}).")
+    return LiveAdvice(method, line, True)
