@@ -1,4 +1,5 @@
-"""Live cell page: the trained agents (or the copilot alone) dispatch a running cell, report by report.
+"""Live cell page: repair, rolling re-optimisation, the trained agents or the copilot alone dispatch a
+running cell, report by report. The method's default is ``recommend.live_method``'s, with its reason.
 
 The session lives in the store (``live_sessions``) and is written after every
 report and override; the URL carries its key (``?live=<random token>``), so a
@@ -15,11 +16,12 @@ from hrc_gate import require_password
 
 from hrc_core.dashboard import live, plots
 from hrc_core.dashboard.app_state import AppState, kpi_cards, settings_from_inputs
-from hrc_core.dispatch import DispatchError
+from hrc_core.dispatch import REPAIR_TIME_LIMIT, DispatchError
 from hrc_core.errors import InputError
 from hrc_core.dashboard.markdown import md
 from hrc_core.dashboard.plots import DECIDER_LABELS, OPERATOR_ROWS
-from hrc_core.dashboard.recommend import recommendation
+from hrc_core.dashboard.recommend import live_method, recommendation
+from hrc_core.settings import CellSettings
 from hrc_core.store import open_store
 
 st.set_page_config(page_title="Live cell · HRC planner", layout="wide")
@@ -32,6 +34,10 @@ KNOWN = "hrc_live_keys"  # the keys of the sessions this browser session started
 CLOCK_SECONDS = 1.0  # how often the clock redraws (and checks whether another window reported)
 COPILOT_SOURCE, RUN_SOURCE = "The copilot alone, on the current product", "The trained agents of a stored run"
 FILE_SOURCE = "Saved agents (a file), on the current product"
+REPAIR_SOURCE = "Repair: the optimal plan, repaired as the cell goes, on the current product"
+ROLLING_SOURCE = "Rolling re-optimisation, on the current product"
+SOURCES = [REPAIR_SOURCE, ROLLING_SOURCE, COPILOT_SOURCE, RUN_SOURCE, FILE_SOURCE]
+MODES = {REPAIR_SOURCE: "repair", ROLLING_SOURCE: "rolling", COPILOT_SOURCE: None}
 
 st.title("Live cell")
 try:
@@ -93,31 +99,46 @@ def start_panel():
     st.markdown("The cell on the floor does the work; this page says who takes which task next, and you "
                 "report each task as **done** or **failed** when it ends. Every report is stored at once, so a "
                 "reload or a server restart carries on where it was.")
-    source = st.radio("Who dispatches", [COPILOT_SOURCE, RUN_SOURCE, FILE_SOURCE], key="live_source")
+    runs, runs_error = [], None
+    try:
+        runs = store.list_runs()
+    except Exception as exc:  # noqa: BLE001
+        runs_error = exc
+    p = state.product.product
+    try:
+        cell_settings, _ = settings_from_inputs(state.inputs)
+    except (ValueError, TypeError, KeyError) as exc:     # the Plan page's inputs; they are kept as they are
+        st.error(f"The Plan page's settings are not valid, so no session on the current product can start: "
+                 f"{md(exc)}")
+        cell_settings = None
+    # on the floor times vary and the cobot may fail: the advice is the one for an uncertain cell
+    advice = live_method(p.name, p.n, (cell_settings or CellSettings()).replace(variable_times=True, failures=True),
+                         agents=bool(runs))
+    default = {"repair": REPAIR_SOURCE, "rolling": ROLLING_SOURCE, "agents": RUN_SOURCE}.get(advice.method,
+                                                                                            COPILOT_SOURCE)
+    source = st.radio("Who dispatches", SOURCES, index=SOURCES.index(default), key="live_source")
+    st.caption(md(advice.line))
     agents_file = None
-    runs = []
     if source == RUN_SOURCE:
-        try:
-            runs = store.list_runs()
-        except Exception as exc:  # noqa: BLE001
-            st.error(f"The history could not be read: {md(exc)}")
+        if runs_error is not None:
+            st.error(f"The history could not be read: {md(runs_error)}")
         if not runs:
             st.info("No trained runs yet: train one on the Plan page, or dispatch with the copilot alone.")
         else:
             labels = {r.id: r.label() for r in runs}
             st.selectbox("Run", list(labels), format_func=labels.get, key="live_run")
     elif source == FILE_SOURCE:
-        p = state.product.product
         agents_file = st.file_uploader("Saved agents (the Trained agents download, .pt)", type=["pt"],
                                        key="live_agents_upload",
                                        help=f"Agents trained on the current product ({p.name}); agents of another "
                                             "product are refused.")
     else:
-        p = state.product.product
         st.caption(f"Product: **{md(p.name)}**, {p.n} components ({md(state.product.source)}); the skill level and "
-                   "importances are those of the Plan page.")
+                   "importances are those of the Plan page."
+                   + (f" The optimal plan is solved at the start (at most {REPAIR_TIME_LIMIT:g} s)."
+                      if source == REPAIR_SOURCE else ""))
     if st.button("Start", type="primary", key="live_start", disabled=(source == RUN_SOURCE and not runs)
-                 or (source == FILE_SOURCE and agents_file is None)):
+                 or (source == FILE_SOURCE and agents_file is None) or (source in MODES and cell_settings is None)):
         try:
             if source == RUN_SOURCE:
                 new = live.start_from_run(store, int(st.session_state["live_run"]))
@@ -125,8 +146,9 @@ def start_panel():
                 new = live.start_live(store, state.product.product, state.product.data,
                                       agents_bytes=agents_file.getvalue())
             else:
-                cell_settings, _ = settings_from_inputs(state.inputs)
-                new = live.start_live(store, state.product.product, state.product.data, settings=cell_settings)
+                with st.spinner("Solving the optimal plan…" if source == REPAIR_SOURCE else "Starting…"):
+                    new = live.start_live(store, p, state.product.data, settings=cell_settings,
+                                          mode=MODES[source])
         except (live.LiveError, InputError, ValueError) as exc:
             st.error(f"The live session could not start: {md(exc)}")
         else:
@@ -217,6 +239,8 @@ st.caption(f"Live session {md(session.name)}: **{md(product.name)}**, {product.n
 advice = recommendation(product.name, product.n, d.cell.settings.replace(variable_times=True, failures=True))
 if advice:
     st.info(md(advice))
+if (note := live.repair_note(d)) is not None:
+    getattr(st, note[0])(md(note[1]))
 
 
 def clock():
@@ -282,7 +306,11 @@ def operator_panel(operator: str):
                   args=(operator, info["task"], "failed"), width="stretch")
     reasons = pd.DataFrame(live.reasons_rows(d, operator))
     if len(reasons):
-        if reasons["Q-value"].isna().all():
+        if d.repair is not None and info is not None and info["decided_by"] == "optimal":
+            reasons = reasons.drop(columns="Q-value")
+            st.caption("Why: the optimal plan's list for this operator: this task, then its next planned ones "
+                       "(the fuzzy copilot's effectiveness beside them).")
+        elif reasons["Q-value"].isna().all():
             reasons = reasons.drop(columns="Q-value")
             st.caption("Why: the top candidates of this assignment, by the fuzzy copilot's effectiveness.")
         else:

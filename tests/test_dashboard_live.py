@@ -25,6 +25,9 @@ LIVE = "hrc_live"
 METER_BYTES = (DATA / "electric_meter.csv").read_bytes()
 DISK_BYTES = (DATA / "hard_disk_drive.csv").read_bytes()
 DISK = "Hard disk drive (15 components, thesis Table 5.3)"
+COPILOT = "The copilot alone, on the current product"
+REPAIR = "Repair: the optimal plan, repaired as the cell goes, on the current product"
+ROLLING = "Rolling re-optimisation, on the current product"
 
 
 class Clock:
@@ -246,7 +249,7 @@ def test_page_start_done_failed_override_finish_and_download(url, clock, monkeyp
 
     monkeypatch.setattr(MemoryMediaFileStorage, "load_and_get_id", keep)
     at = _page(disk=True)
-    assert at.radio(key="live_source").value.startswith("The copilot alone")
+    at.radio(key="live_source").set_value(COPILOT).run()
     at.button(key="live_start").click().run()
     _no_exception(at)
     s = _session(at)
@@ -320,6 +323,7 @@ def test_page_start_done_failed_override_finish_and_download(url, clock, monkeyp
 
 def test_page_shows_an_impossible_action_as_a_message(url, clock):
     at = _page()
+    at.radio(key="live_source").set_value(COPILOT).run()
     at.button(key="live_start").click().run()
     s = _session(at)
     task = s.dispatcher.assignments()["human"]
@@ -335,6 +339,7 @@ def test_page_shows_an_impossible_action_as_a_message(url, clock):
 
 def test_page_resumes_after_a_reload_and_from_the_list(url, clock):
     at = _page()
+    at.radio(key="live_source").set_value(COPILOT).run()
     at.button(key="live_start").click().run()
     s = _session(at)
     clock.tick(2)
@@ -477,3 +482,86 @@ def test_in_progress_and_the_moving_clock_stop_when_the_session_does(url, meter,
     assert s.moving_clock() == s.clock_time() == 4.0 and s.last_event_time == 0.0
     s.close(store)
     assert s.in_progress() == [] and s.moving_clock() is None
+
+
+# ---------------------------------------------------------------- the dispatcher's method (issue 13)
+def test_a_repair_session_is_stored_resumed_in_its_mode_and_says_what_it_plays(url, meter, clock):
+    store = RunStore(url)
+    s = live.start_live(store, meter, METER_BYTES, mode="repair")
+    assert s.method == "repair" and s.source.startswith("repair") and any(s.dispatcher.assignments().values())
+    kind, line = live.repair_note(s.dispatcher)
+    assert kind == "info" and "optimal plan, proved" in line
+    op = _busy(s)[0]
+    clock.tick(3)
+    s.report(store, op, s.dispatcher.assignments()[op], "failed")
+    again = live.load_live(store, s.id)
+    assert again.method == "repair" and again.state() == s.state()
+    idle = next((o for o in ("human", "cobot") if s.dispatcher.assignments()[o] is None), None)
+    if idle is not None and live.override_options(s.dispatcher, idle):
+        assert "Waiting for the plan" in live.waiting_reason(s.dispatcher, idle)
+    assert live.repair_note(live.start_live(store, meter, METER_BYTES).dispatcher) is None
+    fuzzy = live.start_live(store, meter, METER_BYTES, mode="repair", settings=CellSettings(outcome_model="fuzzy"))
+    kind, line = live.repair_note(fuzzy.dispatcher)
+    assert kind == "warning" and "copilot dispatches" in line
+    with pytest.raises(live.LiveError, match="mode must be"):
+        live.start_live(store, meter, METER_BYTES, mode="optimal")
+
+
+def _recommending(monkeypatch, tmp_path, best: str):
+    """The page's live_method, reading a results file of the test where ``best`` has the best mean reward."""
+    from hrc_core.dashboard import recommend
+    rewards = {"repair": 300.0, "rolling": 290.0, "fuzzy": 200.0, "greedy": 250.0}
+    rewards[best] = 400.0
+    rows = [{"objective": o, "product": k, "n": n, "policy": p, "mean_reward": r, "mean_makespan": 1.0,
+             "decision_p95_s": 0.5 if p == "rolling" else 1e-5}
+            for o in ("cycle", "thesis") for k, n in (("meter", 35), ("hdd", 15)) for p, r in rewards.items()]
+    path = tmp_path / "robustness.json"
+    path.write_text(json.dumps({"episodes": 9, "uncertainty": "variable times and failures", "rows": rows}))
+    real = recommend.live_method
+    monkeypatch.setattr(recommend, "live_method", lambda *a, **k: real(*a, **{**k, "results": path}))
+    return lambda name, n, settings, **k: real(name, n, settings, results=path, **k)
+
+
+@pytest.mark.parametrize("best, label", [("repair", REPAIR), ("rolling", ROLLING), ("fuzzy", COPILOT)])
+def test_page_default_method_is_the_recommended_one_and_its_reason_shows(url, clock, monkeypatch, tmp_path,
+                                                                        best, label):
+    expected = _recommending(monkeypatch, tmp_path, best)
+    at = _page(disk=True)
+    assert at.radio(key="live_source").value == label
+    from hrc_core.dashboard.app_state import settings_from_inputs
+    settings, _ = settings_from_inputs(at.session_state["hrc"].inputs)
+    advice = expected("hard_disk_drive", 15, settings.replace(variable_times=True, failures=True), agents=False)
+    assert advice.method == {"repair": "repair", "rolling": "rolling", "fuzzy": "copilot"}[best]
+    assert md(advice.line) in _texts(at.caption) and "9 episodes" in _texts(at.caption)
+
+
+def test_page_starts_a_repair_session_that_a_reload_resumes_in_repair(url, clock, monkeypatch, tmp_path):
+    _recommending(monkeypatch, tmp_path, "repair")
+    at = _page(disk=True)
+    assert at.radio(key="live_source").value == REPAIR
+    at.button(key="live_start").click().run()
+    _no_exception(at)
+    s = _session(at)
+    assert s.method == "repair" and s.dispatcher.state()["repair"]["status"] in ("OPTIMAL", "FEASIBLE")
+    first = s.dispatcher.assignments()
+    assert any(first.values())
+    planned = s.dispatcher.state()["repair"]["planned"]
+    for op, task in first.items():
+        if task is not None:
+            assert f"Task {task}" in _texts(at.markdown) and task in planned[op]
+    assert "dispatched by repair" in _texts(at.caption) and "Repair plays the" in _texts(list(at.info) + list(at.warning))
+    assert "optimal plan's list" in _texts(at.caption)
+    op = _busy(s)[0]
+    clock.tick(2)
+    at.button(key=f"live_done_{op}").click().run()
+    _no_exception(at)
+    before = _session(at).state()
+
+    reloaded = AppTest.from_file(APP, default_timeout=30)              # a reload: the same URL
+    reloaded.query_params["live"] = str(s.id)
+    reloaded.run()
+    reloaded.switch_page(PAGE).run()
+    _no_exception(reloaded)
+    assert _session(reloaded).method == "repair" and _session(reloaded).state() == before
+    assert "dispatched by repair" in _texts(reloaded.caption)
+    assert RunStore(url).get_live(s.id).dispatch["mode"] == "repair"

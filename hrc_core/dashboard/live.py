@@ -1,7 +1,8 @@
 """The live cell: one dispatching session on the floor, kept in the store as it goes.
 
 A :class:`LiveSession` wraps a :class:`~hrc_core.dispatch.Dispatcher` (the
-trained agents of a stored run, or the copilot alone) with what is needed to
+trained agents of a stored run, the copilot alone, or the repair or rolling
+mode on the current product) with what is needed to
 keep it: its row in the store (``live_sessions``, :mod:`hrc_core.store`), the
 version of that row, and the wall-clock time of its start. Its clock is the
 seconds since that start; every report and override uses the clock's time.
@@ -35,7 +36,7 @@ from ..settings import CellSettings
 from ..store import LIVE_CLOSED, LIVE_FINISHED, LIVE_OPEN, LiveConflict, LiveRecord, short_key
 
 __all__ = ["LiveError", "LiveSession", "InProgress", "start_live", "start_from_run", "load_live", "wall_clock",
-           "task_details", "reasons_rows", "override_options", "CLOCK_DECIMALS"]
+           "task_details", "reasons_rows", "override_options", "repair_note", "CLOCK_DECIMALS"]
 
 CLOCK_DECIMALS = 1
 """Reported times are the clock's seconds rounded to this many decimals."""
@@ -83,8 +84,18 @@ class LiveSession:
     # ---------------------------------------------------------------- reading
     @property
     def source(self) -> str:
+        mode = self.dispatcher.mode
+        if mode == "repair":
+            return "repair (the optimal plan, repaired as the cell goes)"
+        if mode == "rolling":
+            return "rolling re-optimisation"
         return (f"the trained agents of run #{self.run_id}" if self.agents is not None and self.run_id is not None
                 else "trained agents" if self.agents is not None else "the copilot alone")
+
+    @property
+    def method(self) -> str:
+        """``repair``, ``rolling``, ``agents`` or ``copilot`` (:attr:`Dispatcher.method`)."""
+        return self.dispatcher.method
 
     @property
     def name(self) -> str:
@@ -210,12 +221,15 @@ class LiveSession:
 
 
 def start_live(store, product: Product, product_csv: bytes, *, agents_bytes: bytes | None = None,
-               run_id: int | None = None, settings: CellSettings | None = None,
+               run_id: int | None = None, settings: CellSettings | None = None, mode: str | None = None,
                now: float | None = None) -> LiveSession:
-    """A new session: the dispatcher is built and started, and the session is stored (clock at 0)."""
+    """A new session: the dispatcher is built and started, and the session is stored (clock at 0).
+
+    ``mode``: None (the agents if given, else the copilot), ``repair`` (the optimal plan is solved
+    here, within :data:`hrc_core.dispatch.REPAIR_TIME_LIMIT` seconds) or ``rolling``."""
     try:
         agents = _agents(agents_bytes, product)
-        d = Dispatcher(product, agents, None if agents is not None else settings)
+        d = Dispatcher(product, agents, None if agents is not None else settings, mode)
     except (InputError, DispatchError) as exc:
         raise LiveError(_message(exc)) from None
     d.start()
@@ -287,10 +301,29 @@ def waiting_reason(d: Dispatcher, operator: str) -> str:
             return ("Waiting (inactive mode): the cobot works only while a Low-difficulty task it can do is open, "
                     f"and none of the {len(options)} open task(s) is. It checks again at the next report; an "
                     "override can give it one.")
+    if d.repair is not None:
+        mine = d.repair.lists.lists[_op(operator)]
+        nxt = f"task {cell.task_id(mine[0])}, not open yet" if mine else "none: its list is done"
+        return (f"Waiting for the plan: the {who}'s next planned task is {nxt}; the {len(options)} task(s) open to "
+                f"{who} now are planned for the other operator. An override can give one.")
     decider = "learned agent" if d.agents is not None else "copilot"
     return (f"The {decider} chose to wait, though {len(options)} task(s) are open to {who}: waiting scored "
             f"higher than taking any of them now (a better task is expected when the other operator "
             f"finishes). An override can give one.")
+
+
+def repair_note(d: Dispatcher) -> tuple[str, str] | None:
+    """For a repair session, (``info`` or ``warning``, a line on the plan it plays); None otherwise."""
+    if d.mode != "repair":
+        return None
+    r = d.state()["repair"]
+    if r["status"] == "NONE":
+        return "warning", f"Repair has no plan to play ({r['note']}): the copilot dispatches this session."
+    counts = f"; {r['repairs']} repair(s) so far" if r["repairs"] else ""
+    if r["fallbacks"]:
+        counts += f", {r['fallbacks']} copilot choice(s) where nobody would have worked"
+    kind = "info" if r["status"] == "OPTIMAL" else "warning"
+    return kind, f"Repair plays {r['note']}, as per-operator lists{counts}."
 
 
 def _message(exc: Exception) -> str:
