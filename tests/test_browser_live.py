@@ -63,6 +63,10 @@ def test_live_cell_reports_survive_a_reload_and_export_a_plan(server, browser):
     tb.upload(page, DATA / "hard_disk_drive.csv")
     page.get_by_text("hard_disk_drive is valid: 15 components").wait_for(timeout=15_000)
     tb.go(page, "Live cell")
+    # the default method is the recommended one (repair, where the person may wait at first): this test reports
+    # the person's tasks from the start, so it takes the copilot, which always gives the person one
+    page.locator(".st-key-live_source").get_by_text("The copilot alone, on the current product").click()
+    tb.wait_idle(page)
     page.locator(".st-key-live_start button").click()
     page.locator(".st-key-live_done_human button").wait_for(timeout=20_000)
     tb.wait_idle(page)
