@@ -184,8 +184,9 @@ class Dispatcher:
 
     def report(self, operator: str, task, outcome: str, time: float | None = None) -> dict:
         """``operator`` finished ``task`` (``done``), could not this time (``failed``: the task stays
-        open, a cobot's goes to the person) or cannot at all (``infeasible``: closed to that operator
-        for the rest of the run), at ``time`` seconds from the start (default: the nominal end).
+        open, a cobot's goes to the person) or cannot at all (``infeasible``, the cobot's only: closed
+        to the cobot for the rest of the run, the person's from then on; refused when the person
+        cannot complete it), at ``time`` seconds from the start (default: the nominal end).
         Returns the next assignments."""
         op, i = self._check(operator, task)
         if outcome not in OUTCOMES:
@@ -197,9 +198,9 @@ class Dispatcher:
         end = current.end if time is None else _seconds(time)
         if not end >= current.start:
             raise DispatchError(f"time {time} is before the task started ({current.start:g})")
-        if outcome == "infeasible" and self.ep.closed[1 - op] & (1 << i):
-            raise DispatchError(f"task {task} is already closed to the {OPERATORS[1 - op]}: if the {operator} "
-                                "cannot do it either, nobody can finish the run; report it failed to try again")
+        if outcome == "infeasible" and (why := self._nobody_else(op, i)):
+            raise DispatchError(f"task {task} cannot be closed to the {operator}: {why}, so nobody could finish "
+                                "the run; report it failed to try again, or give it to the other operator")
         completed = outcome == "done"
         att = self.ep.resolve(op, i, completed, outcome, current.start, end, current.decided_by)
         self.ep.move_clock(max(self.ep.time, end))
@@ -207,6 +208,22 @@ class Dispatcher:
         self.events.append({"event": "report", "operator": operator, "task": str(task), "outcome": outcome,
                             "time": end})
         return self._assign()
+
+    def _nobody_else(self, op: int, i: int) -> str | None:
+        """Why task ``i`` may not be closed to ``op`` (an ``infeasible`` report); None when it may.
+
+        Only the cobot's: a task closed to the person would be the cobot's alone, and the cell
+        closes a failed cobot task that the person can do by the table (SPEC §3.1), so one cobot
+        failure would leave it to nobody. The cobot's is taken when the person can complete it."""
+        bit = 1 << i
+        if op == HUMAN:
+            return ("a task closed to the person is the cobot's alone, and one cobot failure would then close it "
+                    "to both")
+        if self.ep.closed[HUMAN] & bit:
+            return "it is closed to the person already"
+        if not self.cell.completes[HUMAN][i]:
+            return "the person cannot complete it either (product table)"
+        return None
 
     def override(self, operator: str, task, time: float | None = None) -> dict:
         """A person chooses ``task`` for ``operator`` instead (recorded as ``decided_by: person``)."""

@@ -398,23 +398,75 @@ def test_repair_bad_reports_change_nothing(disk):
         assert (json.dumps(d.to_dict(), sort_keys=True), json.dumps(d.state(), sort_keys=True)) == before
 
 
-def test_infeasible_closes_the_task_to_that_operator_and_is_refused_when_nobody_would_be_left(disk):
+def test_infeasible_closes_a_cobot_task_and_is_refused_where_nobody_could_finish(disk):
     d = Dispatcher(disk, mode="repair")
     a = d.start()
-    op = next(o for o, t in a.items() if t is not None)
-    other = "cobot" if op == "human" else "human"
-    task = a[op]
-    d.report(op, task, "infeasible", 1.0)
-    i = disk.index(task)
-    assert d.ep.closed[("human", "cobot").index(op)] & (1 << i)
-    assert d.state()["log"][-1]["outcome"] == "infeasible"
-    for _ in range(100):                                     # until the other operator has it
-        if d.assignments()[other] == task:
+    task = a["cobot"]
+    assert task is not None and d.cell.completes[HUMAN][disk.index(task)]
+    d.report("cobot", task, "infeasible", 1.0)
+    assert d.ep.closed[COBOT] & (1 << disk.index(task)) and d.state()["log"][-1]["outcome"] == "infeasible"
+    for _ in range(100):                                     # until the person has it
+        if d.assignments()["human"] == task:
             break
         busy = [o for o, t in d.assignments().items() if t is not None]
         d.report(busy[0], d.assignments()[busy[0]], "done")
-    assert d.assignments()[other] == task
+    assert d.assignments()["human"] == task
     before = json.dumps(d.to_dict(), sort_keys=True)
-    with pytest.raises(DispatchError, match="nobody can finish"):
-        d.report(other, task, "infeasible")
+    with pytest.raises(DispatchError, match="nobody could finish"):
+        d.report("human", task, "infeasible")
     assert json.dumps(d.to_dict(), sort_keys=True) == before
+
+
+def test_the_cobot_may_not_give_up_a_task_the_person_cannot_do():
+    from hrc_core import generate_product
+    product = generate_product(12, 1)
+    d = Dispatcher(product, mode="repair")
+    d.start()
+    only_cobot = {product.ids[i] for i in range(product.n) if not d.cell.completes[HUMAN][i]}
+    assert only_cobot, "the generated product has no task only the cobot can complete"
+    for _ in range(100):
+        task = d.assignments()["cobot"]
+        if task in only_cobot:
+            break
+        end, op = min((a.end, op) for op, a in enumerate(d.ep.current) if a is not None)
+        d.report(("human", "cobot")[op], d.cell.task_id(d.ep.current[op].task), "done", end)
+    assert task in only_cobot
+    before = json.dumps(d.to_dict(), sort_keys=True)
+    with pytest.raises(DispatchError, match="person cannot complete it either"):
+        d.report("cobot", task, "infeasible")
+    assert json.dumps(d.to_dict(), sort_keys=True) == before
+    d.report("cobot", task, "failed")                        # a failure leaves it open to the cobot, which tries again
+    assert not d.ep.closed[COBOT] & (1 << product.index(task))
+
+
+def test_random_floor_reports_always_end_in_a_valid_resumable_run(meter):
+    """Overrides, failures and infeasible reports at random: every run ends, validates and resumes the same."""
+    import random
+    from hrc_core.dashboard.live import override_options
+    saved = Dispatcher(meter, mode="repair").to_dict()
+    for seed in range(6):
+        rng = random.Random(seed)
+        d = Dispatcher.resume(meter, copy.deepcopy(saved))
+        d.start()
+        t = 0.0
+        for _ in range(600):
+            if d.finished:
+                break
+            t += rng.choice([0.5, 1, 2])
+            if rng.random() < 0.1:
+                op = rng.choice(["human", "cobot"])
+                if override_options(d, op):
+                    d.override(op, rng.choice(override_options(d, op)), max(t, d.ep.time))
+                    continue
+            busy = [o for o, x in d.assignments().items() if x is not None]
+            assert busy, f"seed {seed}: nobody works and the run is not finished"
+            op = rng.choice(busy)
+            a = d.ep.current[("human", "cobot").index(op)]
+            at = max(t, a.start + 0.5, d.ep.time)
+            try:
+                d.report(op, d.assignments()[op], rng.choice(["done", "done", "done", "failed", "infeasible"]), at)
+            except DispatchError:
+                d.report(op, d.assignments()[op], "done", at)
+        assert d.finished, f"seed {seed}"
+        assert validate_plan(d.to_plan(), meter) == []
+        assert Dispatcher.resume(meter, json.loads(json.dumps(d.to_dict()))).state() == d.state()
