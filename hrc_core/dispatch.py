@@ -289,7 +289,7 @@ class Dispatcher:
         p, r = self.repair_plan, self.repair
         ids = self.cell.task_id
         return {"status": p["status"], "note": p["note"], "solve_seconds": p["solve_seconds"],
-                "planned": p["lists"],
+                "planned": _copy_lists(p["lists"]),
                 "lists": None if r is None else {OPERATORS[op]: [ids(i) for i in r.lists.lists[op]]
                                                  for op in (HUMAN, COBOT)},
                 "repairs": 0 if r is None else r.repairs, "fallbacks": 0 if r is None else r.fallbacks}
@@ -312,7 +312,8 @@ class Dispatcher:
         return {"format": DISPATCH_FORMAT, "product_sha256": self.product.sha256,
                 "settings": self.cell.settings.to_dict(), "agents": self.agents is not None,
                 "mode": self.mode, "events": list(self.events),
-                **({"repair": dict(self.repair_plan)} if self.mode == "repair" else {})}
+                **({"repair": {**self.repair_plan, "lists": _copy_lists(self.repair_plan["lists"])}}
+                   if self.mode == "repair" else {})}
 
     @classmethod
     def resume(cls, product: Product, data: dict, agents=None) -> "Dispatcher":
@@ -355,6 +356,10 @@ def _solve_repair_plan(cell: Cell, time_limit: float) -> dict:
     return {"status": res.status, "lists": {"human": [cell.task_id(i) for i in lists[HUMAN]],
                                             "cobot": [cell.task_id(i) for i in lists[COBOT]]},
             "solve_seconds": secs, "note": note}
+
+
+def _copy_lists(lists: dict | None) -> dict | None:
+    return None if lists is None else {k: list(v) for k, v in lists.items()}
 
 
 def _check_repair_plan(product: Product, plan) -> dict:
