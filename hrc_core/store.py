@@ -160,6 +160,10 @@ def new_live_key() -> str:
     return secrets.token_urlsafe(LIVE_KEY_BYTES)
 
 
+MODE_LABELS = {"repair": "repair", "rolling": "rolling re-optimisation"}
+"""How a live session's dispatcher mode is named in the list of sessions."""
+
+
 def short_key(key: str) -> str:
     """The first characters of a session key, to name it to people."""
     return str(key)[:8]
@@ -177,9 +181,18 @@ class LiveSummary:
     components: int
     events: int
     status: str
+    mode: str | None = None
+    """The dispatcher's mode (``Dispatcher.to_dict()["mode"]``): None, ``repair`` or ``rolling``."""
+    has_agents: bool = False
+    """Whether trained agents dispatch (a stored run's or a saved agents file's)."""
 
     def label(self) -> str:
-        who = f"run #{self.run_id}" if self.run_id is not None else "copilot alone"
+        if self.mode in MODE_LABELS:
+            who = MODE_LABELS[self.mode]
+        elif self.run_id is not None:
+            who = f"run #{self.run_id}"
+        else:
+            who = "saved agents" if self.has_agents else "copilot alone"
         return (f"live {short_key(self.id)} {self.product_name} ({who}), started {self.created_at:%Y-%m-%d %H:%M} UTC, "
                 f"{self.events} event(s), last {self.updated_at:%H:%M:%S}")
 
@@ -363,7 +376,8 @@ class RunStore:
         with one of ``keys`` when given)."""
         cols = (LiveSessionRow.key, LiveSessionRow.created_at, LiveSessionRow.updated_at, LiveSessionRow.run_id,
                 LiveSessionRow.product_name, LiveSessionRow.components, LiveSessionRow.events,
-                LiveSessionRow.status)
+                LiveSessionRow.status, func.json_extract(LiveSessionRow.dispatch, "$.mode"),
+                LiveSessionRow.agents.is_not(None))
         q = select(*cols).order_by(LiveSessionRow.updated_at.desc(), LiveSessionRow.id.desc()).limit(limit)
         if status is not None:
             q = q.where(LiveSessionRow.status == status)
@@ -373,7 +387,8 @@ class RunStore:
             rows = session.execute(q).all()
         return [LiveSummary(id=r.key, created_at=_aware(r.created_at), updated_at=_aware(r.updated_at),
                             run_id=r.run_id, product_name=r.product_name, components=r.components,
-                            events=int(r.events), status=r.status) for r in rows]
+                            events=int(r.events), status=r.status, mode=r[8], has_agents=bool(r[9]))
+                for r in rows]
 
 
 def _aware(t: dt.datetime) -> dt.datetime:

@@ -199,3 +199,17 @@ def test_a_deleted_runs_id_is_never_given_again(tmp_path):
     store.close()
     again = RunStore(f"sqlite:///{tmp_path / 'runs.sqlite'}")      # after a restart too
     assert again.delete_run(c) and _add(again) > c
+
+
+def test_the_list_of_live_sessions_names_each_dispatcher(tmp_path):
+    store = RunStore(f"sqlite:///{tmp_path / 'runs.db'}")
+    common = dict(product_csv=b"id\n1\n", clock_start=0.0, components=1)
+    keys = {"copilot alone": store.add_live(product_name="a", dispatch={"events": []}, **common),
+            "repair": store.add_live(product_name="b", dispatch={"mode": "repair", "events": []}, **common),
+            "rolling re-optimisation": store.add_live(product_name="c", dispatch={"mode": "rolling", "events": []},
+                                                      **common),
+            "run #4": store.add_live(product_name="d", dispatch={"events": []}, run_id=4, agents=b"x", **common),
+            "saved agents": store.add_live(product_name="e", dispatch={"events": []}, agents=b"x", **common)}
+    labels = {s.id: s.label() for s in store.list_live()}
+    for who, key in keys.items():
+        assert f"({who})" in labels[key]
