@@ -166,7 +166,7 @@ class RollingPolicy:
     operator) within ``time_limit`` seconds, warm-started from the last solution, and start the
     task it gives this operator now. Both operators deciding at one instant share one solve.
     When the solver gives this operator nothing now it waits, unless nobody would be working
-    (then it takes the greedy choice, counted in ``fallbacks``). ``decision_seconds`` holds
+    (the other operator idle, or given a task it cannot start now) (then it takes the greedy choice, counted in ``fallbacks``). ``decision_seconds`` holds
     the wall time of every decision."""
 
     name = "rolling"
@@ -190,7 +190,10 @@ class RollingPolicy:
             out = choice, "optimal"
         else:
             other = 1 - op
-            other_will_work = ep.current[other] is not None or (op == HUMAN and other in self._first)
+            # the person waits for a cobot the solver gives a task now only if the cobot can start
+            # it: a cobot with nothing it may pick (inactive mode, the task closed) is not offered
+            other_will_work = ep.current[other] is not None or (
+                op == HUMAN and self._first.get(other) in ep.candidates(other))
             if other_will_work:
                 out = None
             else:

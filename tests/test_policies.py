@@ -124,3 +124,25 @@ def test_rolling_replans_from_the_state_after_a_failure():
                for i in failed if cell.human_can >> i & 1)
     plan = episode_plan(ep, {"policy": "rolling", "exploration": "none", "episodes": 0, "seed": 4})
     assert validate_plan(plan, product) == []
+
+
+def test_rolling_never_waits_for_a_cobot_that_cannot_start_what_the_solver_gave_it():
+    """The person waits for the cobot's planned task only if the cobot may start it now: a plan
+    whose cobot task is not among the cobot's candidates (inactive mode, a closed task) would
+    leave nobody working, and the cell stuck (found on generated 100 under uncertainty)."""
+    from hrc_core import Cell, CellSettings, load_product
+    from hrc_core.policies import RollingPolicy
+    from conftest import DATA
+    cell = Cell(load_product(DATA / "hard_disk_drive.csv"), CellSettings())
+    policy = RollingPolicy(cell, time_limit=0.2)
+    captured = {}
+
+    def probe(e, op, cands):
+        if not captured:
+            captured["ep"], captured["cands"] = e, cands
+            policy.planner.first_tasks = lambda _e: {COBOT: 10_000}    # a task the cobot cannot start
+            captured["out"] = policy(e, op, cands)
+        return cands[0], "test"
+    cell.run(probe)
+    assert captured["out"] is not None and captured["out"][0] in captured["cands"]
+    assert policy.fallbacks == 1
