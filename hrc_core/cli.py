@@ -254,6 +254,8 @@ def cmd_optimal(args) -> int:
     write_plan(args, res.plan, product)
     print(f"{res.status}: episode reward {res.reward:.2f} (bound {res.bound:.2f}, gap {100 * res.gap:.2f} %), "
           f"makespan {res.makespan:g}, {res.wall_seconds:.1f} s -> {args.out}")
+    if res.note:
+        print(res.note, file=sys.stderr)
     return EXIT_OK
 
 

@@ -88,6 +88,14 @@ __all__ = ["ExactResult", "solve", "optimal_lists", "RollingPlanner"]
 
 STAGE1_SHARE = 0.5
 """Share of the time limit stage 1 may use; what it leaves goes to stage 2."""
+MODEL_BUDGET = 150_000
+"""The most literals a model's largest family may have (stage 1's task-in-slot literals, the
+scheduling model's task-in-window ones, each tasks × the person's runs, so about n² / 10 on
+generated products); a model over it is not built (``solve(model_budget=...)``). Building and
+solving one costs memory and time in proportion: 1.6 GB and four times a 60 s limit at 1,000
+components, over 5 GB at 2,000 (``benchmarks/scale.py``), and at 500 and 1,000 components the
+models found neither a better plan than the greedy policy's nor a better bound than the closed
+form below. Generated products of up to about 600 components fit (500: 75,000 in stage 1)."""
 
 
 @dataclass
@@ -112,6 +120,9 @@ class ExactResult:
     reward_status: str = "UNKNOWN"
     makespan_status: str = "UNKNOWN"
     stats: dict = field(default_factory=dict)
+    note: str = ""
+    """Empty, or why no proof was attempted: a model over ``model_budget`` was not built, and
+    the bound is then the closed form (every task by its best operator, least cycle cost)."""
 
 
 # ---------------------------------------------------------------- the problem
@@ -284,6 +295,29 @@ def _runs_cap(P: _Problem, lower_scaled: int) -> int:
     if P.ai <= 0:
         return person_tasks
     return min(person_tasks, max(1, int(math.floor((P.best_free_i - lower_scaled) / P.ai + 1e-9)) + 1))
+
+
+def _person_phases(P: _Problem) -> dict[int, int]:
+    """How many of the person's possible tasks may fall in each phase."""
+    cap = {q: 0 for q in range(1, P.top + 1)}
+    for i in range(P.n):
+        if P.can[0][i]:
+            for q in P.phases_of(i):
+                cap[q] += 1
+    return cap
+
+
+def _reward_model_size(P: _Problem, runs_cap: int) -> int:
+    """The task-in-slot literals :class:`_RewardModel` would create (its largest family), counted
+    without building it."""
+    cap = _person_phases(P)
+    slots = {q: (min(c, runs_cap) if P.ai > 0 else min(c, 1)) for q, c in cap.items()}
+    return sum(slots[q] for i in range(P.n) if P.can[0][i] for q in P.phases_of(i))
+
+
+def _time_model_size(P: _Problem, runs_cap: int) -> int:
+    """The task-in-window literals :class:`_TimeModel` would create (its largest family)."""
+    return (runs_cap if P.ai > 0 else 0) * sum(P.can[0])
 
 
 def _list_schedule(P: _Problem, seq, dur):
@@ -1036,7 +1070,7 @@ def _steps(P: _Problem, attempts) -> tuple[list, dict[int, int]]:
 
 
 def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
-          warm_start=()) -> ExactResult:
+          warm_start=(), model_budget: int | None = MODEL_BUDGET) -> ExactResult:
     """The plan of highest episode reward under the run's objective and, among those, of least makespan.
 
     Every plan obeys the cobot's mode rule (SPEC §2.6, §3). Objective ``thesis`` (α_c = 0):
@@ -1053,6 +1087,9 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
     :class:`Attempt` objects, as an episode's, e.g. the trained agents' plan): each one that
     completes every attempt joins the greedy plan among the known plans, so the result is never
     worse than the best of them, and the best one hints the scheduling model.
+    ``model_budget``: a stage whose model would have more literals in its largest family than
+    this (:data:`MODEL_BUDGET`; None: no limit) is not built; the best known plan is returned as
+    FEASIBLE with the closed-form bound and ``note`` says the proof is out of reach.
     Raises ValueError for settings other than the deterministic crisp model (fuzzy outcomes,
     variable times, failures) and for a negative ``α_tool`` or ``α_c``.
     """
@@ -1083,15 +1120,30 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
             known.append((_value(cell, attempts), [a._replace(decided_by="optimal") for a in attempts]))
     stats["warm_starts"] = len(known)
 
+    skipped: list[str] = []
+
+    def too_big(what: str, size: int) -> bool:
+        if model_budget is None or size <= model_budget:
+            return False
+        skipped.append(f"{what} would have {size:,} task literals (budget {model_budget:,})")
+        return True
+
     # ---- stage 1: the attempts' reward, without the mode rule (a bound)
     t1 = time.perf_counter()
-    rm = _RewardModel(P, _runs_cap(P, g_scaled))
-    rm.m.add(rm.objective >= g_scaled)
-    stats["hinted"] = _hint_reward_model(rm, greedy_seq)
-    solver = _solver(left() * STAGE1_SHARE, workers, seed, stage=1)
-    st = solver.solve(rm.m) if left() > 0 else cp_model.UNKNOWN
+    cap1 = _runs_cap(P, g_scaled)
+    stats["stage1_size"] = size1 = _reward_model_size(P, cap1)
+    st = None
+    if too_big("the reward model", size1):
+        stage1_status = "SKIPPED"
+    else:
+        rm = _RewardModel(P, cap1)
+        rm.m.add(rm.objective >= g_scaled)
+        stats["hinted"] = _hint_reward_model(rm, greedy_seq)
+        solver = _solver(left() * STAGE1_SHARE, workers, seed, stage=1)
+        st = solver.solve(rm.m) if left() > 0 else cp_model.UNKNOWN
+        stage1_status = solver.status_name(st)
     stats["stage1_seconds"] = time.perf_counter() - t1
-    stats["stage1_status"] = stage1_status = solver.status_name(st)
+    stats["stage1_status"] = stage1_status
     if st in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         seq1 = rm.sequence(solver)
         _phases(P, seq1)
@@ -1105,6 +1157,7 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
             known.append((_value(cell, played), played))
     else:
         seq1, best1, bound1 = greedy_seq, g_scaled, P.best_free_i
+    rm = solver = None          # stage 1's model is not held while the scheduling models are built
     bound1 = int(math.floor(max(best1, min(bound1, P.best_free_i)) + 1e-9))
     stats["relaxed_reward_bound"] = bound1 / P.S
     known.sort(key=lambda k: (-k[0], max(a.end for a in k[1])))
@@ -1120,12 +1173,18 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
     ms_bound = None                 # proven least makespan (steps)
     # least makespan among the plans of the stage-1 reward, if the mode rule allows that reward
     # (objective thesis: the answer; objective cycle: the first candidate, value V0)
-    tm = _TimeModel(P, H, _runs_cap(P, best1), best_scaled=best1)
-    hint_att = next((k[1] for k in known if _scaled_reward(P, _steps(P, k[1])[0]) >= best1), None)
-    _hint_time_model(tm, *(_steps(P, hint_att) if hint_att else (seq1, None)))
-    solver2 = _solver(left() * (STAGE1_SHARE if cycle else 1.0), workers, seed, stage=2)
-    st2 = solver2.solve(tm.m) if left() > 0 else cp_model.UNKNOWN
-    m_status = solver2.status_name(st2)
+    cap2 = _runs_cap(P, best1)
+    stats["stage2_size"] = _time_model_size(P, cap2)
+    st2 = None
+    if too_big("the scheduling model", stats["stage2_size"]):
+        m_status, weighted = "SKIPPED", False
+    else:
+        tm = _TimeModel(P, H, cap2, best_scaled=best1)
+        hint_att = next((k[1] for k in known if _scaled_reward(P, _steps(P, k[1])[0]) >= best1), None)
+        _hint_time_model(tm, *(_steps(P, hint_att) if hint_att else (seq1, None)))
+        solver2 = _solver(left() * (STAGE1_SHARE if cycle else 1.0), workers, seed, stage=2)
+        st2 = solver2.solve(tm.m) if left() > 0 else cp_model.UNKNOWN
+        m_status = solver2.status_name(st2)
     if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         sol = (tm.sequence(solver2), tm.schedule(solver2))
         ms_bound = (round(solver2.objective_value) if st2 == cp_model.OPTIMAL
@@ -1163,7 +1222,7 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
                 ms_bound = None
             elif st3 != cp_model.INFEASIBLE:
                 m_status, w_bound, ms_bound = "UNKNOWN", None, None
-    elif cycle:
+    elif cycle and m_status != "SKIPPED":
         weighted = True
     if weighted:
         hint_att = known[0][1] if known else None
@@ -1175,11 +1234,16 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
         person_tasks = max(1, sum(P.can[0]))
         cap = person_tasks if P.ai <= 0 else min(person_tasks, max(1, int(math.floor(
             (P.best_free_i - P.ci * load_lb - lower) / P.ai + 1e-9)) + 1))
-        tm = _TimeModel(P, H, cap, reward_ub=bound1)
-        _hint_time_model(tm, *((hseq, hstart) if hint_att else (seq1, None)))
-        solver2 = _solver(left(), workers, seed, stage=2)
-        st2 = solver2.solve(tm.m) if left() > 0 else cp_model.UNKNOWN
-        m_status = solver2.status_name(st2)
+        stats["weighted_size"] = _time_model_size(P, cap)
+        tm = solver2 = None
+        if too_big("the weighted scheduling model", stats["weighted_size"]):
+            st2, m_status = None, "SKIPPED"
+        else:
+            tm = _TimeModel(P, H, cap, reward_ub=bound1)
+            _hint_time_model(tm, *((hseq, hstart) if hint_att else (seq1, None)))
+            solver2 = _solver(left(), workers, seed, stage=2)
+            st2 = solver2.solve(tm.m) if left() > 0 else cp_model.UNKNOWN
+            m_status = solver2.status_name(st2)
         if st2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             sol = (tm.sequence(solver2), tm.schedule(solver2))
             W = tm.weight
@@ -1245,10 +1309,16 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
     status = "OPTIMAL" if (reward_status == "OPTIMAL" and m_ok) else "FEASIBLE"
     stats.update(time_scale=P.TS, reward_scale=P.S, exact_scale=P.exact, weighted=weighted, rounding_slack=slack)
     stats["stage2_status"] = m_status
+    stats["skipped"] = skipped
+    note = ""
+    if skipped:
+        note = (f"no proof in reach: {'; '.join(skipped)}, so {'it was' if len(skipped) == 1 else 'they were'} "
+                f"not built; the best plan known is "
+                f"returned with the closed-form bound")
     return ExactResult(status=status, reward=reward, bound=bound, makespan=makespan,
                        makespan_bound=makespan_bound, gap=gap, wall_seconds=time.perf_counter() - t0,
                        plan=plan, attempts=attempts, reward_status=reward_status,
-                       makespan_status=makespan_status, stats=stats)
+                       makespan_status=makespan_status, stats=stats, note=note)
 
 
 def optimal_lists(result: ExactResult) -> dict[int, list[int]]:

@@ -264,7 +264,7 @@ class Eligibility:
     """
 
     __slots__ = ("n", "precedence", "level_masks", "neighbours", "pred_count",
-                 "successors", "removed", "touched", "level", "ready", "_full", "_counts")
+                 "successors", "removed", "touched", "level", "ready", "_full", "_counts", "_mask")
 
     def __init__(self, product: Product):
         n = product.n
@@ -293,6 +293,7 @@ class Eligibility:
         self.level = len(self.level_masks) - 2
         self.ready = sum(1 << i for i, k in enumerate(self.pred_count) if k == 0)
         self._counts = None
+        self._mask = self._eligible()
 
     def remove(self, i: int) -> None:
         bit = 1 << i
@@ -310,6 +311,7 @@ class Eligibility:
             self.touched |= self.neighbours[i]
             while self.level > 0 and not (self.level_masks[self.level] & ~self.removed):
                 self.level -= 1
+        self._mask = self._eligible()
 
     @property
     def done(self) -> bool:
@@ -317,6 +319,10 @@ class Eligibility:
 
     @property
     def mask(self) -> int:
+        """The eligible components not removed (kept as they come off: read at every decision)."""
+        return self._mask
+
+    def _eligible(self) -> int:
         if self.precedence:
             return self.ready & ~self.removed
         L = self.level
@@ -325,8 +331,16 @@ class Eligibility:
         return (self.level_masks[L] | (self.level_masks[L - 1] & self.touched)) & ~self.removed
 
 
+_BITS_LOOP = 16
+"""Up to this many set bits :func:`bits` loops in Python; above, numpy unpacks the int's bytes."""
+
+
 def bits(mask: int) -> list[int]:
-    """The indices of the set bits of ``mask``, ascending."""
+    """The indices of the set bits of ``mask`` (>= 0), ascending."""
+    if mask.bit_count() > _BITS_LOOP:
+        import numpy as np
+        raw = np.frombuffer(mask.to_bytes((mask.bit_length() + 7) // 8, "little"), np.uint8)
+        return np.flatnonzero(np.unpackbits(raw, bitorder="little")).tolist()
     out = []
     while mask:
         low = mask & -mask
