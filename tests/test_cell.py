@@ -2,6 +2,8 @@
 and property-based over random valid products and seeds."""
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from hypothesis import HealthCheck, given, settings as hsettings, strategies as st
 
@@ -10,7 +12,7 @@ from hrc_core.cell import COBOT, HUMAN, Cell, CellStuck
 from hrc_core.generate import generate_product
 from hrc_core.plan import episode_plan, validate_plan
 from hrc_core.policies import make_policy
-from hrc_core.product import ProductError, parse_product
+from hrc_core.product import Eligibility, ProductError, bits, parse_product
 from hrc_core.settings import CellSettings
 
 
@@ -243,3 +245,86 @@ def test_replay_refuses_a_start_the_cell_would_not_allow():
                                   on_refused=lambda k, t, why: refused.append((k, why)))
     assert refused == [("a", "not eligible yet (precedence)")]
     assert list(begun) == ["b"]
+
+
+# ---------------------------------------------------------------- issue 16: the kept eligible set
+def _bits_loop(mask):
+    out = []
+    while mask:
+        low = mask & -mask
+        out.append(low.bit_length() - 1)
+        mask ^= low
+    return out
+
+
+def _eligible_from_scratch(product, removed):
+    """SPEC §1.2/§1.3 worked out from the removed set alone, as a bit mask."""
+    idx = {c.id: i for i, c in enumerate(product.components)}
+    left = [i for i in range(product.n) if not removed >> i & 1]
+    if product.uses_precedence:
+        ok = [i for i in left if all(removed >> idx[p] & 1 for p in product.components[i].predecessors)]
+    else:
+        if not left:
+            return 0
+        top = max(product.levels[i] for i in left)
+        ok = [i for i in left if product.levels[i] == top
+              or (product.levels[i] == top - 1
+                  and any(removed >> idx[nb] & 1 for nb in product.graph.neighbors(product.components[i].id)))]
+    return sum(1 << i for i in ok)
+
+
+def test_bits_unpacks_large_masks_as_the_loop_does():
+    import random
+    rng = random.Random(5)
+    for _ in range(500):
+        n = rng.choice([1, 7, 16, 17, 40, 300, 2500])
+        m = rng.getrandbits(n) & rng.getrandbits(n) | (rng.getrandbits(n) if rng.random() < 0.3 else 0)
+        got = bits(m)
+        assert got == _bits_loop(m) and all(type(i) is int for i in got)
+    assert bits(0) == [] and bits((1 << 3000) - 1) == list(range(3000))
+
+
+@hsettings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(1, 60), seed=st.integers(0, 10**6), precedence=st.booleans(), order=st.randoms())
+def test_the_kept_eligible_set_is_the_one_worked_out_from_scratch(n, seed, precedence, order):
+    product = generate_product(n, seed, precedence=precedence)
+    el = Eligibility(product)
+    removed = 0
+    while True:
+        assert el.mask == _eligible_from_scratch(product, removed)
+        if not el.mask:
+            break
+        i = order.choice(bits(el.mask))
+        el.remove(i)
+        removed |= 1 << i
+    assert el.done and removed == (1 << n) - 1
+    el.reset()
+    assert el.mask == _eligible_from_scratch(product, 0)
+
+
+def _runs(product, settings):
+    """Attempts and rewards of a short training run, its plan, and greedy and random episodes."""
+    from hrc_core.training import TrainingSettings, train, trained_plan
+    cell = Cell(product, settings)
+    trained, result = train(cell, TrainingSettings(episodes=3, early_stop=None))
+    plan = trained_plan(trained, result)
+    eps = [cell.run(make_policy(p, cell), seed=s) for p in ("greedy", "random") for s in (0, 1)]
+    return (result.rewards_total, result.decisions, [dataclasses.astuple(a) for a in plan.attempts], plan.kpis,
+            [[tuple(a) for a in ep.attempts] for ep in eps])
+
+
+@pytest.mark.parametrize("n, precedence, uncertain", [(45, False, False), (45, True, False), (30, False, True)])
+def test_plans_are_those_of_the_straightforward_eligibility(monkeypatch, n, precedence, uncertain):
+    """The eligible set kept as components come off and bits() through numpy (issue 16) give the
+    very plans and rewards of the eligible set worked out from scratch at every read and the bit loop."""
+    import hrc_core.cell as cell_module
+    import hrc_core.product as product_module
+    product = generate_product(n, 3, precedence=precedence)
+    settings = CellSettings(variable_times=uncertain, failures=uncertain)
+    fast = _runs(product, settings)
+    monkeypatch.setattr(product_module.Eligibility, "mask",
+                        property(lambda el: _eligible_from_scratch(product, el.removed)))
+    for module in (cell_module, product_module):
+        monkeypatch.setattr(module, "bits", _bits_loop)
+    slow = _runs(product, settings)
+    assert fast == slow
