@@ -370,3 +370,38 @@ def test_a_warm_start_plan_is_never_lost_when_the_time_runs_out():
     assert validate_plan(warm.plan, cell.product) == []
     unusable = [a._replace(completed=False) for a in best.attempts]   # not a whole plan: ignored
     assert solve(cell, time_limit=0.001, warm_start=[unusable]).reward == pytest.approx(cold.reward)
+
+
+def test_the_size_estimates_count_the_literals_the_models_create():
+    """The budget is checked on counts made without building the models: they must be the real ones."""
+    from hrc_core import exact as X
+    for product in (generate_product(40, seed=1), generate_product(30, seed=2, precedence=True),
+                    load_product(DATA / "electric_meter.csv")):
+        cell = Cell(product)
+        P = X._Problem(cell)
+        seq, _ = X._greedy_sequence(cell)
+        for cap in (1, 3, X._runs_cap(P, X._scaled_reward(P, seq))):
+            assert X._reward_model_size(P, cap) == len(X._RewardModel(P, cap).in_slot)
+            H = sum(max(P.pd[op][i] for op in (HUMAN, COBOT) if P.can[op][i]) for i in range(P.n))
+            assert X._time_model_size(P, cap) == len(X._TimeModel(P, H, cap).in_window)
+
+
+@pytest.mark.parametrize("objective", ["cycle", "thesis"])
+def test_over_the_model_budget_the_best_known_plan_comes_back_with_a_valid_bound(objective):
+    """Issue 16: above ``model_budget`` no model is built; the plan is the best known (greedy or a
+    warm start), FEASIBLE, with a bound no lower than the proven optimum, and the note says why."""
+    cell = Cell(generate_product(20, seed=0), CellSettings(skill="medium", objective=objective))
+    best = solve(cell, time_limit=20)
+    assert best.status == "OPTIMAL" and best.note == "" and best.stats["skipped"] == []
+    greedy = cell.run(make_policy("greedy", cell)).total_reward
+    cheap = solve(cell, time_limit=20, model_budget=1)
+    assert cheap.status == "FEASIBLE" and cheap.stats["stage1_status"] == "SKIPPED"
+    assert cheap.stats["stage2_status"] == "SKIPPED"
+    assert "no proof in reach" in cheap.note and "reward model" in cheap.note
+    assert cheap.reward == pytest.approx(greedy) and cheap.reward <= best.reward + TOL
+    assert cheap.bound >= best.reward - TOL and cheap.gap > 0
+    assert validate_plan(cheap.plan, cell.product) == []
+    warm = solve(cell, time_limit=20, model_budget=1, warm_start=[best.attempts])
+    assert warm.reward == pytest.approx(best.reward) and warm.status == "FEASIBLE"
+    unlimited = solve(cell, time_limit=20, model_budget=None)
+    assert unlimited.status == "OPTIMAL" and unlimited.reward == pytest.approx(best.reward)
