@@ -10,12 +10,13 @@ a fresh process, exactly as a user runs it:
     python -m hrc_core optimal  P.csv --out p.json --time-limit 60
 
 The child reports its own wall time (from the start of ``main`` to its end, the
-interpreter's start-up aside) and its peak resident memory (VmHWM: its own
-address space). Beside each figure: the figure the issue measured before this
-work (same machine, same command), and the ratio of the run's time to the
-electric meter's in the same run (the machine is shared, so absolute seconds
-drift with the load; the ratio to a baseline measured in the same run does
-less). For ``plan`` the episodes actually played are shown (early stopping),
+interpreter's start-up aside), its CPU time (user + system, the same span: on the
+shared machine the wall time grows with the load, the CPU time much less) and its
+peak resident memory (VmHWM: its own address space). Beside each figure: what
+``benchmarks/results/scale.txt`` held before the work on issue 16's item 3 (same
+machine, same command, under a load average of 7 to 16), and the ratio of the
+run's time to the electric meter's in the same run. The 1-minute load average is
+printed with each row. For ``plan`` the episodes actually played are shown (early stopping),
 for ``optimal`` the status the solver reached and the plan's reward against
 the greedy plan's.
 
@@ -26,14 +27,18 @@ With ``--baseline COMMIT`` every row is also run from that commit's source tree
 (``git archive``, in a temporary folder) right after, under the same load, and
 the ratio of the two times is printed: the speed-up measured in one run.
 
-Run: python benchmarks/scale.py [--baseline COMMIT] [--sizes 35,100,200,500,1000,2000] [--commands plan,optimal]
-     [--out benchmarks/results/scale.txt]
+``--baseline-commands`` limits that to some commands (the old ``optimal`` took over 5 GB at
+2,000 components: do not run it on a shared machine).
+
+Run: python benchmarks/scale.py [--baseline COMMIT [--baseline-commands plan]] [--sizes 35,100,200,500,1000,2000]
+     [--commands plan,optimal] [--episodes 100] [--out benchmarks/results/scale.txt]
 The 2,000-component rows take minutes each; run them in the background.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -47,23 +52,26 @@ from hrc_core.generate import generate_product_csv  # noqa: E402
 
 SIZES = (35, 100, 200, 500, 1000, 2000)
 COMMANDS = ("validate", "simulate", "plan", "optimal")
-# What issue 16 measured before this work (same machine): seconds of ``plan --episodes 100``, and what
-# the exact planner gave.
-OLD_PLAN_SECONDS = {200: "12 s", 500: "42-60 s", 1000: "501 s", 2000: "about 65 min"}
-OLD_OPTIMAL = {200: "optimum proven", 500: "reward proven, makespan not",
-               1000: "greedy plan, 1.6-3.5 GB", 2000: "greedy plan, 1.6-3.5 GB"}
+# What benchmarks/results/scale.txt held before item 3 of issue 16 (this script on main, same machine, load
+# average 7 to 16): seconds and peak MB of ``plan --episodes 100`` and ``optimal --time-limit 60``.
+OLD_PLAN_SECONDS = {35: "10.0 s 265 MB", 100: "17.4 s 268 MB", 200: "39.1 s 272 MB", 500: "180 s 287 MB",
+                    1000: "625 s 325 MB", 2000: "not measured"}
+OLD_OPTIMAL = {35: "4.95 s 171 MB OPTIMAL", 100: "62.8 s 362 MB", 200: "65.9 s 341 MB", 500: "91.7 s 528 MB",
+               1000: "251 s 1598 MB", 2000: "killed at 18.6 min, 5.5 GB"}
 
 CHILD = """
 import json, sys, time
 sys.path.insert(0, {root!r})
 t0 = time.perf_counter()
+c0 = time.process_time()
 from hrc_core.cli import main
 code = main(sys.argv[2:])
 seconds = time.perf_counter() - t0
+cpu = time.process_time() - c0
 with open("/proc/self/status") as f:
     peak_kb = int(next(line.split()[1] for line in f if line.startswith("VmHWM:")))
 with open(sys.argv[1], "w") as f:
-    json.dump({{"code": code, "seconds": seconds, "rss_mb": peak_kb / 1024}}, f)
+    json.dump({{"code": code, "seconds": seconds, "cpu": cpu, "rss_mb": peak_kb / 1024}}, f)
 """
 
 
@@ -115,6 +123,8 @@ def run(command: str, product: Path, folder: Path, episodes: int, time_limit: fl
         elif command == "optimal":
             lines = [ln for ln in (proc.stdout + proc.stderr).splitlines() if "OPTIMAL" in ln or "FEASIBLE" in ln]
             row["note"] = lines[-1].split(" -> ")[0].strip()[:90] if lines else ""   # not the temporary path
+            if "no proof in reach" in proc.stderr:
+                row["note"] += "; no proof in reach (model over the budget, not built)"
     return row
 
 
@@ -126,6 +136,7 @@ def main(argv=None) -> None:
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--out", help="also write the table to this file")
     ap.add_argument("--baseline", metavar="COMMIT", help="also run every row from this commit, for the ratio")
+    ap.add_argument("--baseline-commands", help="only these commands from the baseline commit (default: all)")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     commands = [c for c in args.commands.split(",") if c]
@@ -137,10 +148,12 @@ def main(argv=None) -> None:
 
     say(f"python benchmarks/scale.py --sizes {args.sizes} --commands {args.commands} "
         f"(plan --episodes {args.episodes}, optimal --time-limit {args.time_limit:g})")
-    say("seconds: inside the child, from main() to its end; x35: that time over the electric meter's in this run")
+    say("seconds: inside the child, from main() to its end; cpu: its CPU seconds over that span; "
+        "x35: seconds over the electric meter's in this run; load: 1-minute load average at the row's end")
+    say(f"start: load average {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
     say()
-    say(f"{'command':9} {'n':>5} {'seconds':>8} {'x35':>6} {'peak MB':>8} {'reward':>10}  "
-        f"{'before (issue 16)':26} note")
+    say(f"{'command':9} {'n':>5} {'seconds':>8} {'cpu':>8} {'x35':>6} {'peak MB':>8} {'reward':>10} {'load':>5}  "
+        f"{'before (scale.txt)':26} note")
     if args.baseline:
         say(f"baseline: commit {args.baseline}, each row run from it right after; 'old s' its seconds, "
             "'speed-up' old / new")
@@ -160,15 +173,21 @@ def main(argv=None) -> None:
                        else {}).get(n, "")
                 reward = f"{row['reward']:10.2f}" if row.get("reward") is not None else " " * 10
                 sec_s = f"{sec:8.2f}" if sec is not None else "       -"
+                cpu_s = f"{row['cpu']:8.2f}" if row.get("cpu") is not None else "       -"
+                load = f"{os.getloadavg()[0]:5.1f}"
                 mb = f"{row['rss_mb']:8.0f}" if row["rss_mb"] is not None else "       -"
                 if n not in sizes:
                     continue
-                line = f"{command:9} {n:5d} {sec_s} {ratio} {mb} {reward}  {old:26} {row['note']}"
-                if old_root is not None:
+                line = f"{command:9} {n:5d} {sec_s} {cpu_s} {ratio} {mb} {reward} {load}  {old:26} {row['note']}"
+                if old_root is not None and (not args.baseline_commands
+                                             or command in args.baseline_commands.split(",")):
                     before = run(command, product, folder, args.episodes, args.time_limit, old_root)
                     b = before["seconds"]
-                    line += (f" | old {b:.2f} s, {before['rss_mb']:.0f} MB, reward {before.get('reward', float('nan')):.2f}, "
-                             f"{before['note']}; speed-up {b / sec:.2f}" if b and sec else " | old: failed")
+                    cb = before.get("cpu")
+                    line += (f" | old {b:.2f} s, cpu {cb:.2f} s, {before['rss_mb']:.0f} MB, reward "
+                             f"{before.get('reward', float('nan')):.2f}, {before['note']}; speed-up {b / sec:.2f}"
+                             + (f", cpu {cb / row['cpu']:.2f}" if cb and row.get("cpu") else "")
+                             if b and sec else " | old: failed")
                 say(line)
     if args.out:
         Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
