@@ -79,7 +79,7 @@ from dataclasses import dataclass, field
 
 from ortools.sat.python import cp_model
 
-from .cell import COBOT, HUMAN, Attempt, Cell
+from .cell import COBOT, HUMAN, Attempt, Cell, CellStuck
 from .plan import Plan, make_plan, validate_plan
 from .policies import make_policy
 from .product import Eligibility
@@ -287,6 +287,23 @@ def _greedy_sequence(cell: Cell):
     ep = cell.run(make_policy("greedy", cell))
     done = sorted((a for a in ep.attempts if a.completed), key=lambda a: (a.start, a.operator))
     return [(a.task, a.operator) for a in done], ep.total_reward
+
+
+def _completing_greedy(cell: Cell) -> list[Attempt] | None:
+    """The greedy policy starting only tasks its operator completes (else it waits): a plan of
+    completed attempts when the greedy policy's own holds one that does not complete. None when
+    the cell would stall that way."""
+    greedy = make_policy("greedy", cell)
+
+    def policy(ep, op, cands):
+        ok = [i for i in cands if cell.completes[op][i]]
+        return greedy(ep, op, ok) if ok else None
+
+    try:
+        ep = cell.run(policy)
+    except CellStuck:
+        return None
+    return ep.attempts if all(a.completed for a in ep.attempts) else None
 
 
 def _runs_cap(P: _Problem, lower_scaled: int) -> int:
@@ -1114,6 +1131,10 @@ def solve(cell: Cell, time_limit: float = 20.0, workers: int = 2, seed: int = 0,
     known = []
     if all(a.completed for a in greedy_ep.attempts):
         known.append((greedy_ep.total_reward, [a._replace(decided_by="optimal") for a in greedy_ep.attempts]))
+    else:       # a plan of completed attempts to fall back on when no model finds one (or none is built)
+        completing = _completing_greedy(cell)
+        if completing is not None:
+            known.append((_value(cell, completing), [a._replace(decided_by="optimal") for a in completing]))
     for attempts in warm_start:
         attempts = list(attempts)
         if attempts and all(a.completed for a in attempts) and len(attempts) == cell.n:

@@ -405,3 +405,16 @@ def test_over_the_model_budget_the_best_known_plan_comes_back_with_a_valid_bound
     assert warm.reward == pytest.approx(best.reward) and warm.status == "FEASIBLE"
     unlimited = solve(cell, time_limit=20, model_budget=None)
     assert unlimited.status == "OPTIMAL" and unlimited.reward == pytest.approx(best.reward)
+
+
+def test_over_the_budget_a_greedy_plan_with_an_attempt_that_fails_still_gives_a_plan():
+    """The greedy plan of this product holds an attempt that does not complete, so it cannot be
+    returned; with no model built the planner falls back on greedy choices among completing tasks."""
+    cell = Cell(generate_product(20, seed=7))
+    greedy = cell.run(make_policy("greedy", cell))
+    assert not all(a.completed for a in greedy.attempts)
+    best = solve(cell, time_limit=20)
+    cheap = solve(cell, time_limit=20, model_budget=1)
+    assert cheap.status == "FEASIBLE" and "no proof in reach" in cheap.note
+    assert all(a.completed for a in cheap.attempts) and validate_plan(cheap.plan, cell.product) == []
+    assert cheap.reward <= best.reward + TOL and cheap.bound >= best.reward - TOL
