@@ -88,14 +88,16 @@ __all__ = ["ExactResult", "solve", "optimal_lists", "RollingPlanner"]
 
 STAGE1_SHARE = 0.5
 """Share of the time limit stage 1 may use; what it leaves goes to stage 2."""
-MODEL_BUDGET = 150_000
+MODEL_BUDGET = 100_000
 """The most literals a model's largest family may have (stage 1's task-in-slot literals, the
-scheduling model's task-in-window ones, each tasks × the person's runs, so about n² / 10 on
-generated products); a model over it is not built (``solve(model_budget=...)``). Building and
-solving one costs memory and time in proportion: 1.6 GB and four times a 60 s limit at 1,000
-components, over 5 GB at 2,000 (``benchmarks/scale.py``), and at 500 and 1,000 components the
-models found neither a better plan than the greedy policy's nor a better bound than the closed
-form below. Generated products of up to about 600 components fit (500: 75,000 in stage 1)."""
+scheduling model's task-in-window ones: tasks × the person's runs, so growing as n² on
+generated products, 70,135 and 53,737 at 500 components, 223,911 and 155,788 at 1,000); a model
+over it is not built (``solve(model_budget=...)``). Building and solving one costs memory and
+time in proportion: on main, 1.6 GB and four times a 60 s limit at 1,000 components, over 5 GB
+at 2,000; with this budget 872 MB at 500 and 146 MB at 2,000 (``benchmarks/scale.py``). From 500
+components on the models built within a 60 s limit found neither a better bound than the
+closed form nor, but for a few points, a better plan than the greedy policy's. Products of up
+to about 220 components can never reach it (at most 2·n² literals)."""
 
 
 @dataclass
