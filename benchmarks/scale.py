@@ -30,6 +30,10 @@ the ratio of the two times is printed: the speed-up measured in one run.
 ``--baseline-commands`` limits that to some commands (the old ``optimal`` took over 5 GB at
 2,000 components: do not run it on a shared machine).
 
+``--profile N`` instead runs ``plan`` on the generated product of N components under cProfile
+(``--episodes``, e.g. 4) and prints where the time goes: the replay updates, the plan's greedy
+episodes (``KeepBest``), the decisions' own parts, per call and per decision.
+
 Run: python benchmarks/scale.py [--baseline COMMIT [--baseline-commands plan]] [--sizes 35,100,200,500,1000,2000]
      [--commands plan,optimal] [--episodes 100] [--out benchmarks/results/scale.txt]
 The 2,000-component rows take minutes each; run them in the background.
@@ -73,6 +77,60 @@ with open("/proc/self/status") as f:
 with open(sys.argv[1], "w") as f:
     json.dump({{"code": code, "seconds": seconds, "cpu": cpu, "rss_mb": peak_kb / 1024}}, f)
 """
+
+
+PROFILE_CHILD = """
+import cProfile, json, pstats, sys
+sys.path.insert(0, {root!r})
+from hrc_core.cli import main
+prof = cProfile.Profile()
+prof.runcall(main, sys.argv[2:])
+st = pstats.Stats(prof).stats
+rows = {{}}
+for (file, line, name), (cc, nc, tt, ct, callers) in st.items():
+    if "hrc_core" in file or name in ("centroid",):
+        key = file.split("hrc_core")[-1].lstrip("/") + ":" + name + ":" + str(line)
+        rows[key] = [nc, tt, ct]
+with open(sys.argv[1], "w") as f:
+    json.dump(rows, f)
+"""
+PROFILED = (("training.py:train", "the whole training"),
+            ("training.py:play", "training episodes (decisions and their updates)"),
+            ("training.py:end_episode", "  the look-ahead's updates at each episode's end"),
+            ("agents.py:update", "  replay updates (one per decision)"),
+            ("agents.py:_adam_step_", "    Adam step"),
+            ("agents.py:_backward", "    forward of the batch and gradient"),
+            ("training.py:_evaluate", "the plan's greedy episode after each (KeepBest)"),
+            ("training.py:policy", "decisions without the updates"),
+            ("agents.py:act", "  the agent's pick (forward of one state)"),
+            ("training.py:state", "  the state vector"),
+            ("training.py:prior", "  the reward prior"),
+            ("cell.py:candidates", "  the candidates (eligible and open)"),
+            ("product.py:bits", "    bits of a mask"))
+
+
+def profile(n: int, episodes: int, say) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        product = product_file(n, folder)
+        report = folder / "profile.json"
+        out = folder / "p.json"
+        subprocess.run([sys.executable, "-c", PROFILE_CHILD.format(root=str(ROOT)), str(report), "plan",
+                        str(product), "--out", str(out), "--episodes", str(episodes)], check=True,
+                       capture_output=True)
+        rows = json.loads(report.read_text())
+        decisions = json.loads(out.read_text())["training"]["decisions"]
+    say(f"cProfile of plan --episodes {episodes} on the generated product of {n} components "
+        f"({decisions} training decisions); load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    say("cum s: wall seconds in the function and what it calls (inflated by the profiler and the load); "
+        "ms/decision: over the training decisions")
+    say(f"{'':52} {'calls':>7} {'cum s':>8} {'ms/call':>8} {'ms/decision':>11}")
+    for key, label in PROFILED:
+        match = sorted(((int(k.rsplit(":", 1)[1]), v) for k, v in rows.items()
+                        if k.rsplit(":", 1)[0].endswith(key)), key=lambda m: -m[1][2])
+        for line, (nc, tt, ct) in match:     # a name defined twice in one file (two policies): two rows
+            text = label if len(match) == 1 else f"{label} ({key.split(':')[0]} line {line})"
+            say(f"{text:52} {nc:7d} {ct:8.2f} {1e3 * ct / nc:8.3f} {1e3 * ct / max(1, decisions):11.3f}")
 
 
 def product_file(n: int, folder: Path) -> Path:
@@ -137,6 +195,7 @@ def main(argv=None) -> None:
     ap.add_argument("--out", help="also write the table to this file")
     ap.add_argument("--baseline", metavar="COMMIT", help="also run every row from this commit, for the ratio")
     ap.add_argument("--baseline-commands", help="only these commands from the baseline commit (default: all)")
+    ap.add_argument("--profile", type=int, metavar="N", help="profile plan on N components instead (see above)")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     commands = [c for c in args.commands.split(",") if c]
@@ -145,6 +204,12 @@ def main(argv=None) -> None:
     def say(line: str = "") -> None:
         print(line, flush=True)
         lines.append(line)
+
+    if args.profile:
+        profile(args.profile, args.episodes, say)
+        if args.out:
+            Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        return
 
     say(f"python benchmarks/scale.py --sizes {args.sizes} --commands {args.commands} "
         f"(plan --episodes {args.episodes}, optimal --time-limit {args.time_limit:g})")
