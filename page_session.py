@@ -25,8 +25,27 @@ def is_alive(sid: str) -> bool:
         return True
 
 
+def _through_the_apps_navigation() -> None:
+    """Rerun once through app.py's ``st.navigation`` if this run came by Streamlit's pages-folder routing.
+
+    A fresh server's first request by a deep link (``/Plan``, say) runs the page
+    through the folder's routing, whose sidebar names the start page after
+    app.py's file ("app"), because app.py, whose ``st.navigation`` switches
+    that routing off for the whole server, has not run yet. One rerun goes
+    through app.py to the same page (same URL, same page hash). Not under
+    AppTest (its runtime is a mock): it routes every run by the folder, there
+    is no sidebar to name, and a rerun would drop the run's button clicks.
+    """
+    from streamlit.runtime import Runtime
+    from streamlit.runtime.pages_manager import PagesManager
+    if PagesManager.uses_pages_directory and Runtime.exists() and type(Runtime.instance()) is Runtime:
+        PagesManager.uses_pages_directory = False
+        st.rerun()
+
+
 def state() -> AppState:
     """This browser's AppState (restored from the URL's key after a reload), written when changed."""
+    _through_the_apps_navigation()
     s = browser_session.attach(st.session_state, st.query_params, session_id())
     save()  # a new session is written at once, so that its key is known on a reload
     return s

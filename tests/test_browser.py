@@ -13,6 +13,7 @@ import socket
 import subprocess
 import sys
 import time
+import urllib.parse
 import urllib.request
 from pathlib import Path
 
@@ -183,6 +184,36 @@ def wait_result(page, timeout=120_000):
 
 
 # ---------------------------------------------------------------- the tests
+SIDEBAR = ["Start", "Product", "Plan", "History", "Live cell", "Ergonomics", "Trade offs"]
+URLS = {"Product": "Product", "Plan": "Plan", "History": "History", "Live_cell": "Live cell",
+        "Ergonomics": "Ergonomics", "Trade_offs": "Trade-offs"}
+
+
+def sidebar_entries(page) -> list[str]:
+    return [t.strip() for t in page.locator('[data-testid="stSidebarNavLink"]').all_inner_texts()]
+
+
+def test_the_first_sidebar_entry_is_start_even_on_a_fresh_servers_deep_link(server, browser):
+    # first in this module: the server's first request is a deep link, which Streamlit routes
+    # through the pages folder (whose sidebar says "app") until app.py's st.navigation has run
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    page.goto(f"{server}/Plan")
+    page.get_by_role("heading", name="Plan", exact=True).wait_for(timeout=60_000)
+    wait_idle(page)
+    until(lambda: sidebar_entries(page) == SIDEBAR, 15, f"the sidebar {SIDEBAR}, not {sidebar_entries(page)}")
+    assert urllib.parse.urlparse(page.url).path == "/Plan"
+    for path, heading in URLS.items():                    # the pages keep their URLs
+        page.goto(f"{server}/{path}")
+        page.get_by_role("heading", name=heading, exact=True).wait_for(timeout=30_000)
+        assert sidebar_entries(page)[0] == "Start"
+    page.locator('[data-testid="stSidebarNavLink"]', has_text="Start").click()
+    page.get_by_role("heading", name="Human-robot collaborative disassembly planner").wait_for(timeout=30_000)
+    page.get_by_role("link", name="Product").last.click()          # the start page's own links work
+    page.get_by_role("heading", name="Product", exact=True).wait_for(timeout=30_000)
+    assert page.locator('[data-testid="stException"]').count() == 0
+    page.close()
+
+
 def test_upload_set_importances_train_and_download(server, browser):
     page = open_page(browser, server)
     upload(page, DATA / "hard_disk_drive.csv")
