@@ -58,6 +58,21 @@ def _train(at, episodes=5, timeout=60.0):
     return at
 
 
+def test_the_sidebar_lists_start_then_every_file_of_pages_in_order():
+    import ast
+    tree = ast.parse(Path(APP).read_text())
+    names = {t.id: n.value for n in tree.body if isinstance(n, ast.Assign) for t in n.targets}
+    pages = ast.literal_eval(names["PAGES"])
+    assert list(pages) == sorted(p.name for p in (Path(APP).parent / "pages").glob("*.py"))
+    assert ast.literal_eval(names["START_TITLE"]) == "Start"
+    at = _app().run()                                  # the start page by default, through st.navigation
+    _no_exception(at)
+    assert at.title[0].value == "Human-robot collaborative disassembly planner"
+    for name in pages:                                 # every listed page opens through it
+        at.switch_page(f"pages/{name}").run()
+        _no_exception(at)
+
+
 def test_home_page():
     at = _app().run()
     _no_exception(at)
@@ -224,7 +239,13 @@ def test_plan_page_stop_button_ends_a_long_run():
     at.button(key="train").click().run()
     _no_exception(at)
     assert at.button(key="train").disabled and len(at.get("progress")) == 1
-    time.sleep(0.5)
+    live = lambda: [s for s in _plotly_specs(at) if s["layout"]["title"]["text"] == "Reward per episode (live)"]  # noqa: E731
+    deadline = time.time() + 60
+    while _state(at).job.snapshot().episode < 2 and time.time() < deadline:
+        time.sleep(0.2)
+    at.run()
+    assert len(live()) == 1 and len(live()[0]["data"][2]["y"]) >= 2     # the live curve once episodes are played
+    assert len(at.get("progress")) == 1 and not any("curve appears" in c.value for c in at.caption)
     at.button(key="stop").click().run()
     deadline = time.time() + 60
     while _state(at).job is not None and time.time() < deadline:
