@@ -1,6 +1,4 @@
 """Plan page: importances and settings in, one button trains, the plan and its comparisons out."""
-import time
-
 import streamlit as st
 
 import page_session
@@ -12,7 +10,7 @@ from hrc_core.dashboard.app_state import (CYCLE_WEIGHT_HELP, OBJECTIVE_HELP, App
                                           weights_from_inputs)
 from hrc_core.errors import InputError
 from hrc_core.dashboard.job_registry import JobLimitReached, registry
-from hrc_core.dashboard.jobs import COPILOT, LEARNED, OPTIMUM, TrainingJob, plan_with_agents
+from hrc_core.dashboard.jobs import COPILOT, LEARNED, OPTIMUM, LiveCurve, TrainingJob, plan_with_agents
 from hrc_core.dashboard.markdown import md
 from hrc_core.dashboard.report import html_report
 from hrc_core.dashboard.recommend import recommendation
@@ -153,35 +151,42 @@ with st.expander("Or plan with saved agents, without training"):
                 st.error(f"These agents cannot plan {product.name}: {exc.report(5)}")
 
 # What the page redraws during training, and how often (benchmarks/app_latency.py measures what watching
-# costs): one fragment, the progress line every PROGRESS_SECONDS and the reward curve, from a snapshot, at
-# most every CURVE_SECONDS. Training runs in a process of its own (hrc_core.dashboard.jobs), so these redraws do not
-# take its turn on the server's interpreter lock.
+# costs): two fragments, the progress line and the stop button every PROGRESS_SECONDS, the reward curve every
+# CURVE_SECONDS, rebuilt only when episodes were played since (LiveCurve) and not drawn before the first one.
+# Training runs in a process of its own (hrc_core.dashboard.jobs), so these redraws do not take its turn on
+# the server's interpreter lock.
 CARDS_PER_ROW = 5
 PROGRESS_SECONDS = 0.4
 CURVE_SECONDS = 2.0
 
 
-def training_panel():
+def progress_panel():
     job = state.job
     if job is None:
         return
-    now = time.monotonic()
-    last = st.session_state.get("curve_drawn_at", 0.0)
-    snap = job.snapshot(rewards=now - last >= CURVE_SECONDS or "live_curve_spec" not in st.session_state)
+    snap = job.snapshot(rewards=False)
     st.progress(snap.fraction, text=snap.text())
     if st.button("Stop training", disabled=snap.stop_requested or snap.phase != "training", key="stop"):
         job.stop()
-    if snap.rewards_total or "live_curve_spec" not in st.session_state:
-        st.session_state["curve_drawn_at"] = now
-        st.session_state["live_curve_spec"] = plots.reward_curves_figure(
-            snap.rewards_human, snap.rewards_cobot, snap.rewards_total, snap.episodes, "Reward per episode (live)")
-    st.plotly_chart(st.session_state["live_curve_spec"], key="live_curve")
     if job.finished:
         st.rerun()
 
 
+def curve_panel():
+    job = state.job
+    if job is None:
+        return
+    curve = st.session_state.setdefault("live_curve_cache", LiveCurve())
+    figure = curve.figure(job)
+    if figure is None:
+        st.caption("The reward curve appears here once the first episodes are played.")
+    else:
+        st.plotly_chart(figure, key="live_curve")
+
+
 if running:
-    st.fragment(run_every=PROGRESS_SECONDS)(training_panel)()
+    st.fragment(run_every=PROGRESS_SECONDS)(progress_panel)()
+    st.fragment(run_every=CURVE_SECONDS)(curve_panel)()
 
 # ---------------------------------------------------------------- the result
 outcome = state.outcome

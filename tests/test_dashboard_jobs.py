@@ -7,8 +7,8 @@ import pytest
 
 from conftest import DATA
 from hrc_core.cell import Cell
-from hrc_core.dashboard.jobs import (COPILOT, LEARNED, OPTIMUM, ExactSummary, Progress, TrainingJob, exact_applies,
-                                     exact_optimum, proof_out_of_reach, store_outcome)
+from hrc_core.dashboard.jobs import (COPILOT, LEARNED, OPTIMUM, ExactSummary, LiveCurve, Progress, TrainingJob,
+                                     exact_applies, exact_optimum, proof_out_of_reach, store_outcome)
 from hrc_core.plan import validate_plan
 from hrc_core.product import load_product
 from hrc_core.settings import CellSettings
@@ -112,3 +112,31 @@ def test_a_finished_run_is_stored_with_what_it_was_compared_with(database):
     assert record.comparisons["exact"] == {"status": "skipped", "message": out.exact.message, "kpis": None,
                                            "bound": None}
     assert OPTIMUM not in out.kpis_by_plan() and ExactSummary("x", "y").plan is None
+
+
+class _FakeJob:
+    """A job whose progress the test sets; counts the snapshots that copied the rewards."""
+
+    def __init__(self):
+        self.episode, self.copies = 0, 0
+
+    def snapshot(self, rewards=True):
+        r = [float(k) for k in range(self.episode)] if rewards else []
+        self.copies += bool(rewards)
+        return Progress("training", self.episode, 300, 1.0, None, r, r, r, False)
+
+
+def test_the_live_curve_is_rebuilt_only_when_episodes_were_played():
+    curve, job = LiveCurve(), _FakeJob()
+    assert curve.figure(job) is None and curve.built == 0 and job.copies == 0   # nothing played: no chart
+    job.episode = 3
+    first = curve.figure(job)
+    assert [len(t.y) for t in first.data] == [3, 3, 3] and curve.built == 1
+    for _ in range(5):                                    # redraws with nothing new: the same figure, no copy
+        assert curve.figure(job) is first
+    assert curve.built == 1 and job.copies == 1
+    job.episode = 7
+    assert [len(t.y) for t in curve.figure(job).data] == [7, 7, 7] and curve.built == 2
+    other = _FakeJob()                                    # another run, same count: its own curve
+    other.episode = 7
+    assert curve.figure(other) is not None and curve.built == 3

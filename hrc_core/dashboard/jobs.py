@@ -305,6 +305,37 @@ class Progress:
         return f"Done: {self.episode} episodes in {self.elapsed:.1f} s"
 
 
+class LiveCurve:
+    """The Plan page's live reward curve during training, built again only when episodes were played.
+
+    The page redraws the curve every few seconds; :meth:`figure` returns the
+    figure it built last unless the job has played more episodes since (or is
+    another job), so an unchanged curve costs neither a copy of the rewards
+    nor a new figure. ``None`` until the first episode ends: nothing to draw.
+    """
+
+    def __init__(self, title: str = "Reward per episode (live)"):
+        self.title = title
+        self.built = 0
+        """How many figures this cache has built (a test counts them)."""
+        self._key: tuple[int, int] | None = None
+        self._figure = None
+
+    def figure(self, job: "TrainingJob"):
+        from . import plots   # plotly: only where a figure is drawn
+        episode = job.snapshot(rewards=False).episode
+        if episode == 0:
+            return None
+        key = (id(job), episode)
+        if key != self._key:
+            snap = job.snapshot()
+            self._figure = plots.reward_curves_figure(snap.rewards_human, snap.rewards_cobot, snap.rewards_total,
+                                                      snap.episodes, self.title)
+            self._key = (id(job), snap.episode)
+            self.built += 1
+        return self._figure
+
+
 RATE_WINDOW = 0.5
 """The time-left estimate uses the rate of the latest half of the episodes done: episodes slow down
 as the replay memory fills and learning starts, so the first episodes' rate is too optimistic."""
