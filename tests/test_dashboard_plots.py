@@ -179,6 +179,34 @@ def test_reward_curves_have_person_cobot_total():
     assert fig.data[0].line.color != fig.data[1].line.color
 
 
+def _luminance(hex_colour: str) -> float:
+    """WCAG relative luminance of ``#rrggbb``."""
+    def channel(c: float) -> float:
+        return c / 12.92 if c <= 0.03928 else ((c + 0.055) / 1.055) ** 2.4
+    r, g, b = (channel(int(hex_colour[i:i + 2], 16) / 255) for i in (1, 3, 5))
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b
+
+
+def _contrast(a: str, b: str) -> float:
+    la, lb = sorted((_luminance(a), _luminance(b)), reverse=True)
+    return (la + 0.05) / (lb + 0.05)
+
+
+LIGHT, DARK = "#ffffff", "#0e1117"   # Streamlit's light and dark theme backgrounds
+
+
+def test_every_reward_curve_shows_on_the_light_and_the_dark_theme():
+    # the "total" curve was black, invisible in dark mode: it needs a 3:1 contrast (WCAG, graphics) on
+    # both themes; the person's and the cobot's lines (the operators' colours everywhere) at least 2:1
+    fig = plots.reward_curves_figure([1, 2], [3, 4], [4, 6], episodes=5)
+    colours = {t.name: t.line.color for t in fig.data}
+    assert set(colours) == {"person", "cobot", "total"}
+    assert _contrast(colours["total"], LIGHT) >= 3.0 and _contrast(colours["total"], DARK) >= 3.0
+    for name, colour in colours.items():
+        assert _contrast(colour, LIGHT) >= 2.0 and _contrast(colour, DARK) >= 2.0, (name, colour)
+    assert _contrast("#000000", DARK) < 3.0 and _contrast("#ffffff", LIGHT) < 3.0   # the check can fail
+
+
 def test_plan_reward_curves_only_for_trained_plans(failing_plan):
     assert plots.plan_reward_curves(failing_plan) is None
 
