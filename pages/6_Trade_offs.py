@@ -3,6 +3,7 @@ from pathlib import Path
 
 import streamlit as st
 
+import page_session
 from hrc_gate import require_password
 from hrc_core.dashboard import plots
 from hrc_core.dashboard.markdown import md
@@ -16,9 +17,7 @@ from hrc_core.study_table import read_plan, read_product_csv, read_table
 
 st.set_page_config(page_title="Trade-offs · HRC planner", layout="wide")
 require_password()
-if "hrc" not in st.session_state:
-    st.session_state["hrc"] = AppState.new()
-state: AppState = st.session_state["hrc"]
+state: AppState = page_session.state()
 product = state.product.product
 
 st.title("Trade-offs")

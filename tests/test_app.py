@@ -214,6 +214,8 @@ def test_plan_page_trains_and_shows_the_result():
                                                      "Report (HTML) · electric_meter",
                                                      "Trained agents · electric_meter"}
     assert all(m.help for m in at.metric) and "time units" in at.metric[0].value
+    captions = " ".join(c.value for c in at.caption)             # makespan and total time told apart
+    assert "The makespan is when the last task ends" in captions and "total time adds up" in captions
     assert "kept in the history as run #1" in " ".join(c.value for c in at.caption)
     assert not [w for w in at.warning if "Out of date" in w.value]
     # another product, and another setting: the result is marked out of date, in one line
