@@ -1,6 +1,7 @@
 """How fast the dashboard answers, on a generated 200-component product.
 
     .venv/bin/python benchmarks/app_latency.py [--components 200] [--repeat 5] [--no-browser]
+        [--watch-only] [--busy-only]
 
 Part 1 times every interaction other than training, as the page does it
 (pure functions plus the JSON a figure is sent as), and whole page reruns
@@ -18,7 +19,20 @@ Part 3 measures what watching costs: the same training (the electric meter,
 page open and redrawing, once with the browser on another page (the job
 runs unwatched), alternately, ``--watch-repeat`` times each. The figure is
 the ratio of the training's own wall time (the plan's ``wall_seconds``)
-watched / unwatched, medians over the repeats. Target: at most 1.20.
+watched / unwatched, medians over the repeats. Target: at most 1.20. Early
+stopping ends a meter run after some 40 episodes (1-3 s), so that the figure
+is mostly the start of a run; ``--watch-components 100`` runs part 3 on a
+generated product instead (some 30-40 episodes of a fraction of a second).
+
+Part 4 (issue 16) measures whether the dashboard stays responsive while a
+large product trains: a generated ``--busy-components`` (500) product is
+uploaded on the Product page in the browser, its training started on the
+Plan page, and meanwhile, in that same browser session, the benchmark
+switches pages (Plan -> History -> Plan) and moves the economic importance
+slider (until the donut shows the new value), ``--busy-repeat`` times each,
+timing each page update; the Plan page's progress line is counted too. Then
+the run is stopped. Target: at least two page updates a second (median time
+of an update at most 0.5 s, and the progress line changing twice a second).
 
 The machine's load average is printed first and last: other work on the two
 cores slows training and stretches the intervals.
@@ -228,12 +242,12 @@ def browser_updates(n: int, episodes_big: int, db_url: str) -> bool:
 def _one_run(browser, url: str, label: str, path: Path | None, episodes: int) -> bool:
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
     page.goto(f"{url}/Product")
-    page.get_by_role("heading", name="Product").wait_for(timeout=30_000)
+    page.get_by_role("heading", name="Product", exact=True).wait_for(timeout=30_000)
     if path is not None:
         page.locator('[data-testid="stFileUploader"] input[type="file"]').set_input_files(str(path))
         page.get_by_text(f"{path.stem} is valid").wait_for(timeout=30_000)
     page.locator('[data-testid="stSidebarNavLink"]', has_text="Plan").click()
-    page.get_by_role("heading", name="Plan").wait_for(timeout=30_000)
+    page.get_by_role("heading", name="Plan", exact=True).wait_for(timeout=30_000)
     page.get_by_text("More settings").click()
     box = page.locator('input[type="number"][aria-label="Training episodes"]')
     box.fill(str(episodes))
@@ -278,46 +292,151 @@ def _trained_seconds(page) -> float:
     return float(WALL.search(text).group(2))
 
 
-def _watch_once(browser, url: str, store: RunStore, episodes: int, watched: bool) -> float:
+def _watch_once(browser, url: str, store: RunStore, episodes: int, watched: bool,
+                product: Path | None = None) -> float:
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
-    page.goto(f"{url}/Plan")
-    page.get_by_role("heading", name="Plan").wait_for(timeout=120_000)   # the first load imports torch
+    if product is not None:      # a new browser session: upload the product first
+        page.goto(f"{url}/Product")
+        page.get_by_role("heading", name="Product", exact=True).wait_for(timeout=120_000)
+        page.locator('[data-testid="stFileUploader"] input[type="file"]').set_input_files(str(product))
+        page.get_by_text(f"{product.stem} is valid").wait_for(timeout=120_000)
+        page.locator('[data-testid="stSidebarNavLink"]', has_text="Plan").click()
+    else:
+        page.goto(f"{url}/Plan")
+    page.get_by_role("heading", name="Plan", exact=True).wait_for(timeout=120_000)   # the first load imports torch
     _plan_settings(page, episodes)
     before = store.count()
     page.get_by_role("button", name="Train and plan").click()
     page.get_by_text(f"of {episodes}").first.wait_for(timeout=60_000)
     if not watched:          # another page: nothing redraws until the run is stored
-        page.locator('[data-testid="stSidebarNavLink"]', has_text="Product").click()
-        page.get_by_role("heading", name="Product").wait_for(timeout=30_000)
+        page.locator('[data-testid="stSidebarNavLink"]', has_text="History").click()
+        page.get_by_role("heading", name="History", exact=True).wait_for(timeout=30_000)
         deadline = time.time() + 600
         while store.count() == before and time.time() < deadline:
             time.sleep(0.5)
         page.locator('[data-testid="stSidebarNavLink"]', has_text="Plan").click()
-        page.get_by_role("heading", name="Plan").wait_for(timeout=30_000)
+        page.get_by_role("heading", name="Plan", exact=True).wait_for(timeout=30_000)
     seconds = _trained_seconds(page)
     page.close()
     return seconds
 
 
-def watching_cost(episodes: int, repeat: int, db_url: str) -> bool:
-    print(f"\nPart 3: what watching costs (electric meter, {episodes} episodes, {repeat} runs each way)")
+def watching_cost(episodes: int, repeat: int, db_url: str, components: int = 0) -> bool:
+    what = f"a generated {components}-component product" if components else "electric meter"
+    print(f"\nPart 3: what watching costs ({what}, {episodes} episodes, {repeat} runs each way)")
     if not os.path.exists(CHROMIUM):
         print("  chromium is not installed (apt-get install chromium): skipped")
         return True
     from playwright.sync_api import sync_playwright
     watched, unwatched = [], []
     store = RunStore(db_url)
-    with streamlit_server(db_url) as url, sync_playwright() as p:
+    with streamlit_server(db_url) as url, tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
+        product = None
+        if components:
+            product = Path(tmp) / f"generated-{components}.csv"
+            product.write_bytes(generate_product_csv(components, seed=0))
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         for _ in range(repeat):
-            unwatched.append(_watch_once(browser, url, store, episodes, watched=False))
-            watched.append(_watch_once(browser, url, store, episodes, watched=True))
+            unwatched.append(_watch_once(browser, url, store, episodes, False, product))
+            watched.append(_watch_once(browser, url, store, episodes, True, product))
         browser.close()
     ratio = statistics.median(watched) / statistics.median(unwatched)
     ok = ratio <= 1.20
     print(f"  training wall time, unwatched: {', '.join(f'{x:.1f}' for x in unwatched)} s; "
           f"watched: {', '.join(f'{x:.1f}' for x in watched)} s")
     print(f"  watched / unwatched (medians): {ratio:.2f}   {'ok' if ok else 'SLOW'} (target <= 1.20)")
+    return ok
+
+
+BUSY_OBSERVER = """() => {
+  window.__updates = [];
+  let last = null;
+  window.__probe = setInterval(() => {
+    const el = document.querySelector('[data-testid="stProgress"]');
+    const t = el ? el.textContent : null;
+    if (t && t !== last) { window.__updates.push(performance.now()); last = t; }
+  }, 20);
+}"""
+
+DONUT = """() => { const d = Array.from(document.querySelectorAll('.js-plotly-plot'))
+  .find(d => d.data && d.data.length && d.data[0].type === 'pie');
+  return d ? d.data[0].values.join(',') : null; }"""
+
+
+def _heading(page, name: str, timeout=60_000) -> None:
+    page.get_by_role("heading", name=name, exact=True).wait_for(timeout=timeout)
+
+
+def _switch(page, name: str) -> float:
+    t = time.perf_counter()
+    page.locator('[data-testid="stSidebarNavLink"]', has_text=name).click()
+    _heading(page, name)
+    return time.perf_counter() - t
+
+
+def _slide(page) -> float:
+    before = page.evaluate(DONUT)
+    thumb = page.locator('input[type="range"][aria-label="Economic importance"]')
+    thumb.focus()
+    t = time.perf_counter()
+    thumb.press("ArrowLeft" if int(thumb.input_value()) > 50 else "ArrowRight")
+    deadline = time.time() + 60
+    while page.evaluate(DONUT) == before and time.time() < deadline:
+        time.sleep(0.01)
+    return time.perf_counter() - t
+
+
+def _spread(name: str, xs: list[float]) -> str:
+    xs = sorted(xs)
+    return (f"{name}: {len(xs)} updates, median {statistics.median(xs):.2f} s, "
+            f"p95 {xs[int(0.95 * (len(xs) - 1))]:.2f} s, worst {xs[-1]:.2f} s")
+
+
+def busy_dashboard(n: int, episodes: int, repeat: int, db_url: str) -> bool:
+    print(f"\nPart 4: page updates while a generated {n}-component product trains ({episodes} episodes "
+          f"asked, stopped after the measurement), {repeat} rounds, in chromium")
+    if not os.path.exists(CHROMIUM):
+        print("  chromium is not installed (apt-get install chromium): skipped")
+        return True
+    from playwright.sync_api import sync_playwright
+    with streamlit_server(db_url) as url, tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
+        gen = Path(tmp) / f"generated-{n}.csv"
+        gen.write_bytes(generate_product_csv(n, seed=0))
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        page.goto(f"{url}/Product")
+        _heading(page, "Product", 120_000)
+        page.locator('[data-testid="stFileUploader"] input[type="file"]').set_input_files(str(gen))
+        page.get_by_text(f"{gen.stem} is valid").wait_for(timeout=120_000)
+        _switch(page, "Plan")
+        _plan_settings(page, episodes)
+        page.get_by_role("button", name="Train and plan").click()
+        page.get_by_text(f"of {episodes}").first.wait_for(timeout=120_000)
+        page.evaluate(BUSY_OBSERVER)
+        time.sleep(10.0)                                  # the progress line alone, watched
+        stamps = page.evaluate("() => window.__updates")
+        switches, slides = [], []
+        for _ in range(repeat):
+            switches.append(_switch(page, "History"))
+            switches.append(_switch(page, "Plan"))
+            time.sleep(0.5)
+            slides.append(_slide(page))
+        still = page.get_by_text(f"of {episodes}").count() > 0
+        page.get_by_role("button", name="Stop training").click()
+        page.get_by_text("KPIs of the learned plan").wait_for(timeout=600_000)
+        browser.close()
+    ok = still
+    rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1000) if len(stamps) > 2 else 0.0
+    ok &= rate >= 2.0
+    print(f"  progress line while watched: {len(stamps)} changes in 10 s, {rate:.2f} per second   "
+          f"{'ok' if rate >= 2.0 else 'SLOW'}")
+    for name, xs in (("page switch (Plan <-> History)", switches), ("slider moved, donut redrawn", slides)):
+        good = statistics.median(xs) <= 0.5
+        ok &= good
+        print(f"  {_spread(name, xs)}; {1 / statistics.median(xs):.2f} per second   {'ok' if good else 'SLOW'}")
+    if not still:
+        print("  the training ended before the measurement did: ask for more --busy-episodes")
+    print(f"  target: >= 2 page updates a second while the {n}-component product trains")
     return ok
 
 
@@ -331,15 +450,24 @@ def main() -> int:
     ap.add_argument("--watch-only", action="store_true", help="only part 3")
     ap.add_argument("--watch-repeat", type=int, default=3, help="runs each way in part 3 (default 3)")
     ap.add_argument("--watch-episodes", type=int, default=300)
+    ap.add_argument("--watch-components", type=int, default=0,
+                    help="part 3 on a generated product of this size instead of the electric meter (longer runs)")
+    ap.add_argument("--busy-only", action="store_true", help="only part 4")
+    ap.add_argument("--busy-components", type=int, default=500)
+    ap.add_argument("--busy-episodes", type=int, default=300, help="asked of part 4's run (it is stopped)")
+    ap.add_argument("--busy-repeat", type=int, default=10)
     args = ap.parse_args()
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
         url = f"sqlite:///{Path(tmp) / 'bench.sqlite'}"
-        ok = True if (args.browser_only or args.watch_only) else interactions(args.components, args.repeat, url)
-        if not args.no_browser and not args.watch_only:
+        only = args.browser_only or args.watch_only or args.busy_only
+        ok = True if only else interactions(args.components, args.repeat, url)
+        if not args.no_browser and not (args.watch_only or args.busy_only):
             ok &= browser_updates(args.components, args.episodes, url)
-        if not args.no_browser:
-            ok &= watching_cost(args.watch_episodes, args.watch_repeat, url)
+        if not args.no_browser and not args.busy_only:
+            ok &= watching_cost(args.watch_episodes, args.watch_repeat, url, args.watch_components)
+        if not args.no_browser and not args.watch_only:
+            ok &= busy_dashboard(args.busy_components, args.busy_episodes, args.busy_repeat, url)
     print(f"\nload average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print("all within target" if ok else "SOME FIGURES MISS THE TARGET")
     return 0 if ok else 1
