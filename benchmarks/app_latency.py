@@ -349,6 +349,7 @@ def watching_cost(episodes: int, repeat: int, db_url: str, components: int = 0) 
 
 
 BUSY_OBSERVER = """() => {
+  if (window.__probe) clearInterval(window.__probe);   // installed twice: one probe, or changes count twice
   window.__updates = [];
   let last = null;
   window.__probe = setInterval(() => {
@@ -413,23 +414,27 @@ def busy_dashboard(n: int, episodes: int, repeat: int, db_url: str) -> bool:
         page.get_by_role("button", name="Train and plan").click()
         page.get_by_text(f"of {episodes}").first.wait_for(timeout=120_000)
         page.evaluate(BUSY_OBSERVER)
-        time.sleep(10.0)                                  # the progress line alone, watched
-        stamps = page.evaluate("() => window.__updates")
+        time.sleep(10.0)                                  # the progress line alone, watched, from the start
+        first = page.evaluate("() => window.__updates")
         switches, slides = [], []
         for _ in range(repeat):
             switches.append(_switch(page, "History"))
             switches.append(_switch(page, "Plan"))
             time.sleep(0.5)
             slides.append(_slide(page))
+        page.evaluate(BUSY_OBSERVER)
+        time.sleep(10.0)                                  # and again, the run well under way
+        later = page.evaluate("() => window.__updates")
         still = page.get_by_text(f"of {episodes}").count() > 0
         page.get_by_role("button", name="Stop training").click()
         page.get_by_text("KPIs of the learned plan").wait_for(timeout=600_000)
         browser.close()
     ok = still
-    rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1000) if len(stamps) > 2 else 0.0
-    ok &= rate >= 2.0
-    print(f"  progress line while watched: {len(stamps)} changes in 10 s, {rate:.2f} per second   "
-          f"{'ok' if rate >= 2.0 else 'SLOW'}")
+    for when, stamps in (("the first 10 s", first), ("10 s after the interactions", later)):
+        rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1000) if len(stamps) > 2 else 0.0
+        ok &= rate >= 2.0
+        print(f"  progress line while watched, {when}: {len(stamps)} changes, {rate:.2f} per second   "
+              f"{'ok' if rate >= 2.0 else 'SLOW'}")
     for name, xs in (("page switch (Plan <-> History)", switches), ("slider moved, donut redrawn", slides)):
         good = statistics.median(xs) <= 0.5
         ok &= good
