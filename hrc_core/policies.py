@@ -97,7 +97,7 @@ class FixedListPolicy:
     ``lists`` maps ``HUMAN``/``COBOT`` to task indices in the planned order.
     Repair: a free operator takes the first task of its list that is open to
     it now, or waits; a task the cobot failed moves to the front of the
-    person's list (unless only the cobot can do it); when an operator has
+    person's list (unless only the cobot can do it: then to the front of the cobot's); when an operator has
     nothing of its own list open and the other operator has nothing either
     (so the cell would stall), it takes the first open task of the other's
     list. Counted in ``repairs``.
@@ -124,6 +124,8 @@ class FixedListPolicy:
                 if a.task not in self.lists[HUMAN]:
                     self.lists[HUMAN].insert(0, a.task)
                     self.repairs += 1
+            elif a.operator == COBOT and a.outcome == "failed" and a.task not in self.lists[COBOT]:
+                self.lists[COBOT].insert(0, a.task)     # only the cobot can do it: it tries again first
         self._seen = len(ep.attempts)
 
     def __call__(self, ep: Episode, op: int, cands: list[int]):

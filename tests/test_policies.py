@@ -146,3 +146,26 @@ def test_rolling_never_waits_for_a_cobot_that_cannot_start_what_the_solver_gave_
     cell.run(probe)
     assert captured["out"] is not None and captured["out"][0] in captured["cands"]
     assert policy.fallbacks == 1
+
+
+def test_fixed_lists_retry_a_failed_task_only_the_cobot_can_do():
+    """A cobot failure on a task the person cannot complete puts it back at the front of the
+    cobot's list; it was dropped from both lists before, and the cell stalled (found on generated
+    100 under uncertainty with the repair policy)."""
+    from hrc_core import CellSettings
+    from hrc_core.plan import episode_plan, validate_plan
+    from hrc_core.policies import FixedListPolicy
+    p = generate_product(100, 0)
+    ep = Cell(p).run(make_policy("greedy", Cell(p)))
+    lists = {op: [a.task for a in sorted(ep.attempts, key=lambda a: a.start) if a.operator == op and a.completed]
+             for op in (HUMAN, COBOT)}
+    fixed = FixedListPolicy(lists, "greedy")
+    uncertain = Cell(p, CellSettings(failures=True, variable_times=True))
+    exercised = 0
+    for seed in range(40):
+        fixed.reset()
+        run = uncertain.run(fixed, seed=seed)
+        assert validate_plan(episode_plan(run), p) == []
+        exercised += sum(a.outcome == "failed" and a.operator == COBOT and not uncertain.human_can >> a.task & 1
+                         for a in run.attempts)
+    assert exercised > 0
