@@ -49,6 +49,9 @@ DETERMINISTIC_LOOKAHEAD = 8
 EARLY_STOP_PATIENCE = 30
 """The default of ``TrainingSettings.early_stop`` (measured: ``benchmarks/early_stop.py``)."""
 AGENTS_FORMAT = "hrc-agents/1"
+VALIDATION_SEED0 = 2**32
+"""Robust selection's validation episodes use seeds ``VALIDATION_SEED0 + k``: apart from every training
+episode's seed (below 2**31 + 100000) and the benchmarks' evaluation seeds (10000 and up)."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,29 @@ class TrainingSettings:
     training never leaves a worse plan than it started from. When the agents learn with variable
     times or failures (``nominal_training`` off) one episode says little, and the last agents
     are kept."""
+    validation: int = 0
+    """Robust selection (issue 13), used only when the run's cell is uncertain: score each candidate
+    snapshot of the agents (the untrained ones, episode 0, included) by their mean episode reward over
+    this many greedy episodes on the run's *uncertain* cell, on validation seeds
+    ``VALIDATION_SEED0 + k`` (apart from training's and the benchmarks' evaluation seeds), and return
+    the best. 0 (off): the selection of before (:class:`KeepBest` on the nominal cell, or the last
+    agents). Cells without uncertainty never use it."""
+    validation_every: int = 10
+    """With ``validation``: a snapshot is scored every this many episodes, and also, when the agents
+    learn on the nominal cell, whenever that cell's greedy plan is one not seen before."""
+    failure_prior: bool = False
+    """With failures or variable times in the run's cell: the reward prior is the attempt's expected
+    shaped reward under them (expected durations; for the cobot, the failure probability of the Beta
+    model, a failure costing -10, the wasted time's clock share and the person's completion after
+    it), instead of the nominal one. No effect on a cell without uncertainty."""
+    anchor: bool = False
+    """Plan-anchored agents, used only when the run's cell is uncertain: the nominal optimum
+    (:mod:`hrc_core.exact`), played as per-operator lists with repair as ``repair`` plays it
+    (:class:`PlanAnchor`), adds ``anchor_bonus`` to the value of the action it would take now
+    (its task, or waiting), so that the untrained agents play ``repair`` and what is learned
+    decides where to deviate. The bonus is a bias of the policy, not part of what is learned."""
+    anchor_bonus: float = 5.0
+    """With ``anchor``: what following the anchored plan is worth on top of an action's value."""
     early_stop: int | None = EARLY_STOP_PATIENCE
     """With ``keep_best``: stop training once the kept plan has not improved for this many
     episodes and the training reward is flat over them (:func:`flat_rewards`); the agents of
@@ -123,6 +149,15 @@ class TrainingSettings:
         if self.lookahead is not None and not (isinstance(self.lookahead, int) and not isinstance(self.lookahead, bool)
                                                and 0 <= self.lookahead <= 10_000):
             raise ValueError(f"lookahead must be None or an integer from 0 to 10000, got {self.lookahead!r}")
+        if not (isinstance(self.validation, int) and not isinstance(self.validation, bool)
+                and 0 <= self.validation <= 100_000):
+            raise ValueError(f"validation must be an integer from 0 to 100000, got {self.validation!r}")
+        if not (isinstance(self.validation_every, int) and not isinstance(self.validation_every, bool)
+                and 1 <= self.validation_every <= 100_000):
+            raise ValueError(f"validation_every must be an integer from 1 to 100000, got {self.validation_every!r}")
+        if isinstance(self.anchor_bonus, bool) or not (isinstance(self.anchor_bonus, (int, float))
+                                                       and 0 <= self.anchor_bonus <= 1e6):
+            raise ValueError(f"anchor_bonus must be a number from 0 to 1e6, got {self.anchor_bonus!r}")
         if self.early_stop is not None and not (isinstance(self.early_stop, int) and not isinstance(self.early_stop, bool)
                                                 and 1 <= self.early_stop <= 100_000):
             raise ValueError(f"early_stop must be None or an integer from 1 to 100000, got {self.early_stop!r}")
@@ -132,6 +167,14 @@ class TrainingSettings:
         if self.nominal_training and cell_settings.uncertain:
             return cell_settings.replace(variable_times=False, failures=False)
         return cell_settings
+
+    def robust_for(self, cell_settings) -> bool:
+        """Whether robust selection (``validation``) is used on a run's cell with these settings."""
+        return self.validation > 0 and cell_settings.uncertain
+
+    def anchor_for(self, cell_settings) -> bool:
+        """Whether the agents are plan-anchored (``anchor``) on a run's cell with these settings."""
+        return self.anchor and cell_settings.uncertain
 
     def keep_best_for(self, cell_settings) -> bool:
         """Whether the best plan's agents are kept on a cell with these settings."""
@@ -163,13 +206,17 @@ class TrainingSettings:
         not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
                                 "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training",
-                                "early_stop") if k in d}
+                                "early_stop", "validation", "validation_every", "failure_prior", "anchor",
+                                "anchor_bonus") if k in d}
         # saved before these settings existed: the one-step target, the last agents kept, the cell learned on,
         # every episode played
         kw.setdefault("lookahead", 0)
         kw.setdefault("keep_best", False)
         kw.setdefault("nominal_training", False)
         kw.setdefault("early_stop", None)
+        kw.setdefault("validation", 0)          # saved before robust selection and the failure-aware prior
+        kw.setdefault("failure_prior", False)
+        kw.setdefault("anchor", False)
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -229,6 +276,9 @@ class TrainingResult:
     """With ``keep_best``: the episode after which the kept agents were saved (0: untrained)."""
     early_stop_episode: int | None = None
     """The episode after which early stopping ended the run (None: it did not)."""
+    validation_rewards: list[tuple[int, float]] = field(default_factory=list)
+    """With robust selection: (episode, mean reward over the validation episodes) of every snapshot
+    scored, episode 0 (the untrained agents) first (else empty)."""
 
     def to_dict(self) -> dict:
         """The plan file's ``training`` object (SPEC §5 keys first)."""
@@ -237,7 +287,9 @@ class TrainingResult:
                 "rewards_cobot": self.rewards_cobot, "epsilons": self.epsilons,
                 "copilot_share": self.copilot_share, "decisions": self.decisions, "stopped": self.stopped,
                 "plan_rewards": self.plan_rewards, "kept_episode": self.kept_episode,
-                "early_stop_episode": self.early_stop_episode}
+                "early_stop_episode": self.early_stop_episode,
+                **({"validation_rewards": [list(v) for v in self.validation_rewards]}
+                   if self.validation_rewards else {})}
 
 
 CONVERGENCE_WINDOW = 10
@@ -291,7 +343,7 @@ def window_sums(rewards, h: int) -> np.ndarray:
 class StateEncoder:
     """Turns an episode into each agent's state vector and action mask."""
 
-    def __init__(self, cell: Cell, tool_state: bool, wait_action: bool = False):
+    def __init__(self, cell: Cell, tool_state: bool, wait_action: bool = False, failure_prior: bool = False):
         comps = cell.product.components
         n = cell.n
         self.n = n
@@ -334,6 +386,54 @@ class StateEncoder:
                             for o in (HUMAN, COBOT)]
         self._prior_change = np.array([shaped_expected(HUMAN, i, True) for i in range(n)], np.float32)
         self._tools = np.asarray(cell.tool)
+        if failure_prior and cell.settings.uncertain:
+            self._uncertain_priors(cell)
+
+    def _uncertain_priors(self, cell: Cell) -> None:
+        """The prior as the attempt's expected shaped reward under the cell's uncertainty
+        (``TrainingSettings.failure_prior``). Durations at their expected value (the reward is
+        linear in time). Giving task ``i`` to the cobot is worth, with ``p`` the failure probability
+        of the Beta model (``u · d / f > θ``), ``(1 - p) · R_c + p · (-10 - lost + R_h)``: a failure
+        earns -10, wastes its time (``lost``: half of its clock cost, as each operator pays half the
+        clock) and leaves the task to the person (``R_h``); where only the cobot can do it, it retries
+        (``p / (1 - p)`` failures expected). The baseline becomes the best of these expected values
+        per task (still one constant per task, so the best plans stay the best), so a risky task is
+        worth less to the cobot than to the person where the person then does it better."""
+        from scipy.special import betainc
+        st = cell.settings
+        extra = float(np.mean(st.time_variations)) if st.variable_times else 0.0
+        n = self.n
+
+        def expected_duration(op, i):
+            return cell.scale[op][i] * (cell.units[op][i] + extra)
+
+        def completion(op, i, tc):
+            return cell.completed_reward(op, i, expected_duration(op, i), tc)
+
+        def value(op, i, tc):
+            """The expected reward (unshaped) of giving ``i`` to ``op`` now; None if it completes nothing."""
+            if not cell.completes[op][i]:
+                return None
+            v = completion(op, i, tc)
+            if op == COBOT and st.failures:
+                x = st.failure_theta * cell.cobot_feasibility[i] / cell.difficulty[i]
+                p = float(1.0 - betainc(st.failure_a, st.failure_b, x)) if x < 1.0 else 0.0
+                lost = -10.0 - cell.cycle_cost(expected_duration(op, i)) / 2
+                if cell.completes[HUMAN][i]:
+                    v = (1 - p) * v + p * (lost + completion(HUMAN, i, False))
+                else:
+                    v = v + lost * min(p / (1 - p), 1e3) if p < 1 else lost
+            return v
+
+        self.baseline = [max(v for v in (value(o, i, False) for o in (HUMAN, COBOT)) if v is not None)
+                         for i in range(n)]
+
+        def shaped(op, i, tc):
+            v = value(op, i, tc)
+            return cell.fixed_reward[op][i] if v is None else v - self.baseline[i]
+
+        self._prior_same = [np.array([shaped(o, i, False) for i in range(n)], np.float32) for o in (HUMAN, COBOT)]
+        self._prior_change = np.array([shaped(HUMAN, i, True) for i in range(n)], np.float32)
 
     def alive(self, ep: Episode) -> np.ndarray:
         removed = np.unpackbits(np.frombuffer(ep.removed.to_bytes(self._nbytes, "little"), np.uint8),
@@ -385,15 +485,84 @@ class StateEncoder:
         return attempt.reward - (self.baseline[attempt.task] if attempt.completed else 0.0)
 
 
+class PlanAnchor:
+    """What ``repair`` (:class:`hrc_core.policies.FixedListPolicy`) would do now, without its state:
+    ``lists`` are the nominal optimum's per-operator tasks in start order; a task the cobot failed
+    goes to the front of the person's list (unless only the cobot can do it); a free operator takes
+    the first task of its list open to it, or waits; when neither it nor the idle other operator has
+    a task of its own list open, it takes the first open task of the other's list. Tasks done or in
+    progress are never open, so no list needs to be consumed: the choice is a function of the
+    episode (the agents may deviate from it at any decision)."""
+
+    def __init__(self, lists: dict[int, list[int]]):
+        self.lists = {op: list(v) for op, v in lists.items()}
+
+    @classmethod
+    def solve(cls, cell: Cell, time_limit: float = 20.0) -> "PlanAnchor":
+        from .exact import optimal_lists, solve   # OR-Tools only where the exact model is used
+        from .policies import nominal_cell
+        return cls(optimal_lists(solve(nominal_cell(cell), time_limit=time_limit, workers=1)))
+
+    def current_lists(self, ep: Episode) -> dict[int, list[int]]:
+        human, cobot = list(self.lists[HUMAN]), list(self.lists[COBOT])
+        for a in ep.attempts:
+            if a.operator == COBOT and a.outcome == "failed" and ep.cell.human_can & (1 << a.task):
+                if a.task in cobot:
+                    cobot.remove(a.task)
+                if a.task not in human:
+                    human.insert(0, a.task)
+        return {HUMAN: human, COBOT: cobot}
+
+    def choice(self, ep: Episode, op: int, cands: list[int]) -> int | None:
+        """The task ``repair`` would start for ``op`` now, or None (it would wait)."""
+        lists = self.current_lists(ep)
+        open_ = set(cands)
+        for i in lists[op]:
+            if i in open_:
+                return i
+        other = 1 - op
+        if ep.current[other] is None:
+            other_open = set(ep.candidates(other))
+            if not any(i in other_open for i in lists[other]):
+                for i in lists[other]:
+                    if i in open_:
+                        return i
+        return None
+
+
 # ---------------------------------------------------------------- the agents together
 class TrainedAgents:
     """The person's and the cobot's agents, with what they were trained for."""
 
-    def __init__(self, cell: Cell, settings: TrainingSettings, human: DQNAgent, cobot: DQNAgent):
+    def __init__(self, cell: Cell, settings: TrainingSettings, human: DQNAgent, cobot: DQNAgent,
+                 anchor: PlanAnchor | None = None):
         self.cell = cell
         self.settings = settings
         self.agents = (human, cobot)
-        self.encoder = StateEncoder(cell, settings.tool_state, settings.wait_action)
+        self.encoder = StateEncoder(cell, settings.tool_state, settings.wait_action, settings.failure_prior)
+        if anchor is None and settings.anchor_for(cell.settings):
+            anchor = PlanAnchor.solve(cell)
+        self.anchor = anchor if settings.anchor_for(cell.settings) else None
+        """With ``anchor`` on an uncertain cell: the plan the agents are anchored to."""
+
+    def prior(self, ep: Episode, op: int, cands: list[int], can_wait: bool) -> np.ndarray | None:
+        """What the policy adds to the network's values: the reward prior (when on) and the
+        anchor's bonus (when anchored)."""
+        prior = self.encoder.prior(ep, op, cands) if self.settings.reward_prior else None
+        return self.anchored(prior, ep, op, cands, can_wait)
+
+    def anchored(self, prior, ep: Episode, op: int, cands: list[int], can_wait: bool):
+        """``prior`` with the anchor's bonus on the action the anchored plan takes now."""
+        if self.anchor is None:
+            return prior
+        a = self.anchor.choice(ep, op, cands)
+        if a is None:
+            if not can_wait:
+                return prior
+            a = self.encoder.wait
+        out = np.zeros(self.encoder.n_actions, np.float32) if prior is None else prior.copy()
+        out[a] += np.float32(self.settings.anchor_bonus)
+        return out
 
     def q_values(self, ep: Episode, op: int, cands: list[int] | None = None) -> np.ndarray:
         """The agent's action values now (with the reward prior, for ``cands``, when it has one)."""
@@ -406,8 +575,8 @@ class TrainedAgents:
         """Greedy over the allowed tasks (None: wait): the policy of a trained plan and of live dispatch."""
         enc = self.encoder
         s = enc.state(ep, op)
-        prior = enc.prior(ep, op, cands) if self.settings.reward_prior else None
-        a = self.agents[op].act(s, enc.mask(cands, enc.can_wait(ep, op)), prior)
+        can_wait = enc.can_wait(ep, op)
+        a = self.agents[op].act(s, enc.mask(cands, can_wait), self.prior(ep, op, cands, can_wait))
         return None if a == enc.wait else (a, "rl")
 
     # -------------------------------------------------------- saving
@@ -416,6 +585,8 @@ class TrainedAgents:
         torch.save({"format": AGENTS_FORMAT, "product_sha256": self.cell.product.sha256,
                     "components": self.cell.n, "cell_settings": self.cell.settings.to_dict(),
                     "training": self.settings.to_dict(),
+                    **({"anchor": {"human": self.anchor.lists[HUMAN], "cobot": self.anchor.lists[COBOT]}}
+                       if self.anchor is not None else {}),
                     "human": self.agents[HUMAN].state_dict(), "cobot": self.agents[COBOT].state_dict()},
                    path_or_buffer)
 
@@ -455,7 +626,10 @@ class TrainedAgents:
         try:
             cell = Cell(product, CellSettings.from_dict(d["cell_settings"]))
             settings = TrainingSettings.from_dict(d["training"])
-            return cls(cell, settings, DQNAgent.from_state_dict(d["human"]), DQNAgent.from_state_dict(d["cobot"]))
+            anchor = (PlanAnchor({HUMAN: [int(i) for i in d["anchor"]["human"]],
+                                  COBOT: [int(i) for i in d["anchor"]["cobot"]]}) if "anchor" in d else None)
+            return cls(cell, settings, DQNAgent.from_state_dict(d["human"]), DQNAgent.from_state_dict(d["cobot"]),
+                       anchor)
         except Exception as exc:  # noqa: BLE001 - a damaged or hand-made file is bad input
             raise AgentsError(Problem("", "", f"the saved-agents file is damaged or incomplete: "
                                       f"{type(exc).__name__}: {str(exc)[:200]}")) from None
@@ -586,6 +760,58 @@ class KeepBest(TrainingCallback):
             agent.restore(snap)
 
 
+class RobustKeepBest(TrainingCallback):
+    """Robust selection (``TrainingSettings.validation``, a cell with uncertainty): score candidate
+    snapshots by their mean reward over ``episodes`` greedy episodes on the uncertain ``cell``, on
+    the validation seeds, and give back the best at the end (the untrained agents, episode 0, are
+    scored first and kept on ties, so the agents returned never score below them there).
+
+    A snapshot is scored every ``every`` episodes and, with ``nominal`` (the cell learned on when
+    the agents learn on the nominal cell), whenever the greedy plan on ``nominal`` is one not seen
+    before; that plan's reward is recorded in ``result.plan_rewards`` as :class:`KeepBest` does."""
+
+    def __init__(self, cell: Cell, episodes: int, every: int, nominal: Cell | None = None, seed: int = 0):
+        self.cell = cell
+        self.seeds = range(VALIDATION_SEED0, VALIDATION_SEED0 + episodes)
+        self.every = every
+        self.nominal = nominal
+        self.seed = seed
+        self.best = -float("inf")
+        self.kept: list | None = None
+        self.plans: set = set()
+
+    def score(self, trained: "TrainedAgents") -> float:
+        """The mean episode reward of the agents' greedy policy over the validation episodes."""
+        return float(np.mean([self.cell.run(trained.policy, seed=k).total_reward for k in self.seeds]))
+
+    def _evaluate(self, trained: "TrainedAgents", result: TrainingResult, episode: int) -> None:
+        due = episode % self.every == 0
+        if self.nominal is not None:
+            ep = self.nominal.run(trained.policy, seed=self.seed)
+            result.plan_rewards.append(ep.total_reward)
+            plan = tuple((a.operator, a.task, a.start) for a in ep.attempts)
+            if plan not in self.plans:
+                self.plans.add(plan)
+                due = True
+        if not due:
+            return
+        r = self.score(trained)
+        result.validation_rewards.append((episode, r))
+        if r > self.best:
+            self.best, self.kept, result.kept_episode = r, [a.snapshot() for a in trained.agents], episode
+
+    def on_training_start(self, trained, result) -> None:
+        self._evaluate(trained, result, 0)
+
+    def on_episode_end(self, episode, trained, result) -> bool:
+        self._evaluate(trained, result, episode)
+        return True
+
+    def on_training_end(self, trained, result) -> None:
+        for agent, snap in zip(trained.agents, self.kept):
+            agent.restore(snap)
+
+
 class EarlyStop(TrainingCallback):
     """Stop once the kept plan has not improved for ``patience`` episodes and the training
     reward is flat over them (in the manner of Stable-Baselines3's
@@ -618,7 +844,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     configure_blas_threads(1)
     # ---- seeding: everything random in a run comes from here
     s = settings.seed
-    encoder = StateEncoder(cell, settings.tool_state, settings.wait_action)
+    encoder = StateEncoder(cell, settings.tool_state, settings.wait_action, settings.failure_prior)
     human = make_agent(encoder.dims[HUMAN], encoder.n_actions, settings.human, seed=2 * s)
     cobot = make_agent(encoder.dims[COBOT], encoder.n_actions, settings.cobot, seed=2 * s + 1)
     module_rng = random.Random(f"module-{s}")
@@ -632,6 +858,9 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     lookahead = settings.lookahead_for(cs)                            # cell, return agents for the run's
     recorder = LookaheadRecorder(agents, lookahead) if lookahead else OneStepRecorder(agents)
     callbacks: list[TrainingCallback] = [KeepBest(s, learn)] if settings.keep_best_for(cs) else []
+    if settings.robust_for(cell.settings):          # robust selection on the run's uncertain cell
+        callbacks = [RobustKeepBest(cell, settings.validation, settings.validation_every,
+                                    learn if learn is not cell else None, s)]
     if settings.early_stop_for(cs) is not None:
         callbacks.append(EarlyStop(settings.early_stop_for(cs)))
     result = TrainingResult()
@@ -639,6 +868,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     for cb in callbacks:
         cb.on_training_start(trained, result)
     episode = _EpisodeLearner(learn, settings, encoder, agents, recorder, module_rng, explorer_rng)
+    episode.trained = trained
     eps = settings.epsilon if settings.exploration != "none" else 0.0
     for k in range(settings.episodes):
         ep, decisions, explored = episode.play(eps, seed=episode_seed + k)
@@ -682,6 +912,8 @@ class _EpisodeLearner:
         self.copilot = Copilot(cell) if settings.exploration == "fuzzy" else None
         self.use_prior = settings.reward_prior
         self.no_action = np.zeros(encoder.n_actions, bool)
+        self.trained: TrainedAgents | None = None
+        """Set by :func:`train`: with plan-anchored agents, its ``anchored`` biases the choices."""
 
     def reward_of(self, op: int, action: int, ep: Episode) -> float:
         """The reward a decision earned once its attempt has ended (0 for a wait)."""
@@ -721,6 +953,9 @@ class _EpisodeLearner:
                     task, who = self.copilot.choose(op, cands), "fuzzy"
                 else:
                     task, who = cands[self.explorer_rng.randrange(len(cands))], "random"
+            elif self.trained is not None and self.trained.anchor is not None:
+                biased = self.trained.anchored(prior, ep, op, cands, encoder.wait is not None and bool(mask[encoder.wait]))
+                task, who = agents[op].act(state, mask, biased), "rl"
             else:
                 task, who = agents[op].act(state, mask, prior), "rl"
             p_task = float(prior[task]) if self.use_prior else 0.0
@@ -752,5 +987,9 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
            "keep_best": st.keep_best_for(st.learns_on(trained.cell.settings)),
            "nominal_training": st.learns_on(trained.cell.settings) != trained.cell.settings,
            "early_stop": st.early_stop_for(st.learns_on(trained.cell.settings)),
+           **({"validation": st.validation, "validation_every": st.validation_every}
+              if st.robust_for(trained.cell.settings) else {}),
+           **({"failure_prior": True} if st.failure_prior and trained.cell.settings.uncertain else {}),
+           **({"anchor": True, "anchor_bonus": st.anchor_bonus} if trained.anchor is not None else {}),
            "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)
