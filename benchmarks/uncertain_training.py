@@ -50,6 +50,8 @@ VARIANTS = {
     "anchor5+robust": MAIN.replace(anchor=True, anchor_bonus=5.0, validation=100),
     "anchor20+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
                                                   lookahead=8, validation=100),
+    "anchor10+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=10.0, nominal_training=False,
+                                                  lookahead=8, validation=100),
     "anchor5+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=5.0, nominal_training=False,
                                                  lookahead=8, validation=100),
     "default": TrainingSettings(),

@@ -49,6 +49,8 @@ DETERMINISTIC_LOOKAHEAD = 8
 EARLY_STOP_PATIENCE = 30
 """The default of ``TrainingSettings.early_stop`` (measured: ``benchmarks/early_stop.py``)."""
 AGENTS_FORMAT = "hrc-agents/1"
+ANCHOR_TIME_LIMIT = 20.0
+"""Seconds the exact planner has for the anchor's nominal optimum (as ``repair``'s)."""
 VALIDATION_SEED0 = 2**32
 """Robust selection's validation episodes use seeds ``VALIDATION_SEED0 + k``: apart from every training
 episode's seed (below 2**31 + 100000) and the benchmarks' evaluation seeds (10000 and up)."""
@@ -109,6 +111,11 @@ class TrainingSettings:
     validation_every: int = 10
     """With ``validation``: a snapshot is scored every this many episodes, and also, when the agents
     learn on the nominal cell, whenever that cell's greedy plan is one not seen before."""
+    validation_margin: float = 2.0
+    """With ``validation``: a snapshot replaces the kept one only when its mean reward over the
+    validation episodes beats the kept one's by more than this many standard errors of the paired
+    per-seed differences (0: any gain), so that selection among many snapshots does not keep one
+    that is better on the validation seeds by chance only."""
     failure_prior: bool = False
     """With failures or variable times in the run's cell: the reward prior is the attempt's expected
     shaped reward under them (expected durations; for the cobot, the failure probability of the Beta
@@ -155,6 +162,9 @@ class TrainingSettings:
         if not (isinstance(self.validation_every, int) and not isinstance(self.validation_every, bool)
                 and 1 <= self.validation_every <= 100_000):
             raise ValueError(f"validation_every must be an integer from 1 to 100000, got {self.validation_every!r}")
+        if isinstance(self.validation_margin, bool) or not (isinstance(self.validation_margin, (int, float))
+                                                            and 0 <= self.validation_margin <= 100):
+            raise ValueError(f"validation_margin must be a number from 0 to 100, got {self.validation_margin!r}")
         if isinstance(self.anchor_bonus, bool) or not (isinstance(self.anchor_bonus, (int, float))
                                                        and 0 <= self.anchor_bonus <= 1e6):
             raise ValueError(f"anchor_bonus must be a number from 0 to 1e6, got {self.anchor_bonus!r}")
@@ -173,8 +183,9 @@ class TrainingSettings:
         return self.validation > 0 and cell_settings.uncertain
 
     def anchor_for(self, cell_settings) -> bool:
-        """Whether the agents are plan-anchored (``anchor``) on a run's cell with these settings."""
-        return self.anchor and cell_settings.uncertain
+        """Whether the agents are plan-anchored (``anchor``) on a run's cell with these settings: an
+        uncertain cell of the crisp outcome model (the exact planner solves only that)."""
+        return self.anchor and cell_settings.uncertain and cell_settings.outcome_model == "crisp"
 
     def keep_best_for(self, cell_settings) -> bool:
         """Whether the best plan's agents are kept on a cell with these settings."""
@@ -206,7 +217,7 @@ class TrainingSettings:
         not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
                                 "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training",
-                                "early_stop", "validation", "validation_every", "failure_prior", "anchor",
+                                "early_stop", "validation", "validation_every", "validation_margin", "failure_prior", "anchor",
                                 "anchor_bonus") if k in d}
         # saved before these settings existed: the one-step target, the last agents kept, the cell learned on,
         # every episode played
@@ -498,10 +509,15 @@ class PlanAnchor:
         self.lists = {op: list(v) for op, v in lists.items()}
 
     @classmethod
-    def solve(cls, cell: Cell, time_limit: float = 20.0) -> "PlanAnchor":
+    def solve(cls, cell: Cell, time_limit: float = ANCHOR_TIME_LIMIT) -> "PlanAnchor | None":
+        """The anchor of ``cell``: its nominal optimum, as ``repair`` solves it (one worker, ``time_limit``
+        seconds); None where the exact planner refuses the settings (e.g. a negative α_tool)."""
         from .exact import optimal_lists, solve   # OR-Tools only where the exact model is used
         from .policies import nominal_cell
-        return cls(optimal_lists(solve(nominal_cell(cell), time_limit=time_limit, workers=1)))
+        try:
+            return cls(optimal_lists(solve(nominal_cell(cell), time_limit=time_limit, workers=1)))
+        except ValueError:
+            return None
 
     def current_lists(self, ep: Episode) -> dict[int, list[int]]:
         human, cobot = list(self.lists[HUMAN]), list(self.lists[COBOT])
@@ -770,8 +786,11 @@ class RobustKeepBest(TrainingCallback):
     the agents learn on the nominal cell), whenever the greedy plan on ``nominal`` is one not seen
     before; that plan's reward is recorded in ``result.plan_rewards`` as :class:`KeepBest` does."""
 
-    def __init__(self, cell: Cell, episodes: int, every: int, nominal: Cell | None = None, seed: int = 0):
+    def __init__(self, cell: Cell, episodes: int, every: int, nominal: Cell | None = None, seed: int = 0,
+                 margin: float = 0.0):
         self.cell = cell
+        self.margin = margin
+        self.kept_rewards: np.ndarray | None = None
         self.seeds = range(VALIDATION_SEED0, VALIDATION_SEED0 + episodes)
         self.every = every
         self.nominal = nominal
@@ -780,9 +799,22 @@ class RobustKeepBest(TrainingCallback):
         self.kept: list | None = None
         self.plans: set = set()
 
+    def rewards(self, trained: "TrainedAgents") -> np.ndarray:
+        """The episode rewards of the agents' greedy policy on the validation episodes."""
+        return np.array([self.cell.run(trained.policy, seed=k).total_reward for k in self.seeds])
+
     def score(self, trained: "TrainedAgents") -> float:
         """The mean episode reward of the agents' greedy policy over the validation episodes."""
-        return float(np.mean([self.cell.run(trained.policy, seed=k).total_reward for k in self.seeds]))
+        return float(np.mean(self.rewards(trained)))
+
+    def better(self, rewards: np.ndarray) -> bool:
+        """Whether ``rewards`` beat the kept snapshot's by more than ``margin`` paired standard errors."""
+        if self.kept_rewards is None:
+            return True
+        diff = rewards - self.kept_rewards
+        gain = float(diff.mean())
+        se = float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0
+        return gain > 0 and gain > self.margin * se
 
     def _evaluate(self, trained: "TrainedAgents", result: TrainingResult, episode: int) -> None:
         due = episode % self.every == 0
@@ -795,10 +827,12 @@ class RobustKeepBest(TrainingCallback):
                 due = True
         if not due:
             return
-        r = self.score(trained)
+        rewards = self.rewards(trained)
+        r = float(rewards.mean())
         result.validation_rewards.append((episode, r))
-        if r > self.best:
+        if self.better(rewards):
             self.best, self.kept, result.kept_episode = r, [a.snapshot() for a in trained.agents], episode
+            self.kept_rewards = rewards
 
     def on_training_start(self, trained, result) -> None:
         self._evaluate(trained, result, 0)
@@ -860,7 +894,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     callbacks: list[TrainingCallback] = [KeepBest(s, learn)] if settings.keep_best_for(cs) else []
     if settings.robust_for(cell.settings):          # robust selection on the run's uncertain cell
         callbacks = [RobustKeepBest(cell, settings.validation, settings.validation_every,
-                                    learn if learn is not cell else None, s)]
+                                    learn if learn is not cell else None, s, settings.validation_margin)]
     if settings.early_stop_for(cs) is not None:
         callbacks.append(EarlyStop(settings.early_stop_for(cs)))
     result = TrainingResult()
@@ -987,7 +1021,8 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
            "keep_best": st.keep_best_for(st.learns_on(trained.cell.settings)),
            "nominal_training": st.learns_on(trained.cell.settings) != trained.cell.settings,
            "early_stop": st.early_stop_for(st.learns_on(trained.cell.settings)),
-           **({"validation": st.validation, "validation_every": st.validation_every}
+           **({"validation": st.validation, "validation_every": st.validation_every,
+               "validation_margin": st.validation_margin}
               if st.robust_for(trained.cell.settings) else {}),
            **({"failure_prior": True} if st.failure_prior and trained.cell.settings.uncertain else {}),
            **({"anchor": True, "anchor_bonus": st.anchor_bonus} if trained.anchor is not None else {}),

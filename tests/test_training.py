@@ -429,3 +429,175 @@ def test_the_precomputed_prior_is_cell_expected_reward_less_the_baseline():
 
     cell.run(policy, seed=0)
     assert {(0, True), (0, False)} <= checked and any(op == 1 for op, _ in checked)   # both tool cases, both agents
+
+
+# ---------------------------------------------------------------- issue 13: training for the uncertain cell
+OFF = dict(validation=0, failure_prior=False, anchor=False)
+"""The settings of issue 13 switched off: the training of before."""
+ROBUST = TrainingSettings(episodes=12, nominal_training=False, lookahead=8, validation=6, validation_every=3,
+                          anchor=True, anchor_bonus=20.0, failure_prior=True)
+
+
+def _uncertain(product):
+    return Cell(product, CellSettings(variable_times=True, failures=True))
+
+
+def _weights(trained):
+    return [a.snapshot()[0] for a in trained.agents]
+
+
+def test_uncertain_training_twice_with_one_seed_gives_the_same_agents_and_plan(hdd):
+    cell = _uncertain(hdd)
+    (a1, r1), (a2, r2) = (train(cell, ROBUST.replace(seed=3)) for _ in range(2))
+    assert r1.validation_rewards == r2.validation_rewards and r1.kept_episode == r2.kept_episode
+    assert all(np.array_equal(w1, w2) for w1, w2 in zip(_weights(a1), _weights(a2)))
+    assert _same_but_wall(trained_plan(a1, r1), trained_plan(a2, r2))
+    (b, rb) = train(cell, ROBUST.replace(seed=4))
+    assert rb.rewards_total != r1.rewards_total             # the seed matters: the test can fail
+
+
+@pytest.mark.parametrize("nominal,margin", [(False, 0.0), (True, 0.0), (False, 2.0)])
+def test_robust_selection_never_keeps_a_snapshot_below_the_untrained_agents(hdd, nominal, margin):
+    from hrc_core.agents import DQNAgent
+    from hrc_core.training import RobustKeepBest, StateEncoder
+    cell = _uncertain(hdd)
+    st = TrainingSettings(episodes=20, nominal_training=nominal, lookahead=8, validation=8, validation_every=4,
+                          validation_margin=margin, early_stop=None)
+    trained, res = train(cell, st)
+    episodes = [e for e, _ in res.validation_rewards]
+    assert episodes[0] == 0 and len(episodes) >= 3 and episodes == sorted(set(episodes))
+    assert all(e % 4 == 0 for e in episodes) or nominal      # on the nominal cell also when its plan changes
+    scores = dict(res.validation_rewards)
+    assert res.kept_episode in scores and scores[res.kept_episode] >= scores[0]
+    if margin == 0:
+        assert scores[res.kept_episode] == max(scores.values())
+    # the agents returned are the kept snapshot: scoring them again on the same seeds gives its score
+    judge = RobustKeepBest(cell, 8, 4)
+    assert judge.score(trained) == pytest.approx(scores[res.kept_episode])
+    # and episode 0's score is the untrained agents' (built as train() builds them)
+    enc = StateEncoder(cell, st.tool_state, st.wait_action)
+    untrained = TrainedAgents(cell, st, DQNAgent(enc.dims[0], enc.n_actions, st.human, seed=0),
+                              DQNAgent(enc.dims[1], enc.n_actions, st.cobot, seed=1))
+    assert judge.score(untrained) == pytest.approx(scores[0])
+    plan = trained_plan(trained, res)
+    assert plan.settings["validation"] == 8 and plan.training["validation_rewards"][0][0] == 0
+
+
+def test_robust_selection_is_off_without_uncertainty_and_in_old_files(hdd):
+    st = TrainingSettings(validation=5)
+    assert st.robust_for(CellSettings(failures=True)) and not st.robust_for(CellSettings())
+    _, res = train(Cell(hdd), st.replace(episodes=5))
+    assert res.validation_rewards == [] and "validation_rewards" not in res.to_dict()
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="validation"):
+            TrainingSettings(validation=bad)
+    with pytest.raises(ValueError, match="validation_every"):
+        TrainingSettings(validation_every=0)
+    with pytest.raises(ValueError, match="anchor_bonus"):
+        TrainingSettings(anchor_bonus=-1.0)
+    with pytest.raises(ValueError, match="validation_margin"):
+        TrainingSettings(validation_margin=-1.0)
+
+
+def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with(hdd):
+    d = TrainingSettings(episodes=6).to_dict()
+    for k in ("validation", "validation_every", "validation_margin", "failure_prior", "anchor", "anchor_bonus"):
+        d.pop(k)
+    old = TrainingSettings.from_dict(d)
+    assert old.validation == 0 and old.failure_prior is False and old.anchor is False
+    before = TrainingSettings(episodes=6, **{k: d[k] for k in ("nominal_training", "lookahead", "keep_best",
+                                                                "early_stop")}, **OFF)
+    cell = _uncertain(hdd)
+    (a1, r1), (a2, r2) = train(cell, old), train(cell, before)
+    assert r1.to_dict() | {"wall_seconds": 0} == r2.to_dict() | {"wall_seconds": 0}
+    assert _same_but_wall(trained_plan(a1, r1), trained_plan(a2, r2))
+    assert a1.anchor is None and r1.validation_rewards == []
+    round_trip = TrainingSettings.from_dict(ROBUST.to_dict())
+    assert round_trip == ROBUST
+
+
+def test_the_thesis_preset_is_unchanged():
+    assert PRESETS["thesis"] == TrainingSettings(tool_state=False, reward_prior=False, wait_action=False,
+                                                 lookahead=0, keep_best=False, nominal_training=False,
+                                                 human=DQNConfig.thesis(), cobot=DQNConfig.thesis(), **OFF)
+    cs = CellSettings(variable_times=True, failures=True)
+    th = PRESETS["thesis"]
+    assert not th.robust_for(cs) and not th.anchor_for(cs) and th.learns_on(cs) == cs and th.lookahead_for(cs) == 0
+
+
+@pytest.mark.parametrize("skill", ["medium", "high"])
+def test_deterministic_cells_train_bit_for_bit_as_before(skill):
+    """The default settings on a cell without uncertainty train exactly as with issue 13's settings
+    switched off (the training of main before them)."""
+    cell = Cell(generate_product(15, seed=1), CellSettings(skill=skill))
+    st = TrainingSettings(episodes=40)
+    (a1, r1), (a2, r2) = train(cell, st), train(cell, st.replace(**OFF))
+    assert r1.rewards_total == r2.rewards_total and r1.plan_rewards == r2.plan_rewards
+    assert all(np.array_equal(w1, w2) for w1, w2 in zip(_weights(a1), _weights(a2)))
+    assert _same_but_wall(trained_plan(a1, r1), trained_plan(a2, r2))
+    assert a1.anchor is None and len(r1.plan_rewards) > 1
+    # and with every issue-13 setting on (they apply only with uncertainty)
+    a3, r3 = train(cell, st.replace(validation=5, failure_prior=True, anchor=True, nominal_training=False))
+    assert r3.rewards_total == r1.rewards_total and _same_but_wall(trained_plan(a3, r3), trained_plan(a1, r1))
+
+
+def test_plan_anchor_with_a_dominant_bonus_plays_repair(hdd):
+    """The anchor is repair without its state: with a bonus no value can beat, the untrained anchored
+    agents play exactly the episodes of hrc_core.policies.repair_policy."""
+    from hrc_core.policies import repair_policy
+    cell = _uncertain(hdd)
+    agents = train(cell, TrainingSettings(episodes=1, anchor=True, anchor_bonus=1e5, validation=3))[0]
+    rp = repair_policy(cell)
+    failed = 0
+    for k in range(30):
+        rp.reset()
+        want = cell.run(rp, seed=500 + k)
+        got = cell.run(agents.policy, seed=500 + k)
+        assert [(a.operator, a.task, a.start, a.outcome) for a in got.attempts] == \
+               [(a.operator, a.task, a.start, a.outcome) for a in want.attempts]
+        failed += any(a.outcome == "failed" for a in want.attempts)
+    assert failed > 0                                          # the repair rule was exercised
+    no_bonus = train(cell, TrainingSettings(episodes=1, anchor=True, anchor_bonus=0.0, validation=3))[0]
+    plain = train(cell, TrainingSettings(episodes=1, validation=3))[0]
+    assert [a.task for a in cell.run(no_bonus.policy, seed=1).attempts] == \
+           [a.task for a in cell.run(plain.policy, seed=1).attempts]
+
+
+def test_anchored_agents_save_their_anchor(tmp_path, hdd):
+    cell = _uncertain(hdd)
+    trained, res = train(cell, ROBUST)
+    assert trained.anchor is not None
+    path = tmp_path / "a.pt"
+    trained.save(path)
+    back = TrainedAgents.load(path, hdd)
+    assert back.anchor.lists == trained.anchor.lists
+    for k in range(5):
+        assert [a.task for a in cell.run(back.policy, seed=k).attempts] == \
+               [a.task for a in cell.run(trained.policy, seed=k).attempts]
+
+
+def test_failure_prior_lowers_the_risky_cobot_tasks_and_nothing_without_uncertainty():
+    from scipy.special import betainc
+    from hrc_core.training import StateEncoder
+    product = load_product(DATA / "electric_meter.csv")
+    nominal = StateEncoder(Cell(product), True, True, failure_prior=True)
+    plain = StateEncoder(Cell(product), True, True)
+    assert all(np.array_equal(a, b) for a, b in zip(nominal._prior_same, plain._prior_same))
+    cell = Cell(product, CellSettings(failures=True))
+    enc, base = StateEncoder(cell, True, True, failure_prior=True), StateEncoder(cell, True, True)
+    st = cell.settings
+    p = [1 - betainc(st.failure_a, st.failure_b, min(1.0, st.failure_theta * cell.cobot_feasibility[i]
+                                                      / cell.difficulty[i])) for i in range(cell.n)]
+    both = [i for i in range(cell.n) if cell.completes[0][i] and cell.completes[1][i]]
+    risky = [i for i in both if p[i] > 0.05]
+    assert risky and min(p[i] for i in both) < 0.05
+    # what giving the task to the cobot is worth against the person, with and without the risk
+    drop = {i: (base._prior_same[1][i] - base._prior_same[0][i]) - (enc._prior_same[1][i] - enc._prior_same[0][i])
+            for i in both}
+    for i in both:     # the risk's cost: p · (what the cobot's completion was worth over the person's + 10 + clock)
+        r_c = cell.completed_reward(1, i, cell.nominal_duration(1, i))
+        r_h = cell.completed_reward(0, i, cell.nominal_duration(0, i))
+        want = p[i] * (r_c - r_h + 10 + cell.cycle_cost(cell.nominal_duration(1, i)) / 2)
+        assert drop[i] == pytest.approx(want, abs=1e-4)
+    assert sum(drop[i] > 0.5 for i in risky) >= len(risky) / 2
+    assert max(max(enc._prior_same[0][both]), max(enc._prior_same[1][both])) <= 1e-5   # the best sees 0
