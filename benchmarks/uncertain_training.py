@@ -35,7 +35,7 @@ PRODUCTS = {"hdd": lambda: load_product(DATA / "hard_disk_drive.csv"),
             "gen20": lambda: generate_product(20, 0), "gen35": lambda: generate_product(35, 0),
             "gen50": lambda: generate_product(50, 0), "gen100": lambda: generate_product(100, 0)}
 
-MAIN = TrainingSettings(validation=0, failure_prior=False)
+MAIN = TrainingSettings(validation=0, failure_prior=False, anchor=False, nominal_training=True, lookahead=None)
 """The settings of main before issue 13 (nominal training, nominal keep-best, nominal prior)."""
 VARIANTS = {
     "main": MAIN,
@@ -47,13 +47,17 @@ VARIANTS = {
                                                validation=100),
     "anchor1000": MAIN.replace(anchor=True, anchor_bonus=1000.0),
     "anchor20+robust": MAIN.replace(anchor=True, anchor_bonus=20.0, validation=100),
-    "anchor5+robust": MAIN.replace(anchor=True, anchor_bonus=5.0, validation=100),
     "anchor20+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
                                                   lookahead=8, validation=100),
+    "anchor20+uncertain-la8-robust-m0": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
+                                                     lookahead=8, validation=100, validation_margin=0.0),
+    "anchor20+uncertain-la8-robust-m1": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
+                                                     lookahead=8, validation=100, validation_margin=1.0),
+    "anchor20+uncertain-la8-robust300-m1": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
+                                                        lookahead=8, validation=300, validation_margin=1.0),
+    "anchor20+robust-m1": MAIN.replace(anchor=True, anchor_bonus=20.0, validation=100, validation_margin=1.0),
     "anchor10+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=10.0, nominal_training=False,
                                                   lookahead=8, validation=100),
-    "anchor5+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=5.0, nominal_training=False,
-                                                 lookahead=8, validation=100),
     "default": TrainingSettings(),
 }
 

@@ -101,13 +101,14 @@ class TrainingSettings:
     training never leaves a worse plan than it started from. When the agents learn with variable
     times or failures (``nominal_training`` off) one episode says little, and the last agents
     are kept."""
-    validation: int = 0
+    validation: int = 100
     """Robust selection (issue 13), used only when the run's cell is uncertain: score each candidate
     snapshot of the agents (the untrained ones, episode 0, included) by their mean episode reward over
     this many greedy episodes on the run's *uncertain* cell, on validation seeds
     ``VALIDATION_SEED0 + k`` (apart from training's and the benchmarks' evaluation seeds), and return
     the best. 0 (off): the selection of before (:class:`KeepBest` on the nominal cell, or the last
-    agents). Cells without uncertainty never use it."""
+    agents). Cells without uncertainty never use it. Default 100, off in ``thesis``; saved agents
+    without the field load with 0 (``benchmarks/uncertain_training.py``, docs/training.md)."""
     validation_every: int = 10
     """With ``validation``: a snapshot is scored every this many episodes, and also, when the agents
     learn on the nominal cell, whenever that cell's greedy plan is one not seen before."""
@@ -121,13 +122,16 @@ class TrainingSettings:
     shaped reward under them (expected durations; for the cobot, the failure probability of the Beta
     model, a failure costing -10, the wasted time's clock share and the person's completion after
     it), instead of the nominal one. No effect on a cell without uncertainty."""
-    anchor: bool = False
+    anchor: bool = True
     """Plan-anchored agents, used only when the run's cell is uncertain: the nominal optimum
     (:mod:`hrc_core.exact`), played as per-operator lists with repair as ``repair`` plays it
     (:class:`PlanAnchor`), adds ``anchor_bonus`` to the value of the action it would take now
     (its task, or waiting), so that the untrained agents play ``repair`` and what is learned
-    decides where to deviate. The bonus is a bias of the policy, not part of what is learned."""
-    anchor_bonus: float = 5.0
+    decides where to deviate. The bonus is a bias of the policy, not part of what is learned.
+    The default (off in ``thesis``; saved agents without the field load with it off): measured in
+    ``benchmarks/uncertain_training.py`` (docs/training.md). Needs OR-Tools and one exact solve
+    (up to ``ANCHOR_TIME_LIMIT`` seconds) when the agents are built for an uncertain cell."""
+    anchor_bonus: float = 20.0
     """With ``anchor``: what following the anchored plan is worth on top of an action's value."""
     early_stop: int | None = EARLY_STOP_PATIENCE
     """With ``keep_best``: stop training once the kept plan has not improved for this many
@@ -245,7 +249,7 @@ def _config_dict(c: DQNConfig) -> dict:
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
     "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, lookahead=0, keep_best=False,
-                               nominal_training=False,
+                               nominal_training=False, validation=0, anchor=False,
                                human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
 }
 

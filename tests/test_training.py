@@ -14,6 +14,8 @@ from hrc_core.training import (PRESETS, AgentsError, TrainedAgents, TrainingSett
                                flat_rewards, train, trained_plan)
 
 FAST = TrainingSettings(episodes=12)
+OFF = dict(validation=0, failure_prior=False, anchor=False)
+"""The settings of issue 13 switched off: the training of before."""
 
 
 @pytest.fixture(scope="module")
@@ -292,15 +294,17 @@ def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
     assert any(not np.array_equal(trained.agents[op].snapshot()[0], last.agents[op].snapshot()[0]) for op in (0, 1))
     _, off = train(cell, TrainingSettings(episodes=5, keep_best=False))
     assert off.plan_rewards == [] and off.kept_episode is None
-    _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=5, nominal_training=False))
+    _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=5, nominal_training=False,
+                                                                              **OFF))
     assert noisy.plan_rewards == [] and noisy.kept_episode is None
 
 
 def test_with_uncertainty_the_agents_learn_on_the_nominal_cell(hdd):
     """nominal_training (the default): the episodes are the nominal cell's (no failure, no time
-    draw), the best plan is kept, and the agents are returned for the uncertain cell."""
+    draw), the best plan is kept, and the agents are returned for the uncertain cell (issue 13's
+    anchor and robust selection off: what nominal training did before them)."""
     cell = Cell(hdd, CellSettings(failures=True, variable_times=True))
-    trained, res = train(cell, TrainingSettings(episodes=5))
+    trained, res = train(cell, TrainingSettings(episodes=5, **OFF))
     assert trained.cell is cell and len(res.plan_rewards) == 6
     # the very episodes of training on the nominal cell
     again, res_nominal = train(Cell(hdd, CellSettings()), TrainingSettings(episodes=5))
@@ -394,9 +398,9 @@ def test_early_stop_cuts_the_run_short_and_keeps_the_best_plan(hdd):
     # off when the agents learn on an uncertain cell (no plan to judge by) and with early_stop=None;
     # on when they learn on its nominal cell (nominal_training, the default)
     noisy_cell = Cell(hdd, CellSettings(failures=True))
-    _, noisy = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, nominal_training=False))
+    _, noisy = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, nominal_training=False, **OFF))
     assert noisy.early_stop_episode is None and len(noisy.rewards_total) == 30
-    _, nominal = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2))
+    _, nominal = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, **OFF))
     assert nominal.early_stop_episode is not None and len(nominal.rewards_total) == nominal.early_stop_episode < 30
     assert full.early_stop_episode is None and len(full.rewards_total) == 120
 
@@ -432,8 +436,6 @@ def test_the_precomputed_prior_is_cell_expected_reward_less_the_baseline():
 
 
 # ---------------------------------------------------------------- issue 13: training for the uncertain cell
-OFF = dict(validation=0, failure_prior=False, anchor=False)
-"""The settings of issue 13 switched off: the training of before."""
 ROBUST = TrainingSettings(episodes=12, nominal_training=False, lookahead=8, validation=6, validation_every=3,
                           anchor=True, anchor_bonus=20.0, failure_prior=True)
 
@@ -558,7 +560,7 @@ def test_plan_anchor_with_a_dominant_bonus_plays_repair(hdd):
         failed += any(a.outcome == "failed" for a in want.attempts)
     assert failed > 0                                          # the repair rule was exercised
     no_bonus = train(cell, TrainingSettings(episodes=1, anchor=True, anchor_bonus=0.0, validation=3))[0]
-    plain = train(cell, TrainingSettings(episodes=1, validation=3))[0]
+    plain = train(cell, TrainingSettings(episodes=1, anchor=False, validation=3))[0]
     assert [a.task for a in cell.run(no_bonus.policy, seed=1).attempts] == \
            [a.task for a in cell.run(plain.policy, seed=1).attempts]
 
