@@ -8,6 +8,12 @@ seconds, the validation score of the kept snapshot, which episode was kept, and 
 settings' *untrained* agents (episode 0, as :func:`hrc_core.training.train` builds them) and
 ``repair`` (the nominal optimum as per-operator lists with repair) on the same seeds.
 
+Variants (``VARIANTS``): ``main`` is the training of before issue 13 (nominal training, keep-best
+on the nominal cell); ``robust`` adds robust selection on 100 validation episodes (margin 2 standard
+errors unless the name ends in ``-m0``/``-m1``, ``robust300``: 300 episodes); ``uncertain-la8``
+learns on the uncertain cell with the look-ahead-8 target; ``prior`` is the failure-aware prior;
+``anchorB`` the plan anchor with bonus B; ``default`` is ``TrainingSettings()``.
+
 Run: python benchmarks/uncertain_training.py [--products hdd meter ...] [--episodes 200]
      [--variants ...] [--seeds 0 ...] [--repair-cache FILE]
 """
@@ -39,16 +45,16 @@ MAIN = TrainingSettings(validation=0, failure_prior=False, anchor=False, nominal
 """The settings of main before issue 13 (nominal training, nominal keep-best, nominal prior)."""
 VARIANTS = {
     "main": MAIN,
-    "robust": MAIN.replace(validation=100),
-    "uncertain-la8-robust": MAIN.replace(nominal_training=False, lookahead=8, validation=100),
+    "robust": MAIN.replace(validation=100, validation_margin=2.0),
+    "uncertain-la8-robust": MAIN.replace(nominal_training=False, lookahead=8, validation=100, validation_margin=2.0),
     "prior": MAIN.replace(failure_prior=True),
-    "prior+robust": MAIN.replace(failure_prior=True, validation=100),
+    "prior+robust": MAIN.replace(failure_prior=True, validation=100, validation_margin=2.0),
     "prior+uncertain-la8-robust": MAIN.replace(failure_prior=True, nominal_training=False, lookahead=8,
-                                               validation=100),
+                                               validation=100, validation_margin=2.0),
     "anchor1000": MAIN.replace(anchor=True, anchor_bonus=1000.0),
-    "anchor20+robust": MAIN.replace(anchor=True, anchor_bonus=20.0, validation=100),
+    "anchor20+robust": MAIN.replace(anchor=True, anchor_bonus=20.0, validation=100, validation_margin=2.0),
     "anchor20+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
-                                                  lookahead=8, validation=100),
+                                                  lookahead=8, validation=100, validation_margin=2.0),
     "anchor20+uncertain-la8-robust-m0": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
                                                      lookahead=8, validation=100, validation_margin=0.0),
     "anchor20+uncertain-la8-robust-m1": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
@@ -56,8 +62,10 @@ VARIANTS = {
     "anchor20+uncertain-la8-robust300-m1": MAIN.replace(anchor=True, anchor_bonus=20.0, nominal_training=False,
                                                         lookahead=8, validation=300, validation_margin=1.0),
     "anchor20+robust-m1": MAIN.replace(anchor=True, anchor_bonus=20.0, validation=100, validation_margin=1.0),
+    "anchor30+robust-m1": MAIN.replace(anchor=True, anchor_bonus=30.0, validation=100, validation_margin=1.0),
+    "anchor50+robust-m1": MAIN.replace(anchor=True, anchor_bonus=50.0, validation=100, validation_margin=1.0),
     "anchor10+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=10.0, nominal_training=False,
-                                                  lookahead=8, validation=100),
+                                                  lookahead=8, validation=100, validation_margin=2.0),
     "default": TrainingSettings(),
 }
 

@@ -86,15 +86,19 @@ class TrainingSettings:
     the team a few moves later (a tool change it forces on the person, a task it takes from
     the operator who does it better). 0 gives the thesis's one-step target
     ``r + γ max Q(s')``, with each agent's γ. ``None`` (the default) is 8 when the agents learn
-    on a cell without uncertainty (the nominal one by default, ``nominal_training``) and 0 when
-    they learn with variable times or failures: each planned best there in
-    ``benchmarks/train.py`` and ``benchmarks/compare.py`` (docs/training.md)."""
-    nominal_training: bool = True
+    on a cell without uncertainty, and also with variable times or failures when robust selection
+    (``validation``) or the plan anchor (``anchor``) is in force (the defaults: measured in
+    ``benchmarks/uncertain_training.py``); without either of them, 0 on an uncertain cell, which
+    planned better than 8 there (``benchmarks/train.py``, docs/training.md)."""
+    nominal_training: bool = False
     """With variable times or failures, learn on the nominal cell (the same product and settings
     without them: the look-ahead target and the kept best plan of a deterministic cell) and play
-    the plan, and dispatch, on the uncertain one. Measured better than learning on the uncertain
-    cell, whose one-step target does not see what a wait costs the cell's clock
-    (``benchmarks/compare.py``, docs/training.md). Off in ``thesis``, which learns on the cell."""
+    the plan, and dispatch, on the uncertain one. It was the default before issue 13 (measured
+    better than learning on the uncertain cell with the one-step target, ``benchmarks/compare.py``);
+    with the plan anchor and robust selection, learning on the uncertain cell with the look-ahead
+    target measured as well or better on validation and evaluation seeds
+    (``benchmarks/uncertain_training.py``, docs/training.md), so it is off by default. Saved
+    agents keep the value they were trained with. Off in ``thesis``."""
     keep_best: bool = True
     """In a cell without uncertainty, play the plan's greedy episode after every training
     episode and keep the agents whose plan earned most, the untrained ones included, so that
@@ -112,7 +116,7 @@ class TrainingSettings:
     validation_every: int = 10
     """With ``validation``: a snapshot is scored every this many episodes, and also, when the agents
     learn on the nominal cell, whenever that cell's greedy plan is one not seen before."""
-    validation_margin: float = 2.0
+    validation_margin: float = 1.0
     """With ``validation``: a snapshot replaces the kept one only when its mean reward over the
     validation episodes beats the kept one's by more than this many standard errors of the paired
     per-seed differences (0: any gain), so that selection among many snapshots does not keep one
@@ -203,7 +207,9 @@ class TrainingSettings:
         """The look-ahead used on a cell with these settings (resolves ``None``)."""
         if self.lookahead is not None:
             return self.lookahead
-        return 0 if cell_settings.uncertain else DETERMINISTIC_LOOKAHEAD
+        if not cell_settings.uncertain or self.robust_for(cell_settings) or self.anchor_for(cell_settings):
+            return DETERMINISTIC_LOOKAHEAD
+        return 0
 
     def replace(self, **changes) -> "TrainingSettings":
         return replace(self, **changes)

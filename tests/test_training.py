@@ -14,8 +14,10 @@ from hrc_core.training import (PRESETS, AgentsError, TrainedAgents, TrainingSett
                                flat_rewards, train, trained_plan)
 
 FAST = TrainingSettings(episodes=12)
-OFF = dict(validation=0, failure_prior=False, anchor=False)
-"""The settings of issue 13 switched off: the training of before."""
+OFF13 = dict(validation=0, failure_prior=False, anchor=False)
+"""The settings issue 13 added, switched off."""
+OFF = dict(OFF13, nominal_training=True)
+"""The training of before issue 13 (which learned on the nominal cell by default)."""
 
 
 @pytest.fixture(scope="module")
@@ -295,7 +297,7 @@ def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
     _, off = train(cell, TrainingSettings(episodes=5, keep_best=False))
     assert off.plan_rewards == [] and off.kept_episode is None
     _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=5, nominal_training=False,
-                                                                              **OFF))
+                                                                              **OFF13))
     assert noisy.plan_rewards == [] and noisy.kept_episode is None
 
 
@@ -351,12 +353,17 @@ def test_settings_saved_before_lookahead_load_as_one_step():
         TrainingSettings(lookahead=-1)
 
 
-def test_default_lookahead_is_eight_without_uncertainty_and_one_step_with_it():
+def test_default_lookahead_is_eight_and_one_step_with_uncertainty_without_anchor_or_selection():
     st = TrainingSettings()
     assert st.lookahead is None
     assert st.lookahead_for(CellSettings()) == 8
-    assert st.lookahead_for(CellSettings(failures=True)) == 0
-    assert st.lookahead_for(CellSettings(variable_times=True)) == 0
+    assert st.lookahead_for(CellSettings(failures=True)) == 8          # anchored, robust selection
+    old = st.replace(**OFF)                                           # as before issue 13
+    assert old.lookahead_for(CellSettings()) == 8
+    assert old.lookahead_for(CellSettings(failures=True)) == 0
+    assert old.lookahead_for(CellSettings(variable_times=True)) == 0
+    assert st.replace(validation=0).lookahead_for(CellSettings(failures=True)) == 8
+    assert st.replace(anchor=False).lookahead_for(CellSettings(failures=True)) == 8
     assert st.replace(lookahead=3).lookahead_for(CellSettings(failures=True)) == 3
     assert PRESETS["thesis"].lookahead_for(CellSettings()) == 0
 
@@ -398,7 +405,7 @@ def test_early_stop_cuts_the_run_short_and_keeps_the_best_plan(hdd):
     # off when the agents learn on an uncertain cell (no plan to judge by) and with early_stop=None;
     # on when they learn on its nominal cell (nominal_training, the default)
     noisy_cell = Cell(hdd, CellSettings(failures=True))
-    _, noisy = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, nominal_training=False, **OFF))
+    _, noisy = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, nominal_training=False, **OFF13))
     assert noisy.early_stop_episode is None and len(noisy.rewards_total) == 30
     _, nominal = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, **OFF))
     assert nominal.early_stop_episode is not None and len(nominal.rewards_total) == nominal.early_stop_episode < 30
@@ -508,7 +515,7 @@ def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with
     old = TrainingSettings.from_dict(d)
     assert old.validation == 0 and old.failure_prior is False and old.anchor is False
     before = TrainingSettings(episodes=6, **{k: d[k] for k in ("nominal_training", "lookahead", "keep_best",
-                                                                "early_stop")}, **OFF)
+                                                                "early_stop")}, **OFF13)
     cell = _uncertain(hdd)
     (a1, r1), (a2, r2) = train(cell, old), train(cell, before)
     assert r1.to_dict() | {"wall_seconds": 0} == r2.to_dict() | {"wall_seconds": 0}
@@ -521,7 +528,7 @@ def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with
 def test_the_thesis_preset_is_unchanged():
     assert PRESETS["thesis"] == TrainingSettings(tool_state=False, reward_prior=False, wait_action=False,
                                                  lookahead=0, keep_best=False, nominal_training=False,
-                                                 human=DQNConfig.thesis(), cobot=DQNConfig.thesis(), **OFF)
+                                                 human=DQNConfig.thesis(), cobot=DQNConfig.thesis(), **OFF13)
     cs = CellSettings(variable_times=True, failures=True)
     th = PRESETS["thesis"]
     assert not th.robust_for(cs) and not th.anchor_for(cs) and th.learns_on(cs) == cs and th.lookahead_for(cs) == 0
