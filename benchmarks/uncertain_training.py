@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from hrc_core import Cell, CellSettings, generate_product, load_product  # noqa: E402
 from hrc_core.agents import DQNAgent  # noqa: E402
-from hrc_core.cell import COBOT, HUMAN  # noqa: E402
+from hrc_core.cell import COBOT, HUMAN, CellStuck  # noqa: E402
 from hrc_core.policies import repair_policy  # noqa: E402
 from hrc_core.training import StateEncoder, TrainedAgents, TrainingSettings, train  # noqa: E402
 
@@ -77,12 +77,22 @@ def untrained(cell, settings):
                          DQNAgent(enc.dims[COBOT], enc.n_actions, settings.cobot, seed=2 * s + 1))
 
 
-def evaluate(cell, policy, episodes, reset=None):
+STALLS: list[str] = []
+
+
+def evaluate(cell, policy, episodes, reset=None, name=""):
+    """Mean reward and makespan over the evaluation seeds; an episode the policy stalls in (only
+    ``repair``'s fixed lists can: the agents wait only when an event is coming) is left out and
+    reported."""
     rows = []
     for k in range(episodes):
         if reset is not None:
             reset()
-        ep = cell.run(policy, seed=EVAL_SEED0 + k)
+        try:
+            ep = cell.run(policy, seed=EVAL_SEED0 + k)
+        except CellStuck as exc:
+            STALLS.append(f"{name} stalled on seed {EVAL_SEED0 + k}: {str(exc)[:80]}")
+            continue
         rows.append((ep.total_reward, ep.makespan))
     return statistics.mean(r for r, _ in rows), statistics.mean(m for _, m in rows)
 
@@ -109,7 +119,13 @@ def main() -> None:
         ck = f"{key}:{args.episodes}"
         if ck not in cache:
             rp = repair_policy(cell)
-            cache[ck] = evaluate(cell, rp, args.episodes, rp.reset)
+            cache[ck] = evaluate(cell, rp, args.episodes, rp.reset, f"repair on {key}")
+            for line in STALLS:
+                print("note:", line)
+            if STALLS:
+                print(f"note: repair's figures on {key} are over the {args.episodes - len(STALLS)} episodes it "
+                      f"finished")
+            STALLS.clear()
             if args.repair_cache:
                 args.repair_cache.write_text(json.dumps(cache))
         rep_r, rep_m = cache[ck]
@@ -123,8 +139,8 @@ def main() -> None:
                 ur, um = evaluate(cell, untrained(cell, st).policy, args.episodes)
                 val = dict(res.validation_rewards).get(res.kept_episode, float("nan"))
                 kept = "-" if res.kept_episode is None else res.kept_episode
-                print(f"{name:28} {key:7} {seed:4d} {r:8.2f} {m:8.2f} {secs:8.1f} {kept!s:>5} {val:8.2f} "
-                      f"{ur:8.2f} {um:8.2f} {rep_r:8.2f} {rep_m:8.2f} {r - rep_r:+9.2f} {r - ur:+8.2f}", flush=True)
+                print(f"{name:28} {key:7} {seed:4d} {r:8.3f} {m:8.3f} {secs:8.1f} {kept!s:>5} {val:8.2f} "
+                      f"{ur:8.3f} {um:8.3f} {rep_r:8.3f} {rep_m:8.3f} {r - rep_r:+9.3f} {r - ur:+8.3f}", flush=True)
 
 
 if __name__ == "__main__":
