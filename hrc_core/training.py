@@ -17,6 +17,13 @@ whose greedy plan earned most during training are the ones returned, and with
 episodes and the reward is flat (both as callbacks, :class:`KeepBest` and
 :class:`EarlyStop`).
 
+With variable times or failures (issue 13, docs/training.md) the agents are by default
+*plan-anchored* (:class:`PlanAnchor`: the nominal optimum played as ``repair`` plays it adds a bonus
+to the action it would take, so the untrained agents start from it), learn on the uncertain cell
+with the look-ahead target, and the snapshot returned is chosen on validation episodes of the
+uncertain cell (:class:`RobustKeepBest`); ``failure_prior`` makes the prior the attempt's expected
+reward under the failure model. None of it applies to a cell without uncertainty.
+
 States (Fig. 7.4): the person sees ``[D_i, TF^h_i, H_i, E_i]`` and the cobot
 ``[D_i, TF^c_i]`` for every component, 0 once removed; D and TF are divided
 by their largest value in the product. With ``tool_state`` on (the project's
@@ -103,8 +110,8 @@ class TrainingSettings:
     """In a cell without uncertainty, play the plan's greedy episode after every training
     episode and keep the agents whose plan earned most, the untrained ones included, so that
     training never leaves a worse plan than it started from. When the agents learn with variable
-    times or failures (``nominal_training`` off) one episode says little, and the last agents
-    are kept."""
+    times or failures (``nominal_training`` off) one episode says little: the last agents are
+    kept, unless robust selection (``validation``) chooses among them."""
     validation: int = 100
     """Robust selection (issue 13), used only when the run's cell is uncertain: score each candidate
     snapshot of the agents (the untrained ones, episode 0, included) by their mean episode reward over
@@ -521,13 +528,17 @@ class PlanAnchor:
     @classmethod
     def solve(cls, cell: Cell, time_limit: float = ANCHOR_TIME_LIMIT) -> "PlanAnchor | None":
         """The anchor of ``cell``: its nominal optimum, as ``repair`` solves it (one worker, ``time_limit``
-        seconds); None where the exact planner refuses the settings (e.g. a negative α_tool)."""
+        seconds). None where the exact planner refuses the settings (e.g. a negative α_tool), and where
+        it does not prove the optimum in time: the best plan found within a wall-clock limit depends
+        on the machine's speed and load, and the agents' training would no longer be reproducible
+        (measured at 100 components: two solves of one product gave anchored agents 24 reward apart)."""
         from .exact import optimal_lists, solve   # OR-Tools only where the exact model is used
         from .policies import nominal_cell
         try:
-            return cls(optimal_lists(solve(nominal_cell(cell), time_limit=time_limit, workers=1)))
+            result = solve(nominal_cell(cell), time_limit=time_limit, workers=1)
         except ValueError:
             return None
+        return cls(optimal_lists(result)) if result.status == "OPTIMAL" else None
 
     def current_lists(self, ep: Episode) -> dict[int, list[int]]:
         human, cobot = list(self.lists[HUMAN]), list(self.lists[COBOT])
@@ -567,7 +578,7 @@ class TrainedAgents:
         self.agents = (human, cobot)
         self.encoder = StateEncoder(cell, settings.tool_state, settings.wait_action, settings.failure_prior)
         if anchor is None and settings.anchor_for(cell.settings):
-            anchor = PlanAnchor.solve(cell)
+            anchor = PlanAnchor.solve(cell)      # None: no proven optimum, the agents are not anchored
         self.anchor = anchor if settings.anchor_for(cell.settings) else None
         """With ``anchor`` on an uncertain cell: the plan the agents are anchored to."""
 
