@@ -58,6 +58,8 @@ EARLY_STOP_PATIENCE = 30
 AGENTS_FORMAT = "hrc-agents/1"
 ANCHOR_TIME_LIMIT = 20.0
 """Seconds the exact planner has for the anchor's nominal optimum (as ``repair``'s)."""
+PLAN_BONUS = 1e4
+"""An anchor bonus no value of the agents comes near: the anchored agents then play the plan exactly."""
 VALIDATION_SEED0 = 2**32
 """Robust selection's validation episodes use seeds ``VALIDATION_SEED0 + k``: apart from every training
 episode's seed (below 2**31 + 100000) and the benchmarks' evaluation seeds (10000 and up)."""
@@ -123,7 +125,7 @@ class TrainingSettings:
     validation_every: int = 10
     """With ``validation``: a snapshot is scored every this many episodes, and also, when the agents
     learn on the nominal cell, whenever that cell's greedy plan is one not seen before."""
-    validation_margin: float = 1.0
+    validation_margin: float = 2.0
     """With ``validation``: a snapshot replaces the kept one only when its mean reward over the
     validation episodes beats the kept one's by more than this many standard errors of the paired
     per-seed differences (0: any gain), so that selection among many snapshots does not keep one
@@ -143,7 +145,10 @@ class TrainingSettings:
     ``benchmarks/uncertain_training.py`` (docs/training.md). Needs OR-Tools and one exact solve
     (up to ``ANCHOR_TIME_LIMIT`` seconds) when the agents are built for an uncertain cell."""
     anchor_bonus: float = 20.0
-    """With ``anchor``: what following the anchored plan is worth on top of an action's value."""
+    """With ``anchor``: what following the anchored plan is worth on top of an action's value. With
+    robust selection the untrained agents are scored twice before training: with the plan played
+    exactly (``PLAN_BONUS``, i.e. ``repair``) first, and with this bonus, which is taken only when
+    it beats the plan by the selection's margin (``TrainedAgents.anchor_bonus`` is the one used)."""
     early_stop: int | None = EARLY_STOP_PATIENCE
     """With ``keep_best``: stop training once the kept plan has not improved for this many
     episodes and the training reward is flat over them (:func:`flat_rewards`); the agents of
@@ -304,6 +309,9 @@ class TrainingResult:
     """With ``keep_best``: the episode after which the kept agents were saved (0: untrained)."""
     early_stop_episode: int | None = None
     """The episode after which early stopping ended the run (None: it did not)."""
+    anchor_scores: dict = field(default_factory=dict)
+    """With an anchor and robust selection: the validation score of the plan played exactly
+    (keyed by ``PLAN_BONUS``); ``validation_rewards``' episode 0 is the bonus kept."""
     validation_rewards: list[tuple[int, float]] = field(default_factory=list)
     """With robust selection: (episode, mean reward over the validation episodes) of every snapshot
     scored, episode 0 (the untrained agents) first (else empty)."""
@@ -581,6 +589,8 @@ class TrainedAgents:
             anchor = PlanAnchor.solve(cell)      # None: no proven optimum, the agents are not anchored
         self.anchor = anchor if settings.anchor_for(cell.settings) else None
         """With ``anchor`` on an uncertain cell: the plan the agents are anchored to."""
+        self.anchor_bonus = settings.anchor_bonus
+        """The bonus in use (robust selection may choose ``PLAN_BONUS`` instead of the setting's)."""
 
     def prior(self, ep: Episode, op: int, cands: list[int], can_wait: bool) -> np.ndarray | None:
         """What the policy adds to the network's values: the reward prior (when on) and the
@@ -598,7 +608,7 @@ class TrainedAgents:
                 return prior
             a = self.encoder.wait
         out = np.zeros(self.encoder.n_actions, np.float32) if prior is None else prior.copy()
-        out[a] += np.float32(self.settings.anchor_bonus)
+        out[a] += np.float32(self.anchor_bonus)
         return out
 
     def q_values(self, ep: Episode, op: int, cands: list[int] | None = None) -> np.ndarray:
@@ -622,7 +632,8 @@ class TrainedAgents:
         torch.save({"format": AGENTS_FORMAT, "product_sha256": self.cell.product.sha256,
                     "components": self.cell.n, "cell_settings": self.cell.settings.to_dict(),
                     "training": self.settings.to_dict(),
-                    **({"anchor": {"human": self.anchor.lists[HUMAN], "cobot": self.anchor.lists[COBOT]}}
+                    **({"anchor": {"human": self.anchor.lists[HUMAN], "cobot": self.anchor.lists[COBOT],
+                                   "bonus": float(self.anchor_bonus)}}
                        if self.anchor is not None else {}),
                     "human": self.agents[HUMAN].state_dict(), "cobot": self.agents[COBOT].state_dict()},
                    path_or_buffer)
@@ -665,8 +676,11 @@ class TrainedAgents:
             settings = TrainingSettings.from_dict(d["training"])
             anchor = (PlanAnchor({HUMAN: [int(i) for i in d["anchor"]["human"]],
                                   COBOT: [int(i) for i in d["anchor"]["cobot"]]}) if "anchor" in d else None)
-            return cls(cell, settings, DQNAgent.from_state_dict(d["human"]), DQNAgent.from_state_dict(d["cobot"]),
-                       anchor)
+            out = cls(cell, settings, DQNAgent.from_state_dict(d["human"]), DQNAgent.from_state_dict(d["cobot"]),
+                      anchor)
+            if anchor is not None:
+                out.anchor_bonus = float(d["anchor"].get("bonus", settings.anchor_bonus))
+            return out
         except Exception as exc:  # noqa: BLE001 - a damaged or hand-made file is bad input
             raise AgentsError(Problem("", "", f"the saved-agents file is damaged or incomplete: "
                                       f"{type(exc).__name__}: {str(exc)[:200]}")) from None
@@ -856,9 +870,23 @@ class RobustKeepBest(TrainingCallback):
             self.kept_rewards = rewards
 
     def on_training_start(self, trained, result) -> None:
+        self.plan_only = False
+        if trained.anchor is not None and trained.anchor_bonus < PLAN_BONUS:
+            # the plan played exactly (repair) is the reference; the setting's bonus must beat it
+            bonus, trained.anchor_bonus = trained.anchor_bonus, PLAN_BONUS
+            plan = self.rewards(trained)
+            self.kept_rewards = plan
+            trained.anchor_bonus = bonus
+            if not self.better(self.rewards(trained)):
+                trained.anchor_bonus = PLAN_BONUS
+                self.plan_only = True    # no value can overrule the plan now: learning would change nothing
+            result.anchor_scores = {PLAN_BONUS: float(plan.mean())}
+            self.kept_rewards = None
         self._evaluate(trained, result, 0)
 
     def on_episode_end(self, episode, trained, result) -> bool:
+        if self.plan_only:
+            return False
         self._evaluate(trained, result, episode)
         return True
 
@@ -1046,6 +1074,6 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
                "validation_margin": st.validation_margin}
               if st.robust_for(trained.cell.settings) else {}),
            **({"failure_prior": True} if st.failure_prior and trained.cell.settings.uncertain else {}),
-           **({"anchor": True, "anchor_bonus": st.anchor_bonus} if trained.anchor is not None else {}),
+           **({"anchor": True, "anchor_bonus": trained.anchor_bonus} if trained.anchor is not None else {}),
            "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

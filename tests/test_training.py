@@ -471,7 +471,7 @@ def test_robust_selection_never_keeps_a_snapshot_below_the_untrained_agents(hdd,
     from hrc_core.training import RobustKeepBest, StateEncoder
     cell = _uncertain(hdd)
     st = TrainingSettings(episodes=20, nominal_training=nominal, lookahead=8, validation=8, validation_every=4,
-                          validation_margin=margin, early_stop=None)
+                          validation_margin=margin, early_stop=None, anchor=False)
     trained, res = train(cell, st)
     episodes = [e for e, _ in res.validation_rewards]
     assert episodes[0] == 0 and len(episodes) >= 3 and episodes == sorted(set(episodes))
@@ -566,8 +566,8 @@ def test_plan_anchor_with_a_dominant_bonus_plays_repair(hdd):
                [(a.operator, a.task, a.start, a.outcome) for a in want.attempts]
         failed += any(a.outcome == "failed" for a in want.attempts)
     assert failed > 0                                          # the repair rule was exercised
-    no_bonus = train(cell, TrainingSettings(episodes=1, anchor=True, anchor_bonus=0.0, validation=3))[0]
-    plain = train(cell, TrainingSettings(episodes=1, anchor=False, validation=3))[0]
+    no_bonus = train(cell, TrainingSettings(episodes=1, anchor=True, anchor_bonus=0.0, validation=0))[0]
+    plain = train(cell, TrainingSettings(episodes=1, anchor=False, validation=0))[0]
     assert [a.task for a in cell.run(no_bonus.policy, seed=1).attempts] == \
            [a.task for a in cell.run(plain.policy, seed=1).attempts]
 
@@ -579,7 +579,7 @@ def test_anchored_agents_save_their_anchor(tmp_path, hdd):
     path = tmp_path / "a.pt"
     trained.save(path)
     back = TrainedAgents.load(path, hdd)
-    assert back.anchor.lists == trained.anchor.lists
+    assert back.anchor.lists == trained.anchor.lists and back.anchor_bonus == trained.anchor_bonus
     for k in range(5):
         assert [a.task for a in cell.run(back.policy, seed=k).attempts] == \
                [a.task for a in cell.run(trained.policy, seed=k).attempts]
@@ -610,3 +610,27 @@ def test_failure_prior_lowers_the_risky_cobot_tasks_and_nothing_without_uncertai
         assert drop[i] == pytest.approx(want, abs=1e-4)
     assert sum(drop[i] > 0.5 for i in risky) >= len(risky) / 2
     assert max(max(enc._prior_same[0][both]), max(enc._prior_same[1][both])) <= 1e-5   # the best sees 0
+
+
+@pytest.mark.parametrize("name,bonus", [("hard_disk_drive.csv", 0.0), ("electric_meter.csv", 20.0)])
+def test_robust_selection_plays_the_plan_exactly_unless_the_bonus_beats_it(name, bonus):
+    """With an anchor, the untrained agents are scored with the plan played exactly (repair) first;
+    the setting's bonus is kept only when it beats that by the margin, and nothing kept scores below it."""
+    from hrc_core.policies import repair_policy
+    from hrc_core.training import PLAN_BONUS
+    cell = _uncertain(load_product(DATA / name))
+    trained, res = train(cell, TrainingSettings(episodes=6, validation=20, validation_every=3, anchor_bonus=bonus,
+                                                validation_margin=0.0))
+    rp = repair_policy(cell)
+    plan = []
+    for k in range(20):
+        rp.reset()
+        plan.append(cell.run(rp, seed=2**32 + k).total_reward)
+    assert res.anchor_scores[PLAN_BONUS] == pytest.approx(np.mean(plan))
+    scores = dict(res.validation_rewards)
+    assert scores[res.kept_episode] >= res.anchor_scores[PLAN_BONUS]
+    if trained.anchor_bonus == PLAN_BONUS:
+        assert len(res.rewards_total) == 1 and scores[0] == pytest.approx(np.mean(plan))
+    else:
+        assert trained.anchor_bonus == bonus and scores[0] > np.mean(plan)
+    assert trained_plan(trained, res).settings["anchor_bonus"] == trained.anchor_bonus
