@@ -67,6 +67,7 @@ VARIANTS = {
     "anchor10+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=10.0, nominal_training=False,
                                                   lookahead=8, validation=100, validation_margin=2.0),
     "default": TrainingSettings(),
+    "default+plan-first": TrainingSettings(anchor_plan_first=True),
     "default-m1": TrainingSettings(validation_margin=1.0),
     "default-m2": TrainingSettings(validation_margin=2.0),
     "default-m3": TrainingSettings(validation_margin=3.0),

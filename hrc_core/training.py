@@ -145,10 +145,15 @@ class TrainingSettings:
     ``benchmarks/uncertain_training.py`` (docs/training.md). Needs OR-Tools and one exact solve
     (up to ``ANCHOR_TIME_LIMIT`` seconds) when the agents are built for an uncertain cell."""
     anchor_bonus: float = 20.0
-    """With ``anchor``: what following the anchored plan is worth on top of an action's value. With
-    robust selection the untrained agents are scored twice before training: with the plan played
-    exactly (``PLAN_BONUS``, i.e. ``repair``) first, and with this bonus, which is taken only when
-    it beats the plan by the selection's margin (``TrainedAgents.anchor_bonus`` is the one used)."""
+    """With ``anchor``: what following the anchored plan is worth on top of an action's value."""
+    anchor_plan_first: bool = False
+    """With ``anchor`` and robust selection: score the untrained agents twice before training, with
+    the plan played exactly (``PLAN_BONUS``, i.e. ``repair``) first and with ``anchor_bonus``, which
+    is taken only when it beats the plan by the selection's margin; when it does not, the agents
+    play the plan and training stops (nothing learned could overrule it).
+    ``TrainedAgents.anchor_bonus`` is the bonus in use. Off by default: measured in
+    ``benchmarks/uncertain_training.py`` (docs/training.md), it returned ``repair`` on both case
+    studies and lost the reward that the bonus and learning gain there."""
     early_stop: int | None = EARLY_STOP_PATIENCE
     """With ``keep_best``: stop training once the kept plan has not improved for this many
     episodes and the training reward is flat over them (:func:`flat_rewards`); the agents of
@@ -240,7 +245,7 @@ class TrainingSettings:
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
                                 "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training",
                                 "early_stop", "validation", "validation_every", "validation_margin", "failure_prior", "anchor",
-                                "anchor_bonus") if k in d}
+                                "anchor_bonus", "anchor_plan_first") if k in d}
         # saved before these settings existed: the one-step target, the last agents kept, the cell learned on,
         # every episode played
         kw.setdefault("lookahead", 0)
@@ -822,8 +827,9 @@ class RobustKeepBest(TrainingCallback):
     before; that plan's reward is recorded in ``result.plan_rewards`` as :class:`KeepBest` does."""
 
     def __init__(self, cell: Cell, episodes: int, every: int, nominal: Cell | None = None, seed: int = 0,
-                 margin: float = 0.0):
+                 margin: float = 0.0, plan_first: bool = False):
         self.cell = cell
+        self.plan_first = plan_first
         self.margin = margin
         self.kept_rewards: np.ndarray | None = None
         self.seeds = range(VALIDATION_SEED0, VALIDATION_SEED0 + episodes)
@@ -871,7 +877,7 @@ class RobustKeepBest(TrainingCallback):
 
     def on_training_start(self, trained, result) -> None:
         self.plan_only = False
-        if trained.anchor is not None and trained.anchor_bonus < PLAN_BONUS:
+        if self.plan_first and trained.anchor is not None and trained.anchor_bonus < PLAN_BONUS:
             # the plan played exactly (repair) is the reference; the setting's bonus must beat it
             bonus, trained.anchor_bonus = trained.anchor_bonus, PLAN_BONUS
             plan = self.rewards(trained)
@@ -943,7 +949,8 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     callbacks: list[TrainingCallback] = [KeepBest(s, learn)] if settings.keep_best_for(cs) else []
     if settings.robust_for(cell.settings):          # robust selection on the run's uncertain cell
         callbacks = [RobustKeepBest(cell, settings.validation, settings.validation_every,
-                                    learn if learn is not cell else None, s, settings.validation_margin)]
+                                    learn if learn is not cell else None, s, settings.validation_margin,
+                                    settings.anchor_plan_first)]
     if settings.early_stop_for(cs) is not None:
         callbacks.append(EarlyStop(settings.early_stop_for(cs)))
     result = TrainingResult()

@@ -510,10 +510,11 @@ def test_robust_selection_is_off_without_uncertainty_and_in_old_files(hdd):
 
 def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with(hdd):
     d = TrainingSettings(episodes=6).to_dict()
-    for k in ("validation", "validation_every", "validation_margin", "failure_prior", "anchor", "anchor_bonus"):
+    for k in ("validation", "validation_every", "validation_margin", "failure_prior", "anchor", "anchor_bonus",
+              "anchor_plan_first"):
         d.pop(k)
     old = TrainingSettings.from_dict(d)
-    assert old.validation == 0 and old.failure_prior is False and old.anchor is False
+    assert old.validation == 0 and old.failure_prior is False and old.anchor is False and not old.anchor_plan_first
     before = TrainingSettings(episodes=6, **{k: d[k] for k in ("nominal_training", "lookahead", "keep_best",
                                                                 "early_stop")}, **OFF13)
     cell = _uncertain(hdd)
@@ -620,7 +621,7 @@ def test_robust_selection_plays_the_plan_exactly_unless_the_bonus_beats_it(name,
     from hrc_core.training import PLAN_BONUS
     cell = _uncertain(load_product(DATA / name))
     trained, res = train(cell, TrainingSettings(episodes=6, validation=20, validation_every=3, anchor_bonus=bonus,
-                                                validation_margin=0.0))
+                                                validation_margin=0.0, anchor_plan_first=True))
     rp = repair_policy(cell)
     plan = []
     for k in range(20):
