@@ -535,8 +535,10 @@ class PlanAnchor:
     progress are never open, so no list needs to be consumed: the choice is a function of the
     episode (the agents may deviate from it at any decision)."""
 
-    def __init__(self, lists: dict[int, list[int]]):
+    def __init__(self, lists: dict[int, list[int]], seconds: float = 0.0):
         self.lists = {op: list(v) for op, v in lists.items()}
+        self.seconds = seconds
+        """Wall seconds of the exact solve that gave the lists (0 when loaded)."""
 
     @classmethod
     def solve(cls, cell: Cell, time_limit: float = ANCHOR_TIME_LIMIT) -> "PlanAnchor | None":
@@ -547,11 +549,12 @@ class PlanAnchor:
         (measured at 100 components: two solves of one product gave anchored agents 24 reward apart)."""
         from .exact import optimal_lists, solve   # OR-Tools only where the exact model is used
         from .policies import nominal_cell
+        t0 = time.perf_counter()
         try:
             result = solve(nominal_cell(cell), time_limit=time_limit, workers=1)
         except ValueError:
             return None
-        return cls(optimal_lists(result)) if result.status == "OPTIMAL" else None
+        return cls(optimal_lists(result), time.perf_counter() - t0) if result.status == "OPTIMAL" else None
 
     def current_lists(self, ep: Episode) -> dict[int, list[int]]:
         human, cobot = list(self.lists[HUMAN]), list(self.lists[COBOT])
@@ -982,6 +985,8 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     for cb in callbacks:
         cb.on_training_end(trained, result)
     result.wall_seconds = time.perf_counter() - t0
+    if trained.anchor is not None:
+        result.wall_seconds += trained.anchor.seconds        # the anchor's solve is part of training
     result.converged_episode = convergence_episode(result.rewards_total)
     return trained, result
 

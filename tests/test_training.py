@@ -302,7 +302,7 @@ def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
 
 
 def test_with_uncertainty_the_agents_learn_on_the_nominal_cell(hdd):
-    """nominal_training (the default): the episodes are the nominal cell's (no failure, no time
+    """nominal_training (the default before issue 13): the episodes are the nominal cell's (no failure, no time
     draw), the best plan is kept, and the agents are returned for the uncertain cell (issue 13's
     anchor and robust selection off: what nominal training did before them)."""
     cell = Cell(hdd, CellSettings(failures=True, variable_times=True))
