@@ -529,7 +529,8 @@ class StateEncoder:
 class PlanAnchor:
     """What ``repair`` (:class:`hrc_core.policies.FixedListPolicy`) would do now, without its state:
     ``lists`` are the nominal optimum's per-operator tasks in start order; a task the cobot failed
-    goes to the front of the person's list (unless only the cobot can do it); a free operator takes
+    goes to the front of the person's list (where only the cobot can do it, to the front of the
+    cobot's, as ``repair`` does since main's d12dd9f); a free operator takes
     the first task of its list open to it, or waits; when neither it nor the idle other operator has
     a task of its own list open, it takes the first open task of the other's list. Tasks done or in
     progress are never open, so no list needs to be consumed: the choice is a function of the
@@ -559,11 +560,14 @@ class PlanAnchor:
     def current_lists(self, ep: Episode) -> dict[int, list[int]]:
         human, cobot = list(self.lists[HUMAN]), list(self.lists[COBOT])
         for a in ep.attempts:
-            if a.operator == COBOT and a.outcome == "failed" and ep.cell.human_can & (1 << a.task):
+            if a.operator == COBOT and a.outcome == "failed":
                 if a.task in cobot:
                     cobot.remove(a.task)
-                if a.task not in human:
-                    human.insert(0, a.task)
+                if ep.cell.human_can & (1 << a.task):
+                    if a.task not in human:
+                        human.insert(0, a.task)
+                else:                      # only the cobot can do it: it tries again first (as repair)
+                    cobot.insert(0, a.task)
         return {HUMAN: human, COBOT: cobot}
 
     def choice(self, ep: Episode, op: int, cands: list[int]) -> int | None:
