@@ -635,3 +635,21 @@ def test_robust_selection_plays_the_plan_exactly_unless_the_bonus_beats_it(name,
     else:
         assert trained.anchor_bonus == bonus and scores[0] > np.mean(plan)
     assert trained_plan(trained, res).settings["anchor_bonus"] == trained.anchor_bonus
+
+
+def test_plan_anchor_moves_failed_tasks_as_repair_does():
+    """A task the cobot failed goes to the front of the person's list, or, where only the cobot can do
+    it, to the front of the cobot's (the repair of main's d12dd9f; generated 100 has such a task)."""
+    from hrc_core.cell import Attempt
+    from hrc_core.training import PlanAnchor
+    cell = Cell(generate_product(100, seed=0), CellSettings(failures=True))
+    only_cobot = [i for i in range(cell.n) if cell.completes[1][i] and not cell.completes[0][i]]
+    both = [i for i in range(cell.n) if cell.completes[1][i] and cell.completes[0][i]]
+    assert only_cobot and len(both) >= 3
+    c, b = only_cobot[0], both[:3]
+    anchor = PlanAnchor({0: [b[0]], 1: [b[1], b[2], c]})
+    ep = cell.episode(0)
+    assert anchor.current_lists(ep) == {0: [b[0]], 1: [b[1], b[2], c]}
+    ep.attempts.append(Attempt(b[2], 1, 0.0, 1.0, False, "failed", 0.0, -10.0, False, "rl"))
+    ep.attempts.append(Attempt(c, 1, 1.0, 2.0, False, "failed", 0.0, -10.0, False, "rl"))
+    assert anchor.current_lists(ep) == {0: [b[2], b[0]], 1: [c, b[1]]}
