@@ -12,7 +12,8 @@ Variants (``VARIANTS``): ``main`` is the training of before issue 13 (nominal tr
 on the nominal cell); ``robust`` adds robust selection on 100 validation episodes (margin 2 standard
 errors unless the name ends in ``-m0``/``-m1``, ``robust300``: 300 episodes); ``uncertain-la8``
 learns on the uncertain cell with the look-ahead-8 target; ``prior`` is the failure-aware prior;
-``anchorB`` the plan anchor with bonus B; ``default`` is ``TrainingSettings()``.
+``anchorB`` the plan anchor with bonus B; ``default`` is ``TrainingSettings()`` (``default-mN``: with
+margin N; ``default+plan-first``: with ``anchor_plan_first``).
 
 Run: python benchmarks/uncertain_training.py [--products hdd meter ...] [--episodes 200]
      [--variants ...] [--seeds 0 ...] [--repair-cache FILE]
