@@ -624,10 +624,13 @@ class TrainedAgents:
         return out
 
     def q_values(self, ep: Episode, op: int, cands: list[int] | None = None) -> np.ndarray:
-        """The agent's action values now (with the reward prior, for ``cands``, when it has one)."""
+        """The agent's action values now (with the reward prior, for ``cands``, when it has one, and
+        the anchor's bonus for plan-anchored agents: the values :meth:`policy` chooses by)."""
         q = self.agents[op].q_values(self.encoder.state(ep, op))
         if self.settings.reward_prior and cands is not None:
             q = q + self.encoder.prior(ep, op, cands)
+        if self.anchor is not None and cands is not None:
+            q = q + self.anchored(None, ep, op, cands, self.encoder.can_wait(ep, op))
         return q
 
     def policy(self, ep: Episode, op: int, cands: list[int]) -> tuple[int, str] | None:

@@ -653,3 +653,23 @@ def test_plan_anchor_moves_failed_tasks_as_repair_does():
     ep.attempts.append(Attempt(b[2], 1, 0.0, 1.0, False, "failed", 0.0, -10.0, False, "rl"))
     ep.attempts.append(Attempt(c, 1, 1.0, 2.0, False, "failed", 0.0, -10.0, False, "rl"))
     assert anchor.current_lists(ep) == {0: [b[2], b[0]], 1: [c, b[1]]}
+
+
+def test_anchored_agents_q_values_are_what_the_policy_chooses_by(hdd):
+    """Live dispatch ranks its reasons by q_values: for anchored agents they hold the bonus too."""
+    cell = _uncertain(hdd)
+    trained, _ = train(cell, TrainingSettings(episodes=2, validation=0))
+    assert trained.anchor is not None
+    seen = []
+
+    def policy(ep, op, cands):
+        choice = trained.policy(ep, op, cands)
+        q = trained.q_values(ep, op, cands)
+        allowed = list(cands) + ([trained.encoder.wait] if trained.encoder.can_wait(ep, op) else [])
+        best = max(allowed, key=lambda a: (q[a], -a))
+        assert (None if best == trained.encoder.wait else best) == (None if choice is None else choice[0])
+        seen.append(trained.anchor.choice(ep, op, cands))
+        return choice
+
+    cell.run(policy, seed=3)
+    assert any(s is not None for s in seen)
