@@ -55,6 +55,8 @@ DETERMINISTIC_LOOKAHEAD = 8
 """The look-ahead of ``TrainingSettings(lookahead=None)`` in a cell without uncertainty."""
 EARLY_STOP_PATIENCE = 30
 """The default of ``TrainingSettings.early_stop`` (measured: ``benchmarks/early_stop.py``)."""
+UPDATE_SCALE = 100
+"""The default of ``TrainingSettings.update_scale`` (measured: ``benchmarks/scale.py``, docs/training.md)."""
 AGENTS_FORMAT = "hrc-agents/1"
 ANCHOR_TIME_LIMIT = 20.0
 """Seconds the exact planner has for the anchor's nominal optimum (as ``repair``'s)."""
@@ -159,6 +161,15 @@ class TrainingSettings:
     episodes and the training reward is flat over them (:func:`flat_rewards`); the agents of
     the best plan are returned as ever. ``None`` plays every episode. The default is measured
     in ``benchmarks/early_stop.py`` (docs/training.md)."""
+    update_scale: int | None = UPDATE_SCALE
+    """On a product of more than this many components, each agent makes one gradient update every
+    ``ceil(n / update_scale)`` times its ``train_every`` decisions (:meth:`update_stride`). An
+    update costs O(n) (the first layer has 4n inputs) and there are about 1.2 n decisions an
+    episode, so with one update a decision training costs n² an episode, 80 % of it in updates at
+    1,000 components (``benchmarks/results/scale_profile.txt``); with the stride it stays about n.
+    Products of up to ``update_scale`` components (both case studies and every product the
+    quality benchmarks measure) train exactly as with one update a decision. ``None``: always
+    the configs' ``train_every``."""
     human: DQNConfig = field(default_factory=lambda: DQNConfig(gamma=0.0, zero_output=True, memory_size=500))
     """The person's agent: a zero-initialised output, so the agent starts as the reward
     prior's greedy policy, and a memory of 500 transitions, about 17 episodes of the electric
@@ -168,6 +179,10 @@ class TrainingSettings:
     """The cobot's agent (as the person's)."""
 
     def __post_init__(self):
+        if self.update_scale is not None and not (isinstance(self.update_scale, int)
+                                                  and not isinstance(self.update_scale, bool)
+                                                  and 1 <= self.update_scale <= 1_000_000):
+            raise ValueError(f"update_scale must be None or an integer from 1 to 1000000, got {self.update_scale!r}")
         if not (isinstance(self.episodes, int) and 1 <= self.episodes <= 100_000):
             raise ValueError(f"episodes must be an integer from 1 to 100000, got {self.episodes!r}")
         if self.exploration not in EXPLORATIONS:
@@ -220,6 +235,16 @@ class TrainingSettings:
         """The early stopping patience on a cell with these settings (None: every episode is played)."""
         return self.early_stop if self.keep_best_for(cell_settings) else None
 
+    def update_stride(self, n: int) -> int:
+        """How many times its ``train_every`` an agent waits between updates on ``n`` components."""
+        return 1 if self.update_scale is None else max(1, -(-n // self.update_scale))
+
+    def agent_config(self, who: str, n: int) -> DQNConfig:
+        """``human`` or ``cobot``'s DQN config for a product of ``n`` components (the stride applied)."""
+        c = getattr(self, who)
+        k = self.update_stride(n)
+        return c if k == 1 else replace(c, train_every=c.train_every * k)
+
     def lookahead_for(self, cell_settings) -> int:
         """The look-ahead used on a cell with these settings (resolves ``None``)."""
         if self.lookahead is not None:
@@ -245,7 +270,7 @@ class TrainingSettings:
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
                                 "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training",
                                 "early_stop", "validation", "validation_every", "validation_margin", "failure_prior", "anchor",
-                                "anchor_bonus", "anchor_plan_first") if k in d}
+                                "anchor_bonus", "anchor_plan_first", "update_scale") if k in d}
         # saved before these settings existed: the one-step target, the last agents kept, the cell learned on,
         # every episode played
         kw.setdefault("lookahead", 0)
@@ -255,6 +280,7 @@ class TrainingSettings:
         kw.setdefault("validation", 0)          # saved before robust selection and the failure-aware prior
         kw.setdefault("failure_prior", False)
         kw.setdefault("anchor", False)
+        kw.setdefault("update_scale", None)     # saved before the update stride: one update a decision
         for who in ("human", "cobot"):
             if who in d:
                 c = dict(d[who])
@@ -272,7 +298,7 @@ def _config_dict(c: DQNConfig) -> dict:
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
     "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, lookahead=0, keep_best=False,
-                               nominal_training=False, validation=0, anchor=False,
+                               nominal_training=False, validation=0, anchor=False, update_scale=None,
                                human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
 }
 
@@ -944,8 +970,8 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     # ---- seeding: everything random in a run comes from here
     s = settings.seed
     encoder = StateEncoder(cell, settings.tool_state, settings.wait_action, settings.failure_prior)
-    human = make_agent(encoder.dims[HUMAN], encoder.n_actions, settings.human, seed=2 * s)
-    cobot = make_agent(encoder.dims[COBOT], encoder.n_actions, settings.cobot, seed=2 * s + 1)
+    human = make_agent(encoder.dims[HUMAN], encoder.n_actions, settings.agent_config("human", cell.n), seed=2 * s)
+    cobot = make_agent(encoder.dims[COBOT], encoder.n_actions, settings.agent_config("cobot", cell.n), seed=2 * s + 1)
     module_rng = random.Random(f"module-{s}")
     explorer_rng = random.Random(f"explorer-{s}")
     episode_seed = (s * 1_000_003) % (2**31)
@@ -1094,5 +1120,6 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
               if st.robust_for(trained.cell.settings) else {}),
            **({"failure_prior": True} if st.failure_prior and trained.cell.settings.uncertain else {}),
            **({"anchor": True, "anchor_bonus": trained.anchor_bonus} if trained.anchor is not None else {}),
+           "update_stride": st.update_stride(trained.cell.n),
            "dqn": {"human": _config_dict(st.human), "cobot": _config_dict(st.cobot)}}
     return episode_plan(ep, run, result.to_dict() if result is not None else None)

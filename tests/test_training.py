@@ -673,3 +673,38 @@ def test_anchored_agents_q_values_are_what_the_policy_chooses_by(hdd):
 
     cell.run(policy, seed=3)
     assert any(s is not None for s in seen)
+
+
+def test_update_stride_grows_with_the_product_and_leaves_small_products_alone():
+    st = TrainingSettings()
+    assert [st.update_stride(n) for n in (15, 100, 101, 200, 1000, 2000)] == [1, 1, 2, 2, 10, 20]
+    assert TrainingSettings(update_scale=None).update_stride(2000) == 1
+    assert PRESETS["thesis"].update_stride(2000) == 1
+    assert st.agent_config("human", 100) is st.human
+    assert st.agent_config("cobot", 1000).train_every == 10 * st.cobot.train_every
+    with pytest.raises(ValueError, match="update_scale"):
+        TrainingSettings(update_scale=0)
+
+
+def test_the_update_stride_is_the_configs_train_every_and_nothing_else():
+    """Training a 130-component product with the stride gives the same plan as training it
+    without the stride and with train_every 2 in both configs; with one update a decision it differs
+    in the updates made."""
+    from dataclasses import replace
+    cell = Cell(generate_product(130, 3))
+    st = TrainingSettings(episodes=3, early_stop=None)
+    a, ra = train(cell, st)
+    b, rb = train(cell, st.replace(update_scale=None, human=replace(st.human, train_every=2),
+                                   cobot=replace(st.cobot, train_every=2)))
+    c, rc = train(cell, st.replace(update_scale=None))
+    assert ra.rewards_total == rb.rewards_total
+    assert trained_plan(a, ra).attempts == trained_plan(b, rb).attempts
+    assert a.agents[0].n_updates < c.agents[0].n_updates
+    assert trained_plan(a, ra).settings["update_stride"] == 2
+
+
+def test_saved_settings_without_the_stride_train_with_one_update_a_decision():
+    d = TrainingSettings().to_dict()
+    assert d["update_scale"] == 100
+    d.pop("update_scale")
+    assert TrainingSettings.from_dict(d).update_stride(1000) == 1
