@@ -5,8 +5,9 @@ import streamlit as st
 import page_session
 from hrc_gate import require_password
 
-from hrc_core.dashboard.app_state import (CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, highlighted_problem_rows,
-                                           problem_rows)
+from hrc_core.dashboard.app_state import (CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, editor_frame,
+                                           grid_after_edits, grid_styler, highlighted_problem_rows, problem_rows,
+                                           row_problem_notes, table_from_editor)
 from hrc_core.dashboard.markdown import md
 from hrc_core.dashboard.plots import product_graph_figure
 from hrc_core.product import (CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds,
@@ -53,21 +54,31 @@ if slot.upload_problems:
 p = slot.product
 st.subheader("Component table")
 status = st.container()
-config = {c: st.column_config.TextColumn(c, help=COLUMN_HELP.get(c, "An extra column (kept, not used)."))
-          for c in slot.base_table.columns}
 editor_key = f"editor-{slot.editor_version}"
 if editor_key not in st.session_state:  # drawn afresh (page change, reload): start from the draft, edits kept
     slot.restart_editor()
-edited = st.data_editor(slot.editor_table, key=editor_key, num_rows="dynamic",
+frame, notes_column = editor_frame(slot.editor_table)  # the same data on every rerun: edits are kept
+config = {c: st.column_config.TextColumn(c, help=COLUMN_HELP.get(c, "An extra column (kept, not used)."))
+          for c in slot.base_table.columns}
+config[notes_column] = st.column_config.TextColumn(
+    notes_column, disabled=True, width="medium",
+    help="The row's problems (read-only, not part of the table): the bad column and what is wrong.")
+# The problems column: written by a Styler from the recorded edits, over data that stays the same (a change of
+# the data would give the grid a new identity and drop the user's pending edits).
+grid, kept = grid_after_edits(frame, notes_column, st.session_state.get(editor_key))
+notes = row_problem_notes(grid, slot.apply_edits(grid), kept)
+shown = grid_styler(frame, notes_column, notes) if notes else None
+edited = st.data_editor(frame if shown is None else shown, key=editor_key, num_rows="dynamic",
                         hide_index=True, column_config=config, width="stretch")
-problems = slot.apply_edits(edited)
+table = table_from_editor(edited, notes_column)
+problems = slot.apply_edits(table)
 p = slot.product
 with status:
     if problems:
         st.error(f"The table has {len(problems)} problem(s). Until they are fixed the Plan page uses "
                  f"the last valid version ({md(p.name)}, {p.n} components).")
         st.dataframe(pd.DataFrame(problem_rows(problems)), hide_index=True, key="draft_problems_table")
-        marked = highlighted_problem_rows(edited, problems)
+        marked = highlighted_problem_rows(table, problems)
         if marked is not None:
             st.caption("The rows with problems, the bad cells marked:")
             st.dataframe(marked, hide_index=True, key="draft_problem_cells")
