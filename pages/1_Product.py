@@ -5,9 +5,8 @@ import streamlit as st
 import page_session
 from hrc_gate import require_password
 
-from hrc_core.dashboard.app_state import (CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, editor_frame,
-                                           grid_after_edits, grid_styler, highlighted_problem_rows, problem_rows,
-                                           row_problem_notes, table_from_editor)
+from hrc_core.dashboard.app_state import (CASE_STUDIES, COLUMN_HELP, DATA_DIR, AppState, highlighted_problem_rows,
+                                           problem_rows, table_from_editor)
 from hrc_core.dashboard.markdown import md
 from hrc_core.dashboard.plots import product_graph_figure
 from hrc_core.product import (CLASS_NAMES, MAX_BYTES, difficulty_classes, DifficultyWeights, Thresholds,
@@ -57,18 +56,15 @@ status = st.container()
 editor_key = f"editor-{slot.editor_version}"
 if editor_key not in st.session_state:  # drawn afresh (page change, reload): start from the draft, edits kept
     slot.restart_editor()
-frame, notes_column = editor_frame(slot.editor_table)  # the same data on every rerun: edits are kept
+# The problems column is written by a Styler from the recorded edits over data that stays the same: changed data
+# would give the grid a new identity and drop the user's pending edits.
+shown, notes_column = slot.editor_grid(st.session_state.get(editor_key))
 config = {c: st.column_config.TextColumn(c, help=COLUMN_HELP.get(c, "An extra column (kept, not used)."))
           for c in slot.base_table.columns}
 config[notes_column] = st.column_config.TextColumn(
     notes_column, disabled=True, width="medium",
     help="The row's problems (read-only, not part of the table): the bad column and what is wrong.")
-# The problems column: written by a Styler from the recorded edits, over data that stays the same (a change of
-# the data would give the grid a new identity and drop the user's pending edits).
-grid, kept = grid_after_edits(frame, notes_column, st.session_state.get(editor_key))
-notes = row_problem_notes(grid, slot.apply_edits(grid), kept)
-shown = grid_styler(frame, notes_column, notes) if notes else None
-edited = st.data_editor(frame if shown is None else shown, key=editor_key, num_rows="dynamic",
+edited = st.data_editor(shown, key=editor_key, num_rows="dynamic",
                         hide_index=True, column_config=config, width="stretch")
 table = table_from_editor(edited, notes_column)
 problems = slot.apply_edits(table)

@@ -19,18 +19,26 @@ pytestmark = pytest.mark.browser
 METER = (DATA / "electric_meter.csv").read_bytes()
 
 
+def editor_grid(page):
+    """The Product page's editable grid (the tables of problems above it are grids too)."""
+    return page.locator('[class*="st-key-editor-"] [data-testid="stDataFrame"]').first
+
+
 def edit_cell(page, row: int, column: int, text: str):
-    """Type ``text`` into the editor's cell (0-based row, column after the id) with the keyboard."""
-    grid = page.locator('[data-testid="stDataFrame"]').first
+    """Type ``text`` into the editor's cell (0-based row, column after the id) with the keyboard.
+
+    The grid's first column is the read-only problems column: the click lands there, one more step right is the id.
+    """
+    grid = editor_grid(page)
     grid.locator("canvas").first.wait_for(timeout=15_000)
     box = grid.bounding_box()
     editor = page.locator("textarea.gdg-input")
     for _ in range(3):                                           # a busy machine may drop the first click
-        page.mouse.click(box["x"] + 60, box["y"] + 35 + 17)      # the first row's id cell
+        page.mouse.click(box["x"] + 60, box["y"] + 35 + 17)      # the first row's problems cell
         time.sleep(0.3)
         for _ in range(row):
             page.keyboard.press("ArrowDown")
-        for _ in range(column):
+        for _ in range(column + 1):
             page.keyboard.press("ArrowRight")
         page.keyboard.press("Enter")
         try:

@@ -314,6 +314,20 @@ class ProductSlot:
         except ProductError:
             self.editor_table = self.base_table
 
+    def editor_grid(self, edits: dict | None):
+        """What the editor widget is given, and the name of its problems column.
+
+        The editor's table (:attr:`editor_table`) with a read-only problems column first; when the table as
+        edited (``edits``: the widget's recorded edits) has problems, a Styler that writes each row's problems
+        in that column, marked. The data is the same whatever the problems (only the Styler changes), so the
+        widget keeps its identity and the user's edits. The edited table is checked (:meth:`apply_edits`).
+        """
+        frame, column = editor_frame(self.editor_table)
+        table, kept = grid_after_edits(frame, column, edits)
+        notes = row_problem_notes(table, self.apply_edits(table), kept)
+        styled = grid_styler(frame, column, notes) if notes else None
+        return (frame if styled is None else styled), column
+
     @property
     def has_edits(self) -> bool:
         """The draft differs from the opened file."""
