@@ -84,7 +84,8 @@ def test_product_page_shows_the_sample_its_table_and_graph():
     at.switch_page("pages/1_Product.py").run()
     _no_exception(at)
     assert "is valid: 35 components" in at.success[0].value
-    assert len(at.data_editor) == 1 and at.data_editor[0].value.shape == (35, 18)
+    assert len(at.data_editor) == 1 and at.data_editor[0].value.shape == (35, 19)   # the problems column first
+    assert at.data_editor[0].value.columns[0] == "problems"
     graph = _plotly_specs(at)[0]
     assert sum(len(t.get("x", [])) for t in graph["data"][1:]) == 35
     at.radio(key="colour_by").set_value("difficulty").run()
@@ -139,7 +140,7 @@ def test_product_page_takes_a_good_upload():
     _no_exception(at)
     assert len(at.error) == 0
     assert "**disk** is valid: 15 components" in at.success[0].value
-    assert at.data_editor[0].value.shape == (15, 18)
+    assert at.data_editor[0].value.shape == (15, 19)
 
 
 def test_product_page_lists_edit_problems_by_row_and_column():
@@ -451,3 +452,39 @@ def test_product_page_marks_the_bad_cells_of_a_refused_file_opened_in_the_editor
     assert any("bad cells marked" in c.value for c in at.caption)
     marked = [d for d in at.dataframe if list(d.value.columns[:1]) == ["id"] and len(d.value) == 1]
     assert marked and marked[0].value["weight"].tolist() == ["heavy"]
+
+
+def _grid_notes(at) -> list[str]:
+    """The problems column of the editor as shown (the Styler's display values; the data stays empty)."""
+    import pyarrow as pa
+    styler = at.data_editor[0].proto.arrow_data.styler
+    if not styler.display_values:
+        return [""] * len(at.data_editor[0].value)
+    shown = pa.ipc.open_stream(styler.display_values).read_all().to_pandas()
+    return shown.iloc[:, 0].fillna("").astype(str).tolist()
+
+
+def test_the_grid_names_a_bad_rows_problem_in_its_problems_column_and_the_product_has_no_such_column():
+    at = _app().run()
+    at.switch_page("pages/1_Product.py").run()
+    key = f"editor-{_state(at).product.editor_version}"
+    widget_id = at.data_editor[0].proto.id
+    assert _grid_notes(at) == [""] * 35
+    at.session_state[key] = {"edited_rows": {4: {"strength": "abc"}}, "added_rows": [], "deleted_rows": []}
+    at.run()
+    _no_exception(at)
+    notes = _grid_notes(at)
+    assert notes[4] == "strength: 'abc' is not a number" and notes[:4] + notes[5:] == [""] * 34
+    styles = at.data_editor[0].proto.arrow_data.styler.styles
+    assert "_row4_col0" in styles and "#F8D7DA" in styles and "_row3_col0" not in styles
+    assert at.data_editor[0].value["problems"].tolist() == [""] * 35      # the data given to the grid: unchanged
+    assert at.data_editor[0].proto.id == widget_id                         # so the widget (and its edits) is kept
+    slot = _state(at).product
+    assert slot.draft_data.decode().splitlines()[0] == METER.decode().splitlines()[0]   # no problems column
+    assert "abc" in slot.draft_data.decode() and slot.data == METER
+    at.session_state[key] = {"edited_rows": {4: {"strength": "3"}}, "added_rows": [], "deleted_rows": []}
+    at.run()
+    _no_exception(at)
+    assert _grid_notes(at) == [""] * 35 and at.data_editor[0].proto.id == widget_id
+    assert _state(at).product.product.components[4].strength == 3.0
+    assert "problems" not in table_from_csv(_state(at).product.data).columns
