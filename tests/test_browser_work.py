@@ -5,6 +5,7 @@ Shares the server and chromium fixtures of ``test_browser.py`` (one server for t
 from __future__ import annotations
 
 import hashlib
+import io
 import time
 
 import pytest
@@ -24,18 +25,31 @@ def editor_grid(page):
     return page.locator('[class*="st-key-editor-"] [data-testid="stDataFrame"]').first
 
 
-def edit_cell(page, row: int, column: int, text: str):
-    """Type ``text`` into the editor's cell (0-based row, column after the id) with the keyboard.
+def grid_home(page):
+    """Select the grid's first cell (the first row's problems cell), the grid scrolled to its top left.
 
-    The grid's first column is the read-only problems column: the click lands there, one more step right is the id.
+    A click in the middle of the grid, then Ctrl+Home: the grid may have been scrolled by an earlier edit.
+    Returns the grid's bounding box.
     """
     grid = editor_grid(page)
     grid.locator("canvas").first.wait_for(timeout=15_000)
+    grid.scroll_into_view_if_needed()
     box = grid.bounding_box()
+    page.mouse.click(box["x"] + 60, box["y"] + box["height"] / 2)
+    time.sleep(0.2)
+    page.keyboard.press("Control+Home")
+    time.sleep(0.2)
+    return grid.bounding_box()
+
+
+def edit_cell(page, row: int, column: int, text: str):
+    """Type ``text`` into the editor's cell (0-based row, column after the id) with the keyboard.
+
+    The grid's first column is the read-only problems column: one more step right is the id.
+    """
     editor = page.locator("textarea.gdg-input")
     for _ in range(3):                                           # a busy machine may drop the first click
-        page.mouse.click(box["x"] + 60, box["y"] + 35 + 17)      # the first row's problems cell
-        time.sleep(0.3)
+        grid_home(page)
         for _ in range(row):
             page.keyboard.press("ArrowDown")
         for _ in range(column + 1):
@@ -50,6 +64,40 @@ def edit_cell(page, row: int, column: int, text: str):
     editor.press("Enter")
     time.sleep(0.5)
     wait_idle(page)
+
+
+ROW = 35
+"""Height of a grid row and of its header (px), as edit_cell clicks."""
+BAD_BACKGROUND = (248, 215, 218)
+"""``BAD_CELL_STYLE``'s background (#F8D7DA)."""
+
+
+def note_background(page, row: int):
+    """The main colour of the problems cell of ``row`` (the grid is a canvas: read its pixels)."""
+    from PIL import Image
+    box = grid_home(page)
+    page.keyboard.press("Escape")
+    page.mouse.move(1, 1)
+    time.sleep(0.3)
+    clip = {"x": box["x"] + 34, "y": box["y"] + ROW + ROW * row + 3, "width": 150, "height": ROW - 7}
+    image = Image.open(io.BytesIO(page.screenshot(clip=clip))).convert("RGB")
+    return max(image.getcolors(1_000_000))[1]
+
+
+def note_text(page, row: int) -> str:
+    """The text of the problems cell of ``row``, copied from the grid (Ctrl+C)."""
+    page.evaluate("() => navigator.clipboard.writeText('-')")
+    box = grid_home(page)                                        # scrolled to the top: rows where they are drawn
+    page.mouse.click(box["x"] + 60, box["y"] + ROW + ROW * row + ROW // 2)
+    time.sleep(0.2)
+    page.keyboard.press("Control+c")
+    try:
+        return until(lambda: (t := page.evaluate("() => navigator.clipboard.readText()")) != "-" and t,
+                     timeout=5, what="the copied cell") or ""
+    except AssertionError:
+        return ""
+    finally:
+        page.keyboard.press("Escape")
 
 
 def edited_meter() -> bytes:
@@ -95,6 +143,36 @@ def test_an_edit_survives_page_changes_and_reloads_and_is_what_is_planned(server
     assert plan.product["sha256"] == hashlib.sha256(edited_meter()).hexdigest()
     assert validate_plan(plan, parse_product(edited_meter(), "electric_meter")) == []
     assert plan.settings["episodes"] == 5
+    page.close()
+
+
+def test_a_bad_cell_is_named_in_the_grid_and_the_mark_goes_when_fixed_the_edits_kept(server, browser):
+    page = open_page(browser, server)
+    page.context.grant_permissions(["clipboard-read", "clipboard-write"])
+    assert note_background(page, 4) == (255, 255, 255)
+    edit_cell(page, 4, 2, "abc")                                 # row 5, strength 2 -> abc
+    page.get_by_text("The table has 1 problem(s)").wait_for(timeout=15_000)
+    until(lambda: note_background(page, 4) == BAD_BACKGROUND, timeout=15, what="the red problems cell")
+    assert note_background(page, 3) == (255, 255, 255) and note_background(page, 5) == (255, 255, 255)
+    assert note_text(page, 4) == "strength: 'abc' is not a number"
+    assert note_text(page, 3) == ""
+    edit_cell(page, 6, 3, "3")                                   # row 7, weight 4 -> 3, while the mark shows
+    expected = table_from_csv(METER)
+    expected.loc[4, "strength"], expected.loc[6, "weight"] = "abc", "3"
+    assert download(page, "Download this table (CSV)") == csv_from_table(expected)   # both edits kept
+    assert note_background(page, 4) == BAD_BACKGROUND
+    edit_cell(page, 4, 2, "3")                                   # fixed
+    page.get_by_text("(edited (case study").wait_for(timeout=15_000)
+    until(lambda: note_background(page, 4) == (255, 255, 255), timeout=15, what="the mark to go")
+    assert note_text(page, 4) == ""
+    expected.loc[4, "strength"] = "3"
+    assert download(page, "Download this table (CSV)") == csv_from_table(expected)
+    go(page, "Plan")
+    assert page.get_by_text("Product: electric_meter, 35 components (edited").count() == 1
+    go(page, "Product")
+    page.get_by_text("(edited (case study").wait_for(timeout=15_000)
+    assert download(page, "Download this table (CSV)") == csv_from_table(expected)
+    assert note_background(page, 4) == (255, 255, 255)
     page.close()
 
 
