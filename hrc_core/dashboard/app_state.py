@@ -240,8 +240,11 @@ def grid_styler(frame: pd.DataFrame, column: str, notes: dict[int, str]):
         return None
     styler = frame.style
     notes = {pos: text for pos, text in notes.items() if 0 <= pos < len(frame)}
-    for pos, text in notes.items():
-        styler = styler.format(lambda _v, text=text: text, subset=pd.IndexSlice[[pos], [column]])
+    by_text: dict[str, list[int]] = {}
+    for pos, text in notes.items():                      # one format call per distinct note, not per row
+        by_text.setdefault(text, []).append(pos)
+    for text, rows in by_text.items():
+        styler = styler.format(lambda _v, text=text: text, subset=pd.IndexSlice[rows, [column]])
 
     def style(data: pd.DataFrame) -> pd.DataFrame:
         out = pd.DataFrame("", index=data.index, columns=data.columns)
