@@ -488,3 +488,12 @@ def test_the_grid_names_a_bad_rows_problem_in_its_problems_column_and_the_produc
     assert _grid_notes(at) == [""] * 35 and at.data_editor[0].proto.id == widget_id
     assert _state(at).product.product.components[4].strength == 3.0
     assert "problems" not in table_from_csv(_state(at).product.data).columns
+    # a row added and one deleted: the notes stay at their rows, the added row is read back without the column
+    at.session_state[key] = {"edited_rows": {4: {"strength": "abc"}}, "added_rows": [{"id": "99", "problems": "x"}],
+                             "deleted_rows": [34]}
+    at.run()
+    _no_exception(at)
+    notes = _grid_notes(at)
+    assert notes[4] == "strength: 'abc' is not a number" and at.data_editor[0].proto.id == widget_id
+    draft = table_from_csv(_state(at).product.draft_data)
+    assert "problems" not in draft.columns and draft["id"].tolist()[-2:] == ["34", "99"]
