@@ -161,6 +161,11 @@ def test_a_bad_cell_is_named_in_the_grid_and_the_mark_goes_when_fixed_the_edits_
     expected.loc[4, "strength"], expected.loc[6, "weight"] = "abc", "3"
     assert download(page, "Download this table (CSV)") == csv_from_table(expected)   # both edits kept
     assert note_background(page, 4) == BAD_BACKGROUND
+    go(page, "Plan")                                             # away and back, the table still bad
+    go(page, "Product")
+    page.get_by_text("The table has 1 problem(s)").wait_for(timeout=15_000)
+    assert note_background(page, 4) == BAD_BACKGROUND and note_text(page, 4) == "strength: 'abc' is not a number"
+    assert download(page, "Download this table (CSV)") == csv_from_table(expected)
     edit_cell(page, 4, 2, "3")                                   # fixed
     page.get_by_text("(edited (case study").wait_for(timeout=15_000)
     until(lambda: note_background(page, 4) == (255, 255, 255), timeout=15, what="the mark to go")
