@@ -113,13 +113,19 @@ def robustness(episodes_train, n_episodes, seed, objective="cycle") -> list[dict
     for name, product in (("electric meter (35)", load_product(ROOT / "data" / "electric_meter.csv")),
                           ("hard disk drive (15)", load_product(ROOT / "data" / "hard_disk_drive.csv"))):
         nominal = Cell(product, CellSettings(objective=objective))
-        ex = solve(nominal, time_limit=20.0)
+        # one worker, as hrc_core.policies.repair_policy and the agents' anchor solve it: the nominal
+        # optimum has ties, and with several workers CP-SAT returns one or another from run to run
+        # (repair then gave 364.05 / 59.98, 362.785 / 60.01 and, with one worker, 363.94 / 59.955
+        # on the electric meter)
+        ex = solve(nominal, time_limit=20.0, workers=1)
         cell = Cell(product, settings)
         trained, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed))
-        on_cell, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed, nominal_training=False))
+        # the default before the plan anchor (issue 13): learn on the nominal cell, play on the uncertain one
+        on_nominal, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed, nominal_training=True,
+                                                     anchor=False, validation=0))
         fixed = FixedListPolicy(optimal_lists(ex))
         policies = {"trained agents": trained.policy,
-                    "agents trained on the uncertain cell": on_cell.policy, "copilot alone": make_policy("fuzzy", cell),
+                    "agents trained on the nominal cell, no anchor": on_nominal.policy, "copilot alone": make_policy("fuzzy", cell),
                     "greedy": make_policy("greedy", cell), "exact plan, fixed lists + repair": fixed}
         for label, pol in policies.items():
             rewards, spans, idle_h, idle_c, bad, stuck, repairs = [], [], [], [], 0, 0, 0
@@ -141,10 +147,10 @@ def robustness(episodes_train, n_episodes, seed, objective="cycle") -> list[dict
                 if isinstance(pol, FixedListPolicy):
                     repairs += pol.repairs
             rows.append({"product": name, "objective": objective, "policy": label, "episodes": n_episodes,
-                         "reward_mean": round(statistics.mean(rewards), 2),
+                         "reward_mean": round(statistics.mean(rewards), 3),
                          "reward_p95": round(float(np.percentile(rewards, 95)), 2),
                          "reward_p5": round(float(np.percentile(rewards, 5)), 2),
-                         "makespan_mean": round(statistics.mean(spans), 2),
+                         "makespan_mean": round(statistics.mean(spans), 3),
                          "makespan_p95": round(float(np.percentile(spans, 95)), 2),
                          "human_idle_mean": round(statistics.mean(idle_h), 2),
                          "cobot_idle_mean": round(statistics.mean(idle_c), 2),

@@ -121,6 +121,7 @@ def main() -> None:
     ap.add_argument("--policies", nargs="+", default=list(POLICIES), choices=list(POLICIES))
     ap.add_argument("--rolling-limit", type=float, default=0.2)
     ap.add_argument("--cache", type=Path, help="a folder for each cell's raw figures (reused when they match)")
+    ap.add_argument("--md", metavar="FILE", help="also write the tables and issue 13's targets as Markdown")
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON (the dashboard's "
                     "recommendation reads hrc_core/results/robustness.json)")
     args = ap.parse_args()
@@ -167,6 +168,49 @@ def main() -> None:
                       f"{res[name]['decision_p95_s']:10.5f} {res[name]['build_s']:8.1f} {gap:16.2f}", flush=True)
             if args.json:
                 Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
+    lines = targets(out["rows"])
+    print("\n".join(lines))
+    if args.md:
+        Path(args.md).write_text(markdown(out, lines))
+
+
+def targets(rows: list[dict]) -> list[str]:
+    """Issue 13's targets per objective and product, one line each, met or NOT met, with the numbers:
+    the trained agents >= the untrained ones and >= repair on mean reward (200 episodes), within 1 %
+    of rolling's on the seeds rolling was played on, deciding 100x faster than rolling (p95)."""
+    out = []
+    cells: dict = {}
+    for r in rows:
+        cells.setdefault((r["objective"], r["product"]), {})[r["policy"]] = r
+    for (objective, product), by in cells.items():
+        if not {"trained", "untrained", "repair", "rolling"} <= set(by):
+            continue
+        tr, un, rep, rol = by["trained"], by["untrained"], by["repair"], by["rolling"]
+        checks = [("≥ untrained", tr["mean_reward"] >= un["mean_reward"], f"{tr['mean_reward']} vs {un['mean_reward']}"),
+                  ("≥ repair", tr["mean_reward"] >= rep["mean_reward"], f"{tr['mean_reward']} vs {rep['mean_reward']}"),
+                  ("within 1 % of rolling", tr["gap_to_rolling_pct"] >= -1.0, f"gap {tr['gap_to_rolling_pct']:+.2f} %"),
+                  ("100x faster than rolling", tr["decision_p95_s"] * 100 <= rol["decision_p95_s"],
+                   f"p95 {tr['decision_p95_s']:.2g} s vs {rol['decision_p95_s']:.2g} s")]
+        for name, ok, figures in checks:
+            out.append(f"{'met    ' if ok else 'NOT met'} {objective} {product}: trained {name} ({figures})")
+    return out
+
+
+def markdown(out: dict, lines: list[str]) -> str:
+    """The run as Markdown: one table per objective, then the targets."""
+    cols = ["product", "policy", "episodes", "mean_reward", "p5_reward", "mean_makespan", "p95_makespan",
+            "human_idle", "cobot_idle", "decision_p95_s", "build_s", "gap_to_rolling_pct"]
+    text = [f"# benchmarks/robustness.py: {out['episodes']} episodes per cell on seeds {out['eval_seed0']}.. "
+            f"(rolling: the first {out['rolling_episodes']}), {out['uncertainty']}, rolling budget "
+            f"{out['rolling_limit']}; gap to rolling on the seeds both were played on", ""]
+    for objective in dict.fromkeys(r["objective"] for r in out["rows"]):
+        text += [f"## objective {objective}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        for r in out["rows"]:
+            if r["objective"] == objective:
+                text.append("| " + " | ".join(f"{r[c]:.3g}" if c == "decision_p95_s" else str(r[c]) for c in cols)
+                            + " |")
+        text.append("")
+    return "\n".join(text + ["## issue 13's targets", "", "```", *lines, "```", ""])
 
 
 if __name__ == "__main__":
