@@ -393,6 +393,10 @@ def _spread(name: str, xs: list[float]) -> str:
             f"p95 {xs[int(0.95 * (len(xs) - 1))]:.2f} s, worst {xs[-1]:.2f} s")
 
 
+STOP_CLICK = """() => { const b = [...document.querySelectorAll('button')]
+    .find(x => x.innerText.includes('Stop training')); if (b) b.click(); return !!b; }"""
+
+
 def busy_dashboard(n: int, episodes: int, repeat: int, db_url: str) -> bool:
     print(f"\nPart 4: page updates while a generated {n}-component product trains ({episodes} episodes "
           f"asked, stopped after the measurement), {repeat} rounds, in chromium")
@@ -426,7 +430,9 @@ def busy_dashboard(n: int, episodes: int, repeat: int, db_url: str) -> bool:
         time.sleep(10.0)                                  # and again, the run well under way
         later = page.evaluate("() => window.__updates")
         still = page.get_by_text(f"of {episodes}").count() > 0
-        page.get_by_role("button", name="Stop training").click()
+        if still:   # a click in the page itself: the fragment redraws the button every 0.4 s, and a
+            # Playwright click can find it detached again and again
+            page.evaluate(STOP_CLICK)
         page.get_by_text("KPIs of the learned plan").wait_for(timeout=600_000)
         browser.close()
     ok = still
