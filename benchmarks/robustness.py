@@ -94,7 +94,7 @@ def run_policy(cell, name, episodes, rolling_limit):
     return {"rows": rows, "decision_p95_s": pct(decisions, 0.95) if decisions else 0.0, "build_s": build_s}
 
 
-def cell_result(cache: Path | None, objective, key, name, episodes, rolling_limit, make_cell):
+def cell_result(cache: Path | None, objective, key, name, episodes, rolling_limit, make_cell, cached_only=False):
     meta = {"objective": objective, "product": key, "policy": name, "episodes": episodes,
             "eval_seed0": EVAL_SEED0, "rolling_limit": rolling_limit if name == "rolling" else None}
     path = cache / f"{objective}_{key}_{name}.json" if cache else None
@@ -102,6 +102,8 @@ def cell_result(cache: Path | None, objective, key, name, episodes, rolling_limi
         old = json.loads(path.read_text())
         if {k: old.get(k) for k in meta} == meta:
             return old
+    if cached_only:
+        return None
     t = time.perf_counter()
     res = run_policy(make_cell(), name, episodes, rolling_limit)
     res.update(meta, wall_s=time.perf_counter() - t)
@@ -121,6 +123,8 @@ def main() -> None:
     ap.add_argument("--policies", nargs="+", default=list(POLICIES), choices=list(POLICIES))
     ap.add_argument("--rolling-limit", type=float, default=0.2)
     ap.add_argument("--cache", type=Path, help="a folder for each cell's raw figures (reused when they match)")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="use only cells already in --cache; a missing one is reported as not measured")
     ap.add_argument("--md", metavar="FILE", help="also write the tables and issue 13's targets as Markdown")
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON (the dashboard's "
                     "recommendation reads hrc_core/results/robustness.json)")
@@ -144,10 +148,15 @@ def main() -> None:
             def make_cell(_p=product, _o=objective):
                 return Cell(_p, CellSettings(variable_times=True, failures=True, objective=_o))
             res = {name: cell_result(args.cache, objective, key, name,
-                                     n_roll if name == "rolling" else args.episodes, args.rolling_limit, make_cell)
+                                     n_roll if name == "rolling" else args.episodes, args.rolling_limit, make_cell,
+                                     args.cached_only)
                    for name in args.policies}
+            for name in [k for k, v in res.items() if v is None]:
+                del res[name]
+                out.setdefault("not_measured", []).append(f"{objective} {key} {name}")
+                print(f"{objective:9} {key:8} {name:9} not measured (not in the cache)", flush=True)
             ref = (statistics.mean(r[0] for r in res["rolling"]["rows"][:n_roll]) if "rolling" in res else None)
-            for name in args.policies:
+            for name in res:
                 rows = res[name]["rows"]
                 rw = [r[0] for r in rows]
                 mean_r = statistics.mean(rw)
@@ -210,6 +219,8 @@ def markdown(out: dict, lines: list[str]) -> str:
                 text.append("| " + " | ".join(f"{r[c]:.3g}" if c == "decision_p95_s" else str(r[c]) for c in cols)
                             + " |")
         text.append("")
+    if out.get("not_measured"):
+        text += ["Not measured (the run was stopped for time): " + ", ".join(out["not_measured"]) + ".", ""]
     return "\n".join(text + ["## issue 13's targets", "", "```", *lines, "```", ""])
 
 
