@@ -182,7 +182,9 @@ def _free_port() -> int:
 
 
 OBSERVER = """() => {
-  // poll the progress line every 20 ms (textContent forces no layout, so the probe costs nothing)
+  // poll the progress line every 20 ms (textContent forces no layout, so the probe costs nothing);
+  // installed twice, one probe, or changes would count twice
+  if (window.__probe) clearInterval(window.__probe);
   window.__updates = [];
   let last = null;
   window.__probe = setInterval(() => {
@@ -348,16 +350,8 @@ def watching_cost(episodes: int, repeat: int, db_url: str, components: int = 0) 
     return ok
 
 
-BUSY_OBSERVER = """() => {
-  if (window.__probe) clearInterval(window.__probe);   // installed twice: one probe, or changes count twice
-  window.__updates = [];
-  let last = null;
-  window.__probe = setInterval(() => {
-    const el = document.querySelector('[data-testid="stProgress"]');
-    const t = el ? el.textContent : null;
-    if (t && t !== last) { window.__updates.push(performance.now()); last = t; }
-  }, 20);
-}"""
+BUSY_OBSERVER = OBSERVER   # part 3's probe (installed once per window of measurement)
+
 
 DONUT = """() => { const d = Array.from(document.querySelectorAll('.js-plotly-plot'))
   .find(d => d.data && d.data.length && d.data[0].type === 'pie');

@@ -35,12 +35,7 @@ from hrc_core.cell import COBOT, HUMAN, CellStuck  # noqa: E402
 from hrc_core.policies import repair_policy  # noqa: E402
 from hrc_core.training import StateEncoder, TrainedAgents, TrainingSettings, train  # noqa: E402
 
-DATA = Path(__file__).resolve().parent.parent / "data"
-EVAL_SEED0 = 10_000
-PRODUCTS = {"hdd": lambda: load_product(DATA / "hard_disk_drive.csv"),
-            "meter": lambda: load_product(DATA / "electric_meter.csv"),
-            "gen20": lambda: generate_product(20, 0), "gen35": lambda: generate_product(35, 0),
-            "gen50": lambda: generate_product(50, 0), "gen100": lambda: generate_product(100, 0)}
+from robustness import EVAL_SEED0, PRODUCTS  # noqa: E402  (the same products and evaluation seeds)
 
 MAIN = TrainingSettings(validation=0, failure_prior=False, anchor=False, nominal_training=True, lookahead=None)
 """The settings of main before issue 13 (nominal training, nominal keep-best, nominal prior)."""
