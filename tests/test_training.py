@@ -529,7 +529,8 @@ def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with
 def test_the_thesis_preset_is_unchanged():
     assert PRESETS["thesis"] == TrainingSettings(tool_state=False, reward_prior=False, wait_action=False,
                                                  lookahead=0, keep_best=False, nominal_training=False,
-                                                 human=DQNConfig.thesis(), cobot=DQNConfig.thesis(), **OFF13)
+                                                 human=DQNConfig.thesis(), cobot=DQNConfig.thesis(),
+                                                 update_scale=None, **OFF13)   # one update a decision at any size
     cs = CellSettings(variable_times=True, failures=True)
     th = PRESETS["thesis"]
     assert not th.robust_for(cs) and not th.anchor_for(cs) and th.learns_on(cs) == cs and th.lookahead_for(cs) == 0
