@@ -91,16 +91,53 @@ def make_policy(name: str, cell: Cell, seed: int = 0):
     raise ValueError(f"unknown policy {name!r}; choose from {', '.join(POLICIES)}")
 
 
+def repair_failure(lists: dict[int, list[int]], attempt, human_can: int) -> bool:
+    """Repair's rule for one ended attempt, applied to ``lists`` in place: a task the cobot failed
+    goes to the front of the person's list, or, where only the cobot can do it, to the front of the
+    cobot's (it tries again first). True when it moved to the person's list (a repair)."""
+    if attempt.operator != COBOT or attempt.outcome != "failed":
+        return False
+    i = attempt.task
+    if i in lists[COBOT]:
+        lists[COBOT].remove(i)
+    if not human_can & (1 << i):
+        lists[COBOT].insert(0, i)
+        return False
+    if i in lists[HUMAN]:
+        return False
+    lists[HUMAN].insert(0, i)
+    return True
+
+
+def list_choice(lists: dict[int, list[int]], ep: Episode, op: int, cands: list[int]) -> tuple[int, int] | None:
+    """Repair's choice for ``op`` now: ``(task, the operator whose list holds it)``, or None (wait).
+    The first task of ``op``'s list open to it; when it has none and the idle other operator has no
+    task of its own list open either (the cell would stall), the first open task of the other's."""
+    open_ = set(cands)
+    for i in lists[op]:
+        if i in open_:
+            return i, op
+    other = 1 - op
+    if ep.current[other] is None:
+        other_open = set(ep.candidates(other))
+        if not any(i in other_open for i in lists[other]):
+            for i in lists[other]:
+                if i in open_:
+                    return i, other
+    return None
+
+
 class FixedListPolicy:
     """A plan made beforehand, executed as fixed per-operator lists with repair.
 
     ``lists`` maps ``HUMAN``/``COBOT`` to task indices in the planned order.
-    Repair: a free operator takes the first task of its list that is open to
-    it now, or waits; a task the cobot failed moves to the front of the
-    person's list (unless only the cobot can do it: then to the front of the cobot's); when an operator has
-    nothing of its own list open and the other operator has nothing either
-    (so the cell would stall), it takes the first open task of the other's
-    list. Counted in ``repairs``.
+    Repair (:func:`repair_failure`, :func:`list_choice`): a free operator takes the first task of
+    its list that is open to it now, or waits; a task the cobot failed moves to the front of the
+    person's list (unless only the cobot can do it: then to the front of the cobot's); when an
+    operator has nothing of its own list open and the other operator has nothing either (so the
+    cell would stall), it takes the first open task of the other's list. A task leaves its list
+    when it is started. Counted in ``repairs``: tasks moved to the person, tasks taken from the
+    other's list.
     """
 
     name = "fixed"
@@ -116,35 +153,20 @@ class FixedListPolicy:
         self._seen = 0
 
     def _update(self, ep: Episode) -> None:
-        """Move tasks the cobot failed to the person's list."""
+        """Apply repair's rule to the attempts that ended since the last decision."""
         for a in ep.attempts[self._seen:]:
-            if a.operator == COBOT and a.outcome == "failed" and ep.cell.human_can & (1 << a.task):
-                if a.task in self.lists[COBOT]:
-                    self.lists[COBOT].remove(a.task)
-                if a.task not in self.lists[HUMAN]:
-                    self.lists[HUMAN].insert(0, a.task)
-                    self.repairs += 1
-            elif a.operator == COBOT and a.outcome == "failed" and a.task not in self.lists[COBOT]:
-                self.lists[COBOT].insert(0, a.task)     # only the cobot can do it: it tries again first
+            self.repairs += repair_failure(self.lists, a, ep.cell.human_can)
         self._seen = len(ep.attempts)
 
     def __call__(self, ep: Episode, op: int, cands: list[int]):
         self._update(ep)
-        open_ = set(cands)
-        for i in self.lists[op]:
-            if i in open_:
-                self.lists[op].remove(i)
-                return i, self.decided_by
-        other = 1 - op
-        if ep.current[other] is None:
-            other_open = set(ep.candidates(other))
-            if not any(i in other_open for i in self.lists[other]):
-                for i in self.lists[other]:
-                    if i in open_:
-                        self.lists[other].remove(i)
-                        self.repairs += 1
-                        return i, self.decided_by
-        return None
+        pick = list_choice(self.lists, ep, op, cands)
+        if pick is None:
+            return None
+        task, owner = pick
+        self.lists[owner].remove(task)
+        self.repairs += owner != op
+        return task, self.decided_by
 
 
 def nominal_cell(cell: Cell) -> Cell:

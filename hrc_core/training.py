@@ -47,7 +47,7 @@ from .agents import DQNAgent, DQNConfig, configure_blas_threads, configure_torch
 from .cell import COBOT, HUMAN, Cell, Episode
 from .errors import InputError, Problem
 from .plan import Plan, episode_plan
-from .policies import Copilot
+from .policies import Copilot, list_choice, repair_failure
 from .settings import CellSettings
 
 EXPLORATIONS = ("fuzzy", "random", "none")
@@ -554,13 +554,10 @@ class StateEncoder:
 
 class PlanAnchor:
     """What ``repair`` (:class:`hrc_core.policies.FixedListPolicy`) would do now, without its state:
-    ``lists`` are the nominal optimum's per-operator tasks in start order; a task the cobot failed
-    goes to the front of the person's list (where only the cobot can do it, to the front of the
-    cobot's, as ``repair`` does since main's d12dd9f); a free operator takes
-    the first task of its list open to it, or waits; when neither it nor the idle other operator has
-    a task of its own list open, it takes the first open task of the other's list. Tasks done or in
-    progress are never open, so no list needs to be consumed: the choice is a function of the
-    episode (the agents may deviate from it at any decision)."""
+    ``lists`` are the nominal optimum's per-operator tasks in start order, and repair's own rules
+    (:func:`hrc_core.policies.repair_failure`, :func:`hrc_core.policies.list_choice`) are applied to
+    them. Tasks done or in progress are never open, so no list needs to be consumed: the choice is
+    a function of the episode (the agents may deviate from it at any decision)."""
 
     def __init__(self, lists: dict[int, list[int]], seconds: float = 0.0):
         self.lists = {op: list(v) for op, v in lists.items()}
@@ -584,33 +581,16 @@ class PlanAnchor:
         return cls(optimal_lists(result), time.perf_counter() - t0) if result.status == "OPTIMAL" else None
 
     def current_lists(self, ep: Episode) -> dict[int, list[int]]:
-        human, cobot = list(self.lists[HUMAN]), list(self.lists[COBOT])
+        """The lists as ``repair`` has them after the episode's attempts (none consumed)."""
+        lists = {op: list(v) for op, v in self.lists.items()}
         for a in ep.attempts:
-            if a.operator == COBOT and a.outcome == "failed":
-                if a.task in cobot:
-                    cobot.remove(a.task)
-                if ep.cell.human_can & (1 << a.task):
-                    if a.task not in human:
-                        human.insert(0, a.task)
-                else:                      # only the cobot can do it: it tries again first (as repair)
-                    cobot.insert(0, a.task)
-        return {HUMAN: human, COBOT: cobot}
+            repair_failure(lists, a, ep.cell.human_can)
+        return lists
 
     def choice(self, ep: Episode, op: int, cands: list[int]) -> int | None:
         """The task ``repair`` would start for ``op`` now, or None (it would wait)."""
-        lists = self.current_lists(ep)
-        open_ = set(cands)
-        for i in lists[op]:
-            if i in open_:
-                return i
-        other = 1 - op
-        if ep.current[other] is None:
-            other_open = set(ep.candidates(other))
-            if not any(i in other_open for i in lists[other]):
-                for i in lists[other]:
-                    if i in open_:
-                        return i
-        return None
+        pick = list_choice(self.current_lists(ep), ep, op, cands)
+        return None if pick is None else pick[0]
 
 
 # ---------------------------------------------------------------- the agents together
