@@ -13,7 +13,10 @@ on the nominal cell); ``robust`` adds robust selection on 100 validation episode
 errors unless the name ends in ``-m0``/``-m1``, ``robust300``: 300 episodes); ``uncertain-la8``
 learns on the uncertain cell with the look-ahead-8 target; ``prior`` is the failure-aware prior;
 ``anchorB`` the plan anchor with bonus B; ``default`` is ``TrainingSettings()`` (``default-mN``: with
-margin N; ``default+plan-first``: with ``anchor_plan_first``).
+margin N and no confirmation episodes, the defaults of before run 12; ``default+plan-first``: with
+``anchor_plan_first``, margin 2 and no confirmation; ``default-mN-cK``: margin N on the validation
+episodes, then K confirmation episodes with margin 0, ``-cKmM`` with margin M; the default since run 12
+is ``default-m1-c1000``).
 
 Run: python benchmarks/uncertain_training.py [--products hdd meter ...] [--episodes 200]
      [--variants ...] [--seeds 0 ...] [--repair-cache FILE]
@@ -63,10 +66,15 @@ VARIANTS = {
     "anchor10+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=10.0, nominal_training=False,
                                                   lookahead=8, validation=100, validation_margin=2.0),
     "default": TrainingSettings(),
-    "default+plan-first": TrainingSettings(anchor_plan_first=True),
-    "default-m1": TrainingSettings(validation_margin=1.0),
-    "default-m2": TrainingSettings(validation_margin=2.0),
-    "default-m3": TrainingSettings(validation_margin=3.0),
+    "default+plan-first": TrainingSettings(anchor_plan_first=True, validation_margin=2.0, validation_confirm=0),
+    "default-m1": TrainingSettings(validation_margin=1.0, validation_confirm=0),
+    "default-m2": TrainingSettings(validation_margin=2.0, validation_confirm=0),
+    "default-m3": TrainingSettings(validation_margin=3.0, validation_confirm=0),
+    "default-m1-c200": TrainingSettings(validation_margin=1.0, validation_confirm=200),
+    "default-m1-c200m1": TrainingSettings(validation_margin=1.0, validation_confirm=200, validation_confirm_margin=1.0),
+    "default-m0-c200m1": TrainingSettings(validation_margin=0.0, validation_confirm=200, validation_confirm_margin=1.0),
+    "default-m0-c1000": TrainingSettings(validation_margin=0.0, validation_confirm=1000),
+    "default-m1-c1000": TrainingSettings(validation_margin=1.0, validation_confirm=1000),
 }
 
 

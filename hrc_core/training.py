@@ -65,6 +65,9 @@ PLAN_BONUS = 1e4
 VALIDATION_SEED0 = 2**32
 """Robust selection's validation episodes use seeds ``VALIDATION_SEED0 + k``: apart from every training
 episode's seed (below 2**31 + 100000) and the benchmarks' evaluation seeds (10000 and up)."""
+CONFIRM_SEED0 = VALIDATION_SEED0 + 2**24
+"""Robust selection's confirmation episodes (``TrainingSettings.validation_confirm``) use seeds
+``CONFIRM_SEED0 + k``: apart from the validation seeds (fewer than 2**24 of them: at most 100,000)."""
 
 
 @dataclass(frozen=True)
@@ -127,11 +130,22 @@ class TrainingSettings:
     validation_every: int = 10
     """With ``validation``: a snapshot is scored every this many episodes, and also, when the agents
     learn on the nominal cell, whenever that cell's greedy plan is one not seen before."""
-    validation_margin: float = 2.0
+    validation_margin: float = 1.0
     """With ``validation``: a snapshot replaces the kept one only when its mean reward over the
     validation episodes beats the kept one's by more than this many standard errors of the paired
     per-seed differences (0: any gain), so that selection among many snapshots does not keep one
-    that is better on the validation seeds by chance only."""
+    that is better on the validation seeds by chance only. Default 1 with ``validation_confirm``
+    (margin 2 without it; measured in ``benchmarks/uncertain_training.py``, docs/training.md)."""
+    validation_confirm: int = 1000
+    """With ``validation``: a snapshot that passes the validation episodes must also beat the kept one
+    on this many confirmation episodes (seeds ``CONFIRM_SEED0 + k``, never used to pick a candidate)
+    by more than ``validation_confirm_margin`` paired standard errors before it replaces it: the
+    validation seeds choose the candidate, fresh seeds judge it, so the winner's curse of choosing
+    among many snapshots on one set of seeds does not reach the agents returned. Scored only for a
+    candidate that passes the validation episodes (the untrained agents are scored once). 0: off;
+    saved agents without the field load with 0, as they were trained."""
+    validation_confirm_margin: float = 0.0
+    """With ``validation_confirm``: the margin, in paired standard errors, on the confirmation episodes."""
     failure_prior: bool = False
     """With failures or variable times in the run's cell: the reward prior is the attempt's expected
     shaped reward under them (expected durations; for the cobot, the failure probability of the Beta
@@ -205,6 +219,13 @@ class TrainingSettings:
         if isinstance(self.validation_margin, bool) or not (isinstance(self.validation_margin, (int, float))
                                                             and 0 <= self.validation_margin <= 100):
             raise ValueError(f"validation_margin must be a number from 0 to 100, got {self.validation_margin!r}")
+        if not (isinstance(self.validation_confirm, int) and not isinstance(self.validation_confirm, bool)
+                and 0 <= self.validation_confirm <= 100_000):
+            raise ValueError(f"validation_confirm must be an integer from 0 to 100000, got {self.validation_confirm!r}")
+        if isinstance(self.validation_confirm_margin, bool) or not (
+                isinstance(self.validation_confirm_margin, (int, float)) and 0 <= self.validation_confirm_margin <= 100):
+            raise ValueError("validation_confirm_margin must be a number from 0 to 100, "
+                             f"got {self.validation_confirm_margin!r}")
         if isinstance(self.anchor_bonus, bool) or not (isinstance(self.anchor_bonus, (int, float))
                                                        and 0 <= self.anchor_bonus <= 1e6):
             raise ValueError(f"anchor_bonus must be a number from 0 to 1e6, got {self.anchor_bonus!r}")
@@ -269,7 +290,8 @@ class TrainingSettings:
         not ``TrainingSettings()``'s None and True."""
         kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
                                 "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training",
-                                "early_stop", "validation", "validation_every", "validation_margin", "failure_prior", "anchor",
+                                "early_stop", "validation", "validation_every", "validation_margin", "validation_confirm",
+                                "validation_confirm_margin", "failure_prior", "anchor",
                                 "anchor_bonus", "anchor_plan_first", "update_scale") if k in d}
         # saved before these settings existed: the one-step target, the last agents kept, the cell learned on,
         # every episode played
@@ -278,6 +300,7 @@ class TrainingSettings:
         kw.setdefault("nominal_training", False)
         kw.setdefault("early_stop", None)
         kw.setdefault("validation", 0)          # saved before robust selection and the failure-aware prior
+        kw.setdefault("validation_confirm", 0)  # saved before the confirmation episodes
         kw.setdefault("failure_prior", False)
         kw.setdefault("anchor", False)
         kw.setdefault("update_scale", None)     # saved before the update stride: one update a decision
@@ -843,8 +866,11 @@ class RobustKeepBest(TrainingCallback):
     before; that plan's reward is recorded in ``result.plan_rewards`` as :class:`KeepBest` does."""
 
     def __init__(self, cell: Cell, episodes: int, every: int, nominal: Cell | None = None, seed: int = 0,
-                 margin: float = 0.0, plan_first: bool = False):
+                 margin: float = 0.0, plan_first: bool = False, confirm: int = 0, confirm_margin: float = 0.0):
         self.cell = cell
+        self.confirm_seeds = range(CONFIRM_SEED0, CONFIRM_SEED0 + confirm)
+        self.confirm_margin = confirm_margin
+        self.kept_confirm: np.ndarray | None = None
         self.plan_first = plan_first
         self.margin = margin
         self.kept_rewards: np.ndarray | None = None
@@ -856,22 +882,42 @@ class RobustKeepBest(TrainingCallback):
         self.kept: list | None = None
         self.plans: set = set()
 
-    def rewards(self, trained: "TrainedAgents") -> np.ndarray:
-        """The episode rewards of the agents' greedy policy on the validation episodes."""
-        return np.array([self.cell.run(trained.policy, seed=k).total_reward for k in self.seeds])
+    def rewards(self, trained: "TrainedAgents", seeds: range | None = None) -> np.ndarray:
+        """The episode rewards of the agents' greedy policy on the validation episodes (or ``seeds``)."""
+        return np.array([self.cell.run(trained.policy, seed=k).total_reward
+                         for k in (self.seeds if seeds is None else seeds)])
 
     def score(self, trained: "TrainedAgents") -> float:
         """The mean episode reward of the agents' greedy policy over the validation episodes."""
         return float(np.mean(self.rewards(trained)))
 
-    def better(self, rewards: np.ndarray) -> bool:
-        """Whether ``rewards`` beat the kept snapshot's by more than ``margin`` paired standard errors."""
-        if self.kept_rewards is None:
+    def better(self, rewards: np.ndarray, kept: np.ndarray | None = None, margin: float | None = None) -> bool:
+        """Whether ``rewards`` beat the kept snapshot's (or ``kept``) by more than ``margin`` paired
+        standard errors."""
+        kept = self.kept_rewards if kept is None else kept
+        if kept is None:
             return True
-        diff = rewards - self.kept_rewards
+        diff = rewards - kept
         gain = float(diff.mean())
         se = float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0
-        return gain > 0 and gain > self.margin * se
+        return gain > 0 and gain > (self.margin if margin is None else margin) * se
+
+    def confirmed(self, trained: "TrainedAgents") -> np.ndarray | None:
+        """The candidate's rewards on the confirmation episodes when they beat the kept snapshot's
+        there (``validation_confirm``), else None; with no confirmation, or for the first snapshot
+        scored (nothing kept yet), an empty array. The kept snapshot is scored on the confirmation
+        episodes the first time a candidate needs them (most runs keep episode 0 and never do)."""
+        if not self.confirm_seeds or self.kept is None:
+            return np.empty(0)
+        if self.kept_confirm is None or len(self.kept_confirm) == 0:
+            now = [a.snapshot() for a in trained.agents]
+            for agent, snap in zip(trained.agents, self.kept):
+                agent.restore(snap)
+            self.kept_confirm = self.rewards(trained, self.confirm_seeds)
+            for agent, snap in zip(trained.agents, now):
+                agent.restore(snap)
+        rewards = self.rewards(trained, self.confirm_seeds)
+        return rewards if self.better(rewards, self.kept_confirm, self.confirm_margin) else None
 
     def _evaluate(self, trained: "TrainedAgents", result: TrainingResult, episode: int) -> None:
         due = episode % self.every == 0
@@ -887,9 +933,9 @@ class RobustKeepBest(TrainingCallback):
         rewards = self.rewards(trained)
         r = float(rewards.mean())
         result.validation_rewards.append((episode, r))
-        if self.better(rewards):
+        if self.better(rewards) and (confirm := self.confirmed(trained)) is not None:
             self.best, self.kept, result.kept_episode = r, [a.snapshot() for a in trained.agents], episode
-            self.kept_rewards = rewards
+            self.kept_rewards, self.kept_confirm = rewards, confirm
 
     def on_training_start(self, trained, result) -> None:
         self.plan_only = False
@@ -966,7 +1012,8 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     if settings.robust_for(cell.settings):          # robust selection on the run's uncertain cell
         callbacks = [RobustKeepBest(cell, settings.validation, settings.validation_every,
                                     learn if learn is not cell else None, s, settings.validation_margin,
-                                    settings.anchor_plan_first)]
+                                    settings.anchor_plan_first, settings.validation_confirm,
+                                    settings.validation_confirm_margin)]
     if settings.early_stop_for(cs) is not None:
         callbacks.append(EarlyStop(settings.early_stop_for(cs)))
     result = TrainingResult()
@@ -1096,7 +1143,9 @@ def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, s
            "nominal_training": st.learns_on(trained.cell.settings) != trained.cell.settings,
            "early_stop": st.early_stop_for(st.learns_on(trained.cell.settings)),
            **({"validation": st.validation, "validation_every": st.validation_every,
-               "validation_margin": st.validation_margin}
+               "validation_margin": st.validation_margin,
+               **({"validation_confirm": st.validation_confirm,
+                   "validation_confirm_margin": st.validation_confirm_margin} if st.validation_confirm else {})}
               if st.robust_for(trained.cell.settings) else {}),
            **({"failure_prior": True} if st.failure_prior and trained.cell.settings.uncertain else {}),
            **({"anchor": True, "anchor_bonus": trained.anchor_bonus} if trained.anchor is not None else {}),

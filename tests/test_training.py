@@ -10,7 +10,7 @@ from conftest import DATA
 from hrc_core import Cell, CellSettings, Plan, generate_product, load_product, validate_plan
 from hrc_core.agents import DQNConfig
 from hrc_core.cli import main
-from hrc_core.training import (PRESETS, AgentsError, TrainedAgents, TrainingSettings, convergence_episode,
+from hrc_core.training import (PRESETS, AgentsError, TrainedAgents, TrainingResult, TrainingSettings, convergence_episode,
                                flat_rewards, train, trained_plan)
 
 FAST = TrainingSettings(episodes=12)
@@ -471,7 +471,7 @@ def test_robust_selection_never_keeps_a_snapshot_below_the_untrained_agents(hdd,
     from hrc_core.training import RobustKeepBest, StateEncoder
     cell = _uncertain(hdd)
     st = TrainingSettings(episodes=20, nominal_training=nominal, lookahead=8, validation=8, validation_every=4,
-                          validation_margin=margin, early_stop=None, anchor=False)
+                          validation_margin=margin, validation_confirm=0, early_stop=None, anchor=False)
     trained, res = train(cell, st)
     episodes = [e for e, _ in res.validation_rewards]
     assert episodes[0] == 0 and len(episodes) >= 3 and episodes == sorted(set(episodes))
@@ -492,6 +492,73 @@ def test_robust_selection_never_keeps_a_snapshot_below_the_untrained_agents(hdd,
     assert plan.settings["validation"] == 8 and plan.training["validation_rewards"][0][0] == 0
 
 
+class _Snap:
+    """A stand-in agent whose snapshot is the label of the candidate it is playing."""
+    def __init__(self, box):
+        self.box, self.restored = box, None
+
+    def snapshot(self):
+        return self.box[0]
+
+    def restore(self, snap):
+        self.box[0] = self.restored = snap
+
+
+def test_a_candidate_is_kept_only_when_fresh_confirmation_seeds_agree(hdd):
+    """Validation episodes pick a candidate; the confirmation episodes, never used to pick, must
+    agree before it replaces the kept one (validation_confirm), else the winner's curse of picking
+    among many snapshots on one set of seeds reaches the agents returned."""
+    from types import SimpleNamespace
+    from hrc_core.training import CONFIRM_SEED0, VALIDATION_SEED0, RobustKeepBest
+    # what each candidate earns on the validation seeds and on the confirmation seeds
+    earns = {"A": (1.0, 1.0), "B": (2.0, 0.5), "C": (2.5, 2.0), "D": (3.0, 2.0)}
+    kept = {}
+    for confirm in (0, 3):
+        box = ["A"]
+        trained = SimpleNamespace(agents=(_Snap(box), _Snap(box)))
+        judge = RobustKeepBest(_uncertain(hdd), 4, 1, confirm=confirm)
+        assert list(judge.confirm_seeds) == list(range(CONFIRM_SEED0, CONFIRM_SEED0 + confirm))
+        assert set(judge.confirm_seeds).isdisjoint(range(VALIDATION_SEED0, VALIDATION_SEED0 + 100_000))
+
+        def rewards(_t, seeds=None, _j=judge, _b=box):
+            val, conf = earns[_b[0]]
+            rng = np.random.default_rng(len(_b[0]))
+            base = val if seeds is None else conf
+            return base + 0.01 * rng.standard_normal(len(_j.seeds if seeds is None else seeds))
+        judge.rewards = rewards
+        res = TrainingResult()
+        history = []
+        for episode, name in enumerate("ABCD"):
+            box[0] = name
+            judge._evaluate(trained, res, episode)
+            history.append(res.kept_episode)
+        judge.on_training_end(trained, res)
+        kept[confirm] = (history, trained.agents[0].restored)
+    # without confirmation B replaces A on its validation score alone, and D replaces C
+    assert kept[0] == ([0, 1, 2, 3], "D")
+    # with it B is refused (worse on the fresh seeds); C is kept; D ties C there and is refused
+    assert kept[3] == ([0, 0, 2, 2], "C")
+
+
+def test_robust_selection_with_confirmation_never_returns_agents_below_the_untrained_ones_there(hdd):
+    from hrc_core.training import CONFIRM_SEED0, RobustKeepBest
+    cell = _uncertain(hdd)
+    st = TrainingSettings(episodes=30, validation=6, validation_every=3, validation_margin=0.0,
+                          validation_confirm=12, early_stop=None)
+    trained, res = train(cell, st)
+    judge = RobustKeepBest(cell, 6, 3, confirm=12)
+    scores = dict(res.validation_rewards)
+    assert judge.score(trained) == pytest.approx(scores[res.kept_episode])
+    fresh = judge.rewards(trained, judge.confirm_seeds)
+    from hrc_core.agents import DQNAgent
+    from hrc_core.training import StateEncoder
+    enc = StateEncoder(cell, st.tool_state, st.wait_action)      # the agents as train() builds them
+    untrained = TrainedAgents(cell, st, DQNAgent(enc.dims[0], enc.n_actions, st.human, seed=0),
+                              DQNAgent(enc.dims[1], enc.n_actions, st.cobot, seed=1))
+    assert np.mean(fresh) >= np.mean(judge.rewards(untrained, range(CONFIRM_SEED0, CONFIRM_SEED0 + 12))) - 1e-9
+    assert trained_plan(trained, res).settings["validation_confirm"] == 12
+
+
 def test_robust_selection_is_off_without_uncertainty_and_in_old_files(hdd):
     st = TrainingSettings(validation=5)
     assert st.robust_for(CellSettings(failures=True)) and not st.robust_for(CellSettings())
@@ -506,6 +573,12 @@ def test_robust_selection_is_off_without_uncertainty_and_in_old_files(hdd):
         TrainingSettings(anchor_bonus=-1.0)
     with pytest.raises(ValueError, match="validation_margin"):
         TrainingSettings(validation_margin=-1.0)
+    for bad in (-1, 1.5, True, 100_001):
+        with pytest.raises(ValueError, match="validation_confirm must"):
+            TrainingSettings(validation_confirm=bad)
+    for bad in (-0.5, True, "1"):
+        with pytest.raises(ValueError, match="validation_confirm_margin"):
+            TrainingSettings(validation_confirm_margin=bad)
 
 
 def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with(hdd):
