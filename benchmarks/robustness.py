@@ -175,6 +175,11 @@ def main() -> None:
                       f"{statistics.mean(r[1] for r in rows):8.2f} {pct([r[1] for r in rows], 0.95):7.1f} "
                       f"{statistics.mean(r[2] for r in rows):7.2f} {statistics.mean(r[3] for r in rows):7.2f} "
                       f"{res[name]['decision_p95_s']:10.5f} {res[name]['build_s']:8.1f} {gap:16.2f}", flush=True)
+            if "trained" in res:                 # the trained agents' paired differences, seed by seed
+                row = next(r for r in out["rows"] if r["objective"] == objective and r["product"] == key
+                           and r["policy"] == "trained")
+                row["paired"] = {other: paired(res["trained"]["rows"], res[other]["rows"])
+                                 for other in ("untrained", "repair") if other in res}
             if args.json:
                 Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
     lines = targets(out["rows"])
@@ -183,10 +188,31 @@ def main() -> None:
         Path(args.md).write_text(markdown(out, lines))
 
 
+def paired(a: list, b: list) -> dict:
+    """Mean and standard error of the per-seed differences a − b of reward and makespan (the same
+    evaluation seeds, in order), and on how many seeds the two differ at all."""
+    n = min(len(a), len(b))
+    out = {"episodes": n, "differ": sum(a[k][:2] != b[k][:2] for k in range(n))}
+    for col, name in ((0, "reward"), (1, "makespan")):
+        d = [a[k][col] - b[k][col] for k in range(n)]
+        out[name] = round(statistics.mean(d), 3)
+        out[f"{name}_se"] = round(statistics.stdev(d) / n ** 0.5, 3) if n > 1 else 0.0
+    return out
+
+
+def _se(tr: dict, other: str) -> str:
+    p = tr.get("paired", {}).get(other)
+    return "" if p is None else (f"; paired difference {p['reward']:+.3f}, SE {p['reward_se']:.3f}, makespan "
+                                 f"{p['makespan']:+.3f}, SE {p['makespan_se']:.3f}, {p['differ']} of {p['episodes']} "
+                                 f"episodes differ")
+
+
 def targets(rows: list[dict]) -> list[str]:
     """Issue 13's targets per objective and product, one line each, met or NOT met, with the numbers:
     the trained agents >= the untrained ones and >= repair on mean reward (200 episodes), within 1 %
-    of rolling's on the seeds rolling was played on, deciding 100x faster than rolling (p95)."""
+    of rolling's on the seeds rolling was played on, deciding 100x faster than rolling (p95). The
+    first two say how far apart the policies are seed by seed (``paired``): a difference smaller than
+    its standard error is one these 200 episodes cannot tell from chance."""
     out = []
     cells: dict = {}
     for r in rows:
@@ -195,8 +221,10 @@ def targets(rows: list[dict]) -> list[str]:
         if not {"trained", "untrained", "repair", "rolling"} <= set(by):
             continue
         tr, un, rep, rol = by["trained"], by["untrained"], by["repair"], by["rolling"]
-        checks = [("≥ untrained", tr["mean_reward"] >= un["mean_reward"], f"{tr['mean_reward']} vs {un['mean_reward']}"),
-                  ("≥ repair", tr["mean_reward"] >= rep["mean_reward"], f"{tr['mean_reward']} vs {rep['mean_reward']}"),
+        checks = [("≥ untrained", tr["mean_reward"] >= un["mean_reward"],
+                   f"{tr['mean_reward']} vs {un['mean_reward']}{_se(tr, 'untrained')}"),
+                  ("≥ repair", tr["mean_reward"] >= rep["mean_reward"],
+                   f"{tr['mean_reward']} vs {rep['mean_reward']}{_se(tr, 'repair')}"),
                   ("within 1 % of rolling", tr["gap_to_rolling_pct"] >= -1.0, f"gap {tr['gap_to_rolling_pct']:+.2f} %"),
                   ("100x faster than rolling", tr["decision_p95_s"] * 100 <= rol["decision_p95_s"],
                    f"p95 {tr['decision_p95_s']:.2g} s vs {rol['decision_p95_s']:.2g} s")]

@@ -235,7 +235,11 @@ def test_plan_page_trains_and_shows_the_result():
     assert any(s["layout"]["title"]["text"].startswith("Exact optimum") for s in specs)
 
 
-def test_plan_page_stop_button_ends_a_long_run():
+def test_plan_page_stop_button_ends_a_long_run(monkeypatch):
+    from hrc_core.training import EarlyStop
+    # early stopping would end the meter's run by itself within seconds: on a loaded machine that can come
+    # before the click below is handled, and the run would not be the button's to stop
+    monkeypatch.setattr(EarlyStop, "on_episode_end", lambda self, episode, trained, result: True)
     at = _app().run()
     at.switch_page("pages/2_Plan.py").run()
     at.number_input(key="episodes").set_value(100_000)
