@@ -21,7 +21,7 @@ With variable times or failures (issue 13, docs/training.md) the agents are by d
 *plan-anchored* (:class:`PlanAnchor`: the nominal optimum played as ``repair`` plays it adds a bonus
 to the action it would take, so the untrained agents start from it), learn on the uncertain cell
 with the look-ahead target, and the snapshot returned is chosen on validation episodes of the
-uncertain cell (:class:`RobustKeepBest`); ``failure_prior`` makes the prior the attempt's expected
+uncertain cell and confirmed on fresh ones (:class:`RobustKeepBest`); ``failure_prior`` makes the prior the attempt's expected
 reward under the failure model. None of it applies to a cell without uncertainty.
 
 States (Fig. 7.4): the person sees ``[D_i, TF^h_i, H_i, E_i]`` and the cobot
@@ -863,7 +863,9 @@ class RobustKeepBest(TrainingCallback):
 
     A snapshot is scored every ``every`` episodes and, with ``nominal`` (the cell learned on when
     the agents learn on the nominal cell), whenever the greedy plan on ``nominal`` is one not seen
-    before; that plan's reward is recorded in ``result.plan_rewards`` as :class:`KeepBest` does."""
+    before; that plan's reward is recorded in ``result.plan_rewards`` as :class:`KeepBest` does.
+    With ``confirm`` episodes a candidate that beats the kept snapshot on the validation seeds by
+    ``margin`` must beat it on the ``confirm`` confirmation seeds too, by ``confirm_margin``."""
 
     def __init__(self, cell: Cell, episodes: int, every: int, nominal: Cell | None = None, seed: int = 0,
                  margin: float = 0.0, plan_first: bool = False, confirm: int = 0, confirm_margin: float = 0.0):
