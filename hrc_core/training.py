@@ -855,6 +855,14 @@ class KeepBest(TrainingCallback):
             agent.restore(snap)
 
 
+STOP_CHECK_EPISODES = 20
+"""Robust selection's scoring asks ``train``'s ``should_stop`` every this many episodes."""
+
+
+class _ScoringStopped(Exception):
+    """A stop request came while robust selection was scoring a snapshot."""
+
+
 class RobustKeepBest(TrainingCallback):
     """Robust selection (``TrainingSettings.validation``, a cell with uncertainty): score candidate
     snapshots by their mean reward over ``episodes`` greedy episodes on the uncertain ``cell``, on
@@ -868,8 +876,10 @@ class RobustKeepBest(TrainingCallback):
     ``margin`` must beat it on the ``confirm`` confirmation seeds too, by ``confirm_margin``."""
 
     def __init__(self, cell: Cell, episodes: int, every: int, nominal: Cell | None = None, seed: int = 0,
-                 margin: float = 0.0, plan_first: bool = False, confirm: int = 0, confirm_margin: float = 0.0):
+                 margin: float = 0.0, plan_first: bool = False, confirm: int = 0, confirm_margin: float = 0.0,
+                 should_stop: Callable[[], bool] | None = None):
         self.cell = cell
+        self.should_stop = should_stop
         self.confirm_seeds = range(CONFIRM_SEED0, CONFIRM_SEED0 + confirm)
         self.confirm_margin = confirm_margin
         self.kept_confirm: np.ndarray | None = None
@@ -885,9 +895,16 @@ class RobustKeepBest(TrainingCallback):
         self.plans: set = set()
 
     def rewards(self, trained: "TrainedAgents", seeds: range | None = None) -> np.ndarray:
-        """The episode rewards of the agents' greedy policy on the validation episodes (or ``seeds``)."""
-        return np.array([self.cell.run(trained.policy, seed=k).total_reward
-                         for k in (self.seeds if seeds is None else seeds)])
+        """The episode rewards of the agents' greedy policy on the validation episodes (or ``seeds``).
+        Once a snapshot is kept, ``should_stop`` is asked every ``STOP_CHECK_EPISODES`` episodes, and a
+        stop request ends the scoring (:class:`_ScoringStopped`): the snapshot in hand is not kept."""
+        out = []
+        for n, k in enumerate(self.seeds if seeds is None else seeds):
+            if (n % STOP_CHECK_EPISODES == 0 and self.should_stop is not None and self.kept is not None
+                    and self.should_stop()):
+                raise _ScoringStopped
+            out.append(self.cell.run(trained.policy, seed=k).total_reward)
+        return np.array(out)
 
     def score(self, trained: "TrainedAgents") -> float:
         """The mean episode reward of the agents' greedy policy over the validation episodes."""
@@ -915,9 +932,11 @@ class RobustKeepBest(TrainingCallback):
             now = [a.snapshot() for a in trained.agents]
             for agent, snap in zip(trained.agents, self.kept):
                 agent.restore(snap)
-            self.kept_confirm = self.rewards(trained, self.confirm_seeds)
-            for agent, snap in zip(trained.agents, now):
-                agent.restore(snap)
+            try:
+                self.kept_confirm = self.rewards(trained, self.confirm_seeds)
+            finally:                         # the candidate's weights back, also when a stop cut it short
+                for agent, snap in zip(trained.agents, now):
+                    agent.restore(snap)
         rewards = self.rewards(trained, self.confirm_seeds)
         return rewards if self.better(rewards, self.kept_confirm, self.confirm_margin) else None
 
@@ -932,6 +951,12 @@ class RobustKeepBest(TrainingCallback):
                 due = True
         if not due:
             return
+        try:
+            self._score(trained, result, episode)
+        except _ScoringStopped:              # a stop request: the run ends after this episode
+            pass
+
+    def _score(self, trained: "TrainedAgents", result: TrainingResult, episode: int) -> None:
         rewards = self.rewards(trained)
         r = float(rewards.mean())
         result.validation_rewards.append((episode, r))
@@ -982,7 +1007,8 @@ class EarlyStop(TrainingCallback):
 
 def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
           on_progress: Callable[[EpisodeInfo], bool | None] | None = None,
-          make_agent: Callable[..., DQNAgent] = DQNAgent) -> tuple[TrainedAgents, TrainingResult]:
+          make_agent: Callable[..., DQNAgent] = DQNAgent,
+          should_stop: Callable[[], bool] | None = None) -> tuple[TrainedAgents, TrainingResult]:
     """Train both agents on ``cell``; return them and the per-episode result.
 
     ``on_progress`` is called after every episode with an :class:`EpisodeInfo`;
@@ -992,6 +1018,10 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     benchmarks swap in a reference implementation); it needs ``act``,
     ``remember``, ``maybe_update`` and, when the best plan's agents are kept,
     ``snapshot`` and ``restore``.
+    ``should_stop()``, when given, is asked during robust selection's scoring (which plays up to
+    ``validation`` + 2 × ``validation_confirm`` episodes between two training episodes): a stop
+    request ends the scoring at once, so that ``on_progress``'s stop is not held up by it; the
+    snapshot being scored is not kept.
     """
     configure_torch_threads(1)
     configure_blas_threads(1)
@@ -1015,7 +1045,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
         callbacks = [RobustKeepBest(cell, settings.validation, settings.validation_every,
                                     learn if learn is not cell else None, s, settings.validation_margin,
                                     settings.anchor_plan_first, settings.validation_confirm,
-                                    settings.validation_confirm_margin)]
+                                    settings.validation_confirm_margin, should_stop)]
     if settings.early_stop_for(cs) is not None:
         callbacks.append(EarlyStop(settings.early_stop_for(cs)))
     result = TrainingResult()

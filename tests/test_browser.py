@@ -271,8 +271,15 @@ def test_two_sessions_training_at_once_stay_apart(server, browser):
     a.get_by_text("hard_disk_drive is valid: 15 components").wait_for(timeout=15_000)
     prepare(a, episodes=EPISODES_TOGETHER, economic_key="End")
     prepare(b, episodes=EPISODES_TOGETHER, social_key="End")
-    a.get_by_role("button", name="Train and plan").click()
+    # both learn with cobot failures: no early stop there, and robust selection scores snapshots on
+    # validation episodes, so each run lasts seconds; a deterministic 15-component run can end by early
+    # stopping within a second, before its page ever shows progress
+    for page in (a, b):
+        page.get_by_text("Cobot failures").click()
+        wait_idle(page)
     b.get_by_role("button", name="Train and plan").click()
+    b.get_by_text(f"of {EPISODES_TOGETHER}").first.wait_for(timeout=60_000)
+    a.get_by_role("button", name="Train and plan").click()
     both = False
     deadline = time.time() + 60
     while time.time() < deadline and not both:
@@ -288,6 +295,7 @@ def test_two_sessions_training_at_once_stay_apart(server, browser):
     assert pa.product["sha256"] == disk.sha256 and pb.product["sha256"] == meter.sha256
     assert pa.settings["weights"] == {"economic": 100, "social": 50, "environmental": 50}
     assert pb.settings["weights"] == {"economic": 50, "social": 100, "environmental": 50}
+    assert pb.settings["failures"] is True and pa.settings["failures"] is True
     assert validate_plan(pa, disk) == [] and validate_plan(pb, meter) == []
     # early stopping may end a run before EPISODES_TOGETHER: each page names its own run's count
     played_a, played_b = len(pa.training["episode_rewards"]), len(pb.training["episode_rewards"])

@@ -122,8 +122,10 @@ def test_a_real_cancelled_job_stops_early_skips_the_optimum_and_is_still_kept(tm
     from conftest import DATA
     data = (DATA / "hard_disk_drive.csv").read_bytes()
     store = RunStore(f"sqlite:///{tmp_path / 'runs.sqlite'}")
-    job = TrainingJob(load_product(data), data, CellSettings(), TrainingSettings(episodes=5000), store=store,
-                      exact_seconds=30)
+    # no early stopping: on a slow machine it could end the run before the cancel below, and the run would
+    # not be the cancel's to stop
+    job = TrainingJob(load_product(data), data, CellSettings(), TrainingSettings(episodes=5000, early_stop=None),
+                      store=store, exact_seconds=30)
     job.start()
     while job.snapshot(rewards=False).episode < 2:
         time.sleep(0.01)

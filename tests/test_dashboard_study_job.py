@@ -40,7 +40,8 @@ def test_the_simplex_study_of_a_product_runs_in_a_child_and_is_listed(tmp_path):
 
 
 def test_stop_keeps_the_finished_rows_and_a_second_start_resumes(tmp_path):
-    job = StudyJob.simplex("hard disk", DISK, root=tmp_path, workers=1, step=10, episodes=5).start()
+    # 40 episodes a row: 66 rows of 5 episodes could all be done before the stop below on a slow machine
+    job = StudyJob.simplex("hard disk", DISK, root=tmp_path, workers=1, step=10, episodes=40).start()
     assert wait(job, lambda: len(StudyTable(job.folder).rows()) >= 2)
     job.stop()
     assert not job.running and job.stopped and job.error() is None

@@ -559,6 +559,50 @@ def test_robust_selection_with_confirmation_never_returns_agents_below_the_untra
     assert trained_plan(trained, res).settings["validation_confirm"] == 12
 
 
+def test_a_stop_request_ends_robust_selections_scoring_at_once(hdd):
+    """Scoring plays up to validation + 2 x validation_confirm episodes between two training episodes;
+    should_stop cuts it short, so that a Stop in the dashboard is not held up by it."""
+    from hrc_core.agents import DQNAgent
+    from hrc_core.training import STOP_CHECK_EPISODES, RobustKeepBest, StateEncoder
+
+    class Counting(Cell):
+        runs = 0
+
+        def run(self, *a, **k):
+            Counting.runs += 1
+            return super().run(*a, **k)
+    cell = Counting(hdd, CellSettings(variable_times=True, failures=True))
+    st = TrainingSettings(anchor=False)
+    enc = StateEncoder(cell, st.tool_state, st.wait_action)
+    trained = TrainedAgents(cell, st, DQNAgent(enc.dims[0], enc.n_actions, st.human, seed=0),
+                            DQNAgent(enc.dims[1], enc.n_actions, st.cobot, seed=1))
+    stop = [False]
+    judge = RobustKeepBest(cell, 50, 1, margin=0.0, confirm=1000, should_stop=lambda: stop[0])
+    res = TrainingResult()
+    judge._evaluate(trained, res, 0)            # the first scoring is never cut: something must be kept
+    assert Counting.runs == 50 and res.kept_episode == 0
+    before = [a.snapshot()[0].copy() for a in trained.agents]
+    for agent in trained.agents:                # another snapshot, which would go on to the 1000 episodes
+        agent.restore((agent.snapshot()[0] + 0.01, agent.snapshot()[1]))
+    stop[0] = True
+    judge._evaluate(trained, res, 1)
+    assert Counting.runs == 50 and res.kept_episode == 0 and len(res.validation_rewards) == 1
+    judge.kept_rewards = judge.kept_rewards - 1000.0     # so that the candidate passes the validation episodes
+    calls = []
+    # checks at validation episodes 0, 20, 40, then the kept snapshot's confirmation episodes 0, 20, 40: stop there
+    judge.should_stop = lambda: calls.append(1) or len(calls) > 5
+    judge._evaluate(trained, res, 2)
+    assert res.kept_episode == 0 and Counting.runs == 50 + 50 + 2 * STOP_CHECK_EPISODES
+    assert not np.array_equal(trained.agents[0].snapshot()[0], before[0])   # the candidate's weights are back
+    judge.should_stop = lambda: False                    # not stopped: the candidate is judged on all 1000
+    judge._evaluate(trained, res, 3)
+    assert Counting.runs == 50 + 50 + 2 * STOP_CHECK_EPISODES + 50 + 1000 + 1000
+    # and train() passes it on: a run asked to stop ends after the episode in hand
+    _, r = train(_uncertain(hdd), TrainingSettings(episodes=50, validation=20, validation_every=1, early_stop=None),
+                 on_progress=lambda info: info.episode < 3, should_stop=lambda: True)
+    assert r.stopped and len(r.rewards_total) == 3 and [e for e, _ in r.validation_rewards] == [0]
+
+
 def test_robust_selection_is_off_without_uncertainty_and_in_old_files(hdd):
     st = TrainingSettings(validation=5)
     assert st.robust_for(CellSettings(failures=True)) and not st.robust_for(CellSettings())

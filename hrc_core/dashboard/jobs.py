@@ -248,7 +248,7 @@ def _train_in_process(conn, stop, skip_exact, product_data: bytes, product_name:
                 last[0] = now
             return not stop.is_set()
 
-        trained, result = train(the_cell, settings, on_progress)
+        trained, result = train(the_cell, settings, on_progress, should_stop=stop.is_set)
         if batch:
             conn.send(("progress", list(batch)))
         conn.send(("phase", "planning"))
