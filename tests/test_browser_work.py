@@ -184,6 +184,10 @@ def test_a_bad_cell_is_named_in_the_grid_and_the_mark_goes_when_fixed_the_edits_
 def test_a_reload_during_training_finds_the_job_and_can_stop_it(server, browser):
     page = open_page(browser, server, "Plan")
     quick_settings(page, 5000)
+    # with cobot failures there is no early stopping: the run is still going when Stop is clicked,
+    # however slow the machine is (a deterministic run can end on its own within seconds)
+    page.get_by_text("Cobot failures").click()
+    wait_idle(page)
     page.get_by_role("button", name="Train and plan").click()
     page.get_by_text("of 5000").first.wait_for(timeout=30_000)
     reload(page, "Plan")
