@@ -883,6 +883,8 @@ class RobustKeepBest(TrainingCallback):
         self.confirm_seeds = range(CONFIRM_SEED0, CONFIRM_SEED0 + confirm)
         self.confirm_margin = confirm_margin
         self.kept_confirm: np.ndarray | None = None
+        """The kept snapshot's rewards on the confirmation episodes (None: not scored there yet)."""
+        self.candidate_confirm: np.ndarray | None = None
         self.plan_first = plan_first
         self.margin = margin
         self.kept_rewards: np.ndarray | None = None
@@ -922,13 +924,15 @@ class RobustKeepBest(TrainingCallback):
         return gain > 0 and gain > (self.margin if margin is None else margin) * se
 
     def confirmed(self, trained: "TrainedAgents") -> np.ndarray | None:
-        """The candidate's rewards on the confirmation episodes when they beat the kept snapshot's
-        there (``validation_confirm``), else None; with no confirmation, or for the first snapshot
-        scored (nothing kept yet), an empty array. The kept snapshot is scored on the confirmation
-        episodes the first time a candidate needs them (most runs keep episode 0 and never do)."""
+        """Whether the candidate in ``trained`` beats the kept snapshot on the confirmation episodes
+        (``validation_confirm``): always with no confirmation, or for the first snapshot scored
+        (nothing kept yet). Its rewards there become the kept ones when it is kept; the kept
+        snapshot's are scored the first time a candidate needs them (most runs keep episode 0 and
+        never do)."""
         if not self.confirm_seeds or self.kept is None:
-            return np.empty(0)
-        if self.kept_confirm is None or len(self.kept_confirm) == 0:
+            self.candidate_confirm = None
+            return True
+        if self.kept_confirm is None:
             now = [a.snapshot() for a in trained.agents]
             for agent, snap in zip(trained.agents, self.kept):
                 agent.restore(snap)
@@ -937,8 +941,8 @@ class RobustKeepBest(TrainingCallback):
             finally:                         # the candidate's weights back, also when a stop cut it short
                 for agent, snap in zip(trained.agents, now):
                     agent.restore(snap)
-        rewards = self.rewards(trained, self.confirm_seeds)
-        return rewards if self.better(rewards, self.kept_confirm, self.confirm_margin) else None
+        self.candidate_confirm = self.rewards(trained, self.confirm_seeds)
+        return self.better(self.candidate_confirm, self.kept_confirm, self.confirm_margin)
 
     def _evaluate(self, trained: "TrainedAgents", result: TrainingResult, episode: int) -> None:
         due = episode % self.every == 0
@@ -960,9 +964,9 @@ class RobustKeepBest(TrainingCallback):
         rewards = self.rewards(trained)
         r = float(rewards.mean())
         result.validation_rewards.append((episode, r))
-        if self.better(rewards) and (confirm := self.confirmed(trained)) is not None:
+        if self.better(rewards) and self.confirmed(trained):
             self.best, self.kept, result.kept_episode = r, [a.snapshot() for a in trained.agents], episode
-            self.kept_rewards, self.kept_confirm = rewards, confirm
+            self.kept_rewards, self.kept_confirm = rewards, self.candidate_confirm
 
     def on_training_start(self, trained, result) -> None:
         self.plan_only = False
