@@ -40,7 +40,8 @@ from hrc_core.training import StateEncoder, TrainedAgents, TrainingSettings, tra
 
 from robustness import EVAL_SEED0, PRODUCTS  # noqa: E402  (the same products and evaluation seeds)
 
-MAIN = TrainingSettings(validation=0, failure_prior=False, anchor=False, nominal_training=True, lookahead=None)
+MAIN = TrainingSettings(validation=0, failure_prior=False, anchor=False, nominal_training=True, lookahead=None,
+                        validation_confirm=0)
 """The settings of main before issue 13 (nominal training, nominal keep-best, nominal prior)."""
 VARIANTS = {
     "main": MAIN,
