@@ -21,8 +21,8 @@ With variable times or failures (issue 13, docs/training.md) the agents are by d
 *plan-anchored* (:class:`PlanAnchor`: the nominal optimum played as ``repair`` plays it adds a bonus
 to the action it would take, so the untrained agents start from it), learn on the uncertain cell
 with the look-ahead target, and the snapshot returned is chosen on validation episodes of the
-uncertain cell and confirmed on fresh ones (:class:`RobustKeepBest`); ``failure_prior`` makes the prior the attempt's expected
-reward under the failure model. None of it applies to a cell without uncertainty.
+uncertain cell and confirmed on fresh ones (:class:`RobustKeepBest`); ``failure_prior`` makes the
+prior the attempt's expected reward under the failure model. None of it applies to a cell without uncertainty.
 
 States (Fig. 7.4): the person sees ``[D_i, TF^h_i, H_i, E_i]`` and the cobot
 ``[D_i, TF^c_i]`` for every component, 0 once removed; D and TF are divided
@@ -141,8 +141,9 @@ class TrainingSettings:
     on this many confirmation episodes (seeds ``CONFIRM_SEED0 + k``, never used to pick a candidate)
     by more than ``validation_confirm_margin`` paired standard errors before it replaces it: the
     validation seeds choose the candidate, fresh seeds judge it, so the winner's curse of choosing
-    among many snapshots on one set of seeds does not reach the agents returned. Scored only for a
-    candidate that passes the validation episodes (the untrained agents are scored once). 0: off;
+    among many snapshots on one set of seeds does not reach the agents returned. Played only for a
+    candidate that passes the validation episodes (and once for the kept snapshot, when the first
+    such candidate comes). 0: off;
     saved agents without the field load with 0, as they were trained."""
     validation_confirm_margin: float = 0.0
     """With ``validation_confirm``: the margin, in paired standard errors, on the confirmation episodes."""
@@ -885,6 +886,7 @@ class RobustKeepBest(TrainingCallback):
         self.kept_confirm: np.ndarray | None = None
         """The kept snapshot's rewards on the confirmation episodes (None: not scored there yet)."""
         self.candidate_confirm: np.ndarray | None = None
+        """The last candidate's rewards on the confirmation episodes (what :meth:`confirmed` judged)."""
         self.plan_first = plan_first
         self.margin = margin
         self.kept_rewards: np.ndarray | None = None
@@ -923,7 +925,7 @@ class RobustKeepBest(TrainingCallback):
         se = float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0
         return gain > 0 and gain > (self.margin if margin is None else margin) * se
 
-    def confirmed(self, trained: "TrainedAgents") -> np.ndarray | None:
+    def confirmed(self, trained: "TrainedAgents") -> bool:
         """Whether the candidate in ``trained`` beats the kept snapshot on the confirmation episodes
         (``validation_confirm``): always with no confirmation, or for the first snapshot scored
         (nothing kept yet). Its rewards there become the kept ones when it is kept; the kept
