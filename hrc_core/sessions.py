@@ -219,7 +219,7 @@ class LiveSession:
         return events[-1] if events and events[-1].get("event") != "start" else None
 
     def event(self, store, operator: str, kind: str, task=None, time: float | None = None,
-              record: Callable[[int], dict] | None = None) -> bool:
+              record: Callable[[int], dict] | None = None, fresh: bool = False) -> bool:
         """A cell controller's event (SPEC §9; :data:`EVENT_TYPES`) at ``time`` on the cell's clock
         (None: a report's nominal end, an override's last event time); stored at once.
 
@@ -228,6 +228,8 @@ class LiveSession:
         the version the session is at after the event; it is stored in the same transaction
         (:class:`hrc_core.store.DuplicateEvent` when its ``event_id`` is stored already).
         Raises :class:`EventError` (naming the field) or :class:`LiveError`; nothing changes then.
+        ``fresh``: the caller has just brought the session up to its stored version (under its own
+        lock), so it is not read again; a change made since is still caught by the save's version check.
         """
         action = self.event_action(operator, kind, task)
         if action is None:
@@ -236,7 +238,7 @@ class LiveSession:
             if record is not None:
                 store.add_cell_event(record(self.version), self.version)
             return False
-        self._act(store, action, time, record)
+        self._act(store, action, time, record, fresh=fresh)
         return True
 
     def event_action(self, operator: str, kind: str, task=None):
@@ -267,13 +269,14 @@ class LiveSession:
                                      "to give it another, send an override")
         return lambda dd, t: dd.override(operator, task, t)      # the person's deviation (SPEC §3.3)
 
-    def _act(self, store, action, time, record=None):
-        try:
-            self.refresh(store)
-        except LiveError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - the database, unreachable or locked
-            raise LiveError(f"the database could not be read, so nothing was recorded: {exc}") from None
+    def _act(self, store, action, time, record=None, fresh: bool = False):
+        if not fresh:
+            try:
+                self.refresh(store)
+            except LiveError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - the database, unreachable or locked
+                raise LiveError(f"the database could not be read, so nothing was recorded: {exc}") from None
         if self.status != LIVE_OPEN:
             raise DispatchError(f"live session {self.name} is {self.status}: nothing more can be reported")
         before = self.dispatcher.to_dict()

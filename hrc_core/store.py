@@ -45,7 +45,7 @@ import threading
 from dataclasses import dataclass
 
 from sqlalchemy import (JSON, Boolean, DateTime, Float, Integer, LargeBinary, String, Text, UniqueConstraint,
-                        create_engine, delete, event, func, inspect, select, text, update)
+                        create_engine, bindparam, delete, event, func, insert, inspect, select, text, update)
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
@@ -400,17 +400,15 @@ class RunStore:
         ``answer``), written in the same transaction; :class:`DuplicateEvent` (nothing written) when
         the cell has that ``event_id`` already.
         """
-        stmt = (update(LiveSessionRow)
-                .where(LiveSessionRow.key == str(live_id), LiveSessionRow.version == int(expected_version),
-                       LiveSessionRow.status == LIVE_OPEN)
-                .values(dispatch=dispatch, events=len(dispatch.get("events", [])), status=status,
-                        updated_at=_now(), version=int(expected_version) + 1))
+        values = {"k": str(live_id), "expected": int(expected_version), "dispatch": dispatch,
+                  "events": len(dispatch.get("events", [])), "status": status, "updated_at": _now(),
+                  "version": int(expected_version) + 1}
         try:
-            with Session(self.engine) as session, session.begin():
-                if session.execute(stmt).rowcount != 1:
+            with self.engine.begin() as conn:      # Core, one transaction: the service's hot path
+                if conn.execute(_SAVE_LIVE, values).rowcount != 1:
                     raise LiveConflict(f"live session {short_key(live_id)} was changed or closed elsewhere")
                 if event is not None:
-                    session.add(_event_row(event, int(expected_version) + 1))
+                    conn.execute(_ADD_EVENT, _event_values(event, int(expected_version) + 1))
         except IntegrityError:
             raise DuplicateEvent(f"event {str(event.get('event_id'))[:40]!r} is stored already") from None
         return int(expected_version) + 1
@@ -419,17 +417,16 @@ class RunStore:
     def add_cell_event(self, event: dict, version: int) -> None:
         """Log an accepted event that changed nothing (the cell stays at ``version``)."""
         try:
-            with Session(self.engine) as session, session.begin():
-                session.add(_event_row(event, int(version)))
+            with self.engine.begin() as conn:
+                conn.execute(_ADD_EVENT, _event_values(event, int(version)))
         except IntegrityError:
             raise DuplicateEvent(f"event {str(event.get('event_id'))[:40]!r} is stored already") from None
 
     def get_cell_event(self, cell_id: str, event_id: str) -> dict | None:
         """A stored event: ``{"version", "request", "answer"}``, or None."""
-        with Session(self.engine) as session:
-            r = session.execute(select(ServiceEventRow).where(ServiceEventRow.cell_id == str(cell_id),
-                                                              ServiceEventRow.event_id == str(event_id))).scalar()
-            return None if r is None else {"version": int(r.version), "request": r.request, "answer": r.answer}
+        with self.engine.connect() as conn:
+            r = conn.execute(_GET_EVENT, {"cell_id": str(cell_id), "event_id": str(event_id)}).first()
+        return None if r is None else {"version": int(r.version), "request": r.request, "answer": r.answer}
 
     def cell_events(self, cell_id: str) -> list[dict]:
         """A cell's stored event log, in the order accepted: ``event_id``, ``version``, ``request``, ``answer``."""
@@ -441,12 +438,11 @@ class RunStore:
 
     def get_cell(self, cell_id: str) -> CellRecord | None:
         """The service's cell ``cell_id`` with its session's status and version (None if there is none)."""
-        with Session(self.engine) as session:
-            r = session.execute(
-                select(ServiceCellRow, LiveSessionRow.status, LiveSessionRow.version)
-                .join(LiveSessionRow, LiveSessionRow.key == ServiceCellRow.live_key)
-                .where(ServiceCellRow.cell_id == str(cell_id))).first()
-            return None if r is None else _cell_record(*r)
+        with self.engine.connect() as conn:
+            r = conn.execute(_GET_CELL, {"cell_id": str(cell_id)}).first()
+        return None if r is None else CellRecord(cell_id=r.cell_id, live_key=r.live_key, key_sha256=r.key_sha256,
+                                                 held=bool(r.held), created_at=_aware(r.created_at), status=r.status,
+                                                 version=int(r.version))
 
     def list_cells(self, status: str | None = LIVE_OPEN) -> list[CellRecord]:
         """The service's cells whose session has ``status`` (None: all), oldest first."""
@@ -494,9 +490,9 @@ class RunStore:
 
     def live_version(self, live_id: str) -> int | None:
         """The stored version of a session (a cheap check whether another window changed it)."""
-        with Session(self.engine) as session:
-            v = session.execute(select(LiveSessionRow.version).where(LiveSessionRow.key == str(live_id))).scalar()
-            return None if v is None else int(v)
+        with self.engine.connect() as conn:
+            v = conn.execute(_LIVE_VERSION, {"k": str(live_id)}).scalar()
+        return None if v is None else int(v)
 
     def list_live(self, status: str | None = LIVE_OPEN, limit: int = 200,
                   keys: list[str] | None = None) -> list[LiveSummary]:
@@ -519,9 +515,27 @@ class RunStore:
                 for r in rows]
 
 
-def _event_row(event: dict, version: int) -> ServiceEventRow:
-    return ServiceEventRow(cell_id=str(event["cell_id"]), event_id=str(event["event_id"]), version=int(version),
-                           request=event["request"], answer=event["answer"], created_at=_now())
+# The cell service's hot path, built once (SQLAlchemy Core with bound parameters: no ORM objects and
+# no statement built per event).
+_LIVES, _CELLS, _EVENTS = LiveSessionRow.__table__, ServiceCellRow.__table__, ServiceEventRow.__table__
+_SAVE_LIVE = (update(_LIVES)
+              .where(_LIVES.c.key == bindparam("k"), _LIVES.c.version == bindparam("expected"),
+                     _LIVES.c.status == LIVE_OPEN)
+              .values(dispatch=bindparam("dispatch"), events=bindparam("events"), status=bindparam("status"),
+                      updated_at=bindparam("updated_at"), version=bindparam("version")))
+_ADD_EVENT = insert(_EVENTS)
+_GET_EVENT = (select(_EVENTS.c.version, _EVENTS.c.request, _EVENTS.c.answer)
+              .where(_EVENTS.c.cell_id == bindparam("cell_id"), _EVENTS.c.event_id == bindparam("event_id")))
+_GET_CELL = (select(_CELLS.c.cell_id, _CELLS.c.live_key, _CELLS.c.key_sha256, _CELLS.c.held, _CELLS.c.created_at,
+                    _LIVES.c.status, _LIVES.c.version)
+             .join(_LIVES, _LIVES.c.key == _CELLS.c.live_key).where(_CELLS.c.cell_id == bindparam("cell_id")))
+_LIVE_VERSION = select(_LIVES.c.version).where(_LIVES.c.key == bindparam("k"))
+
+
+def _event_values(event: dict, version: int) -> dict:
+    """A service event's row as column values (written with Core: no ORM object for the hot path)."""
+    return {"cell_id": str(event["cell_id"]), "event_id": str(event["event_id"]), "version": int(version),
+            "request": event["request"], "answer": event["answer"], "created_at": _now()}
 
 
 def _cell_record(row: ServiceCellRow, status: str, version: int) -> CellRecord:

@@ -415,11 +415,13 @@ class CellRegistry:
             if c.held:
                 raise Conflict("the cell is held: it takes no events until it is unheld", None, self._state(c))
 
+            answered: list[dict] = []
+
             def record(_version: int) -> dict:
-                return {"cell_id": c.cell_id, "event_id": event_id, "request": request,
-                        "answer": self._state(c)}
+                answered.append(self._state(c))         # the STATE after the event, stored with it
+                return {"cell_id": c.cell_id, "event_id": event_id, "request": request, "answer": answered[-1]}
             try:
-                s.event(self.store, operator, type, task, time, record)
+                s.event(self.store, operator, type, task, time, record, fresh=True)
             except EventError as exc:
                 raise BadInput(str(exc), exc.field) from None
             except DispatchError as exc:
@@ -434,7 +436,7 @@ class CellRegistry:
                 self._fresh(c)
                 raise Conflict(f"the cell changed while this event was applied, so it was not: {exc}", None,
                                self._state(c)) from None
-            state = self._state(c)
+            state = answered[-1]
         self._notify(c.cell_id, state)
         if state["status"] != "open":
             self._forget(c.cell_id)         # a finished cell changes no more: read again from the store if asked
