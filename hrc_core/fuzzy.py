@@ -119,8 +119,17 @@ def copilot_effectiveness(operator: str, difficulty, feasibility, td: tuple[floa
     components; memberships span their ranges. One FIS evaluation for all.
     """
     dv, fv = np.asarray(difficulty, float), np.asarray(feasibility, float)
-    system = _copilot_system(operator, _span(dv), _span(fv), tuple(td), tuple(tf))
-    return system.run({"difficulty": dv, "feasibility": fv}).outputs["effectiveness"]
+    return np.array(_copilot_values(operator, tuple(dv.tolist()), tuple(fv.tolist()), tuple(td), tuple(tf)))
+
+
+@lru_cache(maxsize=256)
+def _copilot_values(operator: str, dv: tuple, fv: tuple, td: tuple, tf: tuple) -> tuple:
+    """The effectiveness values, remembered: a scikit-fuzzy evaluation costs milliseconds a component,
+    and every live session of a product (a service with many cells, a session read back from the store)
+    asks for the same ones. The values are exactly those computed (a tuple of the float64s)."""
+    d, f = np.array(dv, float), np.array(fv, float)
+    system = _copilot_system(operator, _span(d), _span(f), td, tf)
+    return tuple(system.run({"difficulty": d, "feasibility": f}).outputs["effectiveness"].tolist())
 
 
 @lru_cache(maxsize=64)
@@ -146,6 +155,14 @@ def fuzzy_outcomes(who: str, difficulty, feasibility, td: tuple[float, float],
     ``who`` is a skill level (``acceptable``, ``medium``, ``high``) or ``cobot``.
     """
     dv, fv = np.asarray(difficulty, float), np.asarray(feasibility, float)
-    system = _outcome_system(who, _span(dv), _span(fv), tuple(td), tuple(tf))
-    out = system.run({"difficulty": dv, "feasibility": fv}).outputs
-    return out["time"], out["quality"]
+    times, quals = _outcome_values(who, tuple(dv.tolist()), tuple(fv.tolist()), tuple(td), tuple(tf))
+    return np.array(times), np.array(quals)
+
+
+@lru_cache(maxsize=256)
+def _outcome_values(who: str, dv: tuple, fv: tuple, td: tuple, tf: tuple) -> tuple[tuple, tuple]:
+    """The outcome values, remembered (as :func:`_copilot_values`)."""
+    d, f = np.array(dv, float), np.array(fv, float)
+    system = _outcome_system(who, _span(d), _span(f), td, tf)
+    out = system.run({"difficulty": d, "feasibility": f}).outputs
+    return tuple(np.asarray(out["time"], float).tolist()), tuple(np.asarray(out["quality"], float).tolist())

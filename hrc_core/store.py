@@ -428,6 +428,14 @@ class RunStore:
             r = conn.execute(_GET_EVENT, {"cell_id": str(cell_id), "event_id": str(event_id)}).first()
         return None if r is None else {"version": int(r.version), "request": r.request, "answer": r.answer}
 
+    def cell_event_and_cell(self, cell_id: str, event_id: str) -> tuple[dict | None, CellRecord | None]:
+        """:meth:`get_cell_event` and :meth:`get_cell` on one connection (the service's check before an event)."""
+        with self.engine.connect() as conn:
+            e = conn.execute(_GET_EVENT, {"cell_id": str(cell_id), "event_id": str(event_id)}).first()
+            r = conn.execute(_GET_CELL, {"cell_id": str(cell_id)}).first()
+        event = None if e is None else {"version": int(e.version), "request": e.request, "answer": e.answer}
+        return event, (None if r is None else _cell_of(r))
+
     def cell_events(self, cell_id: str) -> list[dict]:
         """A cell's stored event log, in the order accepted: ``event_id``, ``version``, ``request``, ``answer``."""
         with Session(self.engine) as session:
@@ -440,9 +448,7 @@ class RunStore:
         """The service's cell ``cell_id`` with its session's status and version (None if there is none)."""
         with self.engine.connect() as conn:
             r = conn.execute(_GET_CELL, {"cell_id": str(cell_id)}).first()
-        return None if r is None else CellRecord(cell_id=r.cell_id, live_key=r.live_key, key_sha256=r.key_sha256,
-                                                 held=bool(r.held), created_at=_aware(r.created_at), status=r.status,
-                                                 version=int(r.version))
+        return None if r is None else _cell_of(r)
 
     def list_cells(self, status: str | None = LIVE_OPEN) -> list[CellRecord]:
         """The service's cells whose session has ``status`` (None: all), oldest first."""
@@ -530,6 +536,12 @@ _GET_CELL = (select(_CELLS.c.cell_id, _CELLS.c.live_key, _CELLS.c.key_sha256, _C
                     _LIVES.c.status, _LIVES.c.version)
              .join(_LIVES, _LIVES.c.key == _CELLS.c.live_key).where(_CELLS.c.cell_id == bindparam("cell_id")))
 _LIVE_VERSION = select(_LIVES.c.version).where(_LIVES.c.key == bindparam("k"))
+
+
+def _cell_of(r) -> CellRecord:
+    """A :data:`_GET_CELL` row as a record."""
+    return CellRecord(cell_id=r.cell_id, live_key=r.live_key, key_sha256=r.key_sha256, held=bool(r.held),
+                      created_at=_aware(r.created_at), status=r.status, version=int(r.version))
 
 
 def _event_values(event: dict, version: int) -> dict:

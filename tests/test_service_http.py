@@ -22,7 +22,7 @@ from conftest import DATA, free_port
 from hrc_core.plan import Plan, validate_plan
 from hrc_core.product import MAX_BYTES, load_product
 from hrc_core.service.cells import key_hash
-from hrc_core.service.http import CREATE_MAX_BYTES, EVENT_MAX_BYTES, create_app
+from hrc_core.service.http import CREATE_MAX_BYTES, EVENT_MAX_BYTES, State, create_app
 from hrc_core.store import RunStore
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -91,6 +91,22 @@ def test_a_cell_is_created_read_played_to_the_end_and_its_plan_is_valid(client):
     assert validate_plan(Plan.from_dict(plan), load_product(DISK_CSV.encode(), "disk")) == []
     log = client.get(f"/v1/cells/{cell['cell_id']}/events", headers=_auth(cell)).json()
     assert [e["version"] for e in log] == list(range(2, end["version"] + 1))      # each event once, in order
+
+
+def test_every_state_answered_is_the_documented_model_field_for_field(client):
+    # the event and state routes answer cell_state's dict as it is (not validated again on the hot path):
+    # it must be what OpenAPI says, with no field missing or extra, at the start, mid-episode and at the end
+    cell = _new(client)
+    states = [cell["state"]]
+    st = cell["state"]
+    for n in range(3):
+        st = _post(client, cell, _event(st, f"m{n}")).json()
+        states.append(st)
+    states.append(client.get(f"/v1/cells/{cell['cell_id']}", headers=_auth(cell)).json())
+    states.append(_finish(client, cell, st, prefix="z"))
+    for st in states:
+        assert set(st) == set(State.model_fields), set(st) ^ set(State.model_fields)
+        assert State.model_validate(st).model_dump() == st
 
 
 def test_the_same_event_id_again_gets_the_same_answer_and_no_second_effect(client, store):

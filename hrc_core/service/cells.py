@@ -197,6 +197,11 @@ class CellRegistry:
         with self._lock:
             return self._cells.setdefault(cell_id, _Cell(cell_id, rec.key_sha256, session, rec.held))
 
+    def is_loaded(self, cell_id: str) -> bool:
+        """Whether the cell is in memory now (its key can be checked without reading the store)."""
+        with self._lock:
+            return str(cell_id) in self._cells
+
     def cell_ids(self) -> list[str]:
         """The cells loaded now (every open one after :meth:`restore`)."""
         with self._lock:
@@ -205,11 +210,30 @@ class CellRegistry:
     # ---------------------------------------------------------------- keys
     def authorize(self, cell_id: str, key: str | None) -> None:
         """NotFound, Unauthorized (no key) or Forbidden (a wrong one); nothing when ``key`` opens ``cell_id``."""
-        c = self._load(cell_id)
+        stored = self._key_hash_of(cell_id)
         if not key:
             raise Unauthorized("this cell needs its key: Authorization: Bearer <key>")
-        if not key_matches(key, c.key_sha256):
+        if not key_matches(key, stored):
             raise Forbidden("that is not this cell's key")
+
+    def _key_hash_of(self, cell_id: str) -> str:
+        """The stored hash of a cell's key: from memory, or from the store's row (a finished or unloaded
+        cell's session is not rebuilt just to check a key)."""
+        cell_id = str(cell_id)
+        with self._lock:
+            c = self._cells.get(cell_id)
+        if c is not None:
+            return c.key_sha256
+        if not cell_id or len(cell_id) > 40:
+            raise NotFound("there is no such cell")
+        try:
+            rec = self.store.get_cell(cell_id)
+        except Exception as exc:  # noqa: BLE001
+            log.exception("cell %s could not be read", cell_id)
+            raise Unavailable("the store could not be read") from exc
+        if rec is None:
+            raise NotFound("there is no such cell")
+        return rec.key_sha256
 
     def key_opens(self, cell_id: str, key: str | None) -> bool:
         """True when ``key`` is ``cell_id``'s (False for an unknown cell too); never raises."""
@@ -321,11 +345,12 @@ class CellRegistry:
     def _state(self, c: _Cell) -> dict:
         return cell_state(c.session, held=c.held, cell_id=c.cell_id)
 
-    def _fresh(self, c: _Cell) -> bool:
+    def _fresh(self, c: _Cell, rec=None) -> bool:
         """Bring a cell up to its stored version (the page or another process may have acted); True when
-        it changed. Call under the cell's lock."""
+        it changed. Call under the cell's lock. ``rec``: its :class:`~hrc_core.store.CellRecord` just read."""
         try:
-            rec = self.store.get_cell(c.cell_id)
+            if rec is None:
+                rec = self.store.get_cell(c.cell_id)
             if rec is None:
                 raise NotFound("there is no such cell")
             changed = rec.held != c.held or rec.version != c.session.version
@@ -361,7 +386,7 @@ class CellRegistry:
 
     def events(self, cell_id: str) -> list[dict]:
         """The cell's stored event log (the exactly-once record)."""
-        self._load(cell_id)
+        self._key_hash_of(cell_id)          # NotFound for no such cell; the session is not needed
         return self.store.cell_events(str(cell_id))
 
     def poll(self) -> list[str]:
@@ -398,13 +423,15 @@ class CellRegistry:
         c = self._load(cell_id)
         with c.lock:
             try:
-                stored = self.store.get_cell_event(c.cell_id, event_id)
+                stored, rec = self.store.cell_event_and_cell(c.cell_id, event_id)
             except Exception as exc:  # noqa: BLE001
                 log.exception("cell %s: the event log could not be read", c.cell_id)
                 raise Unavailable("the store could not be read") from exc
             if stored is not None:
                 return _repeat(stored, request, event_id)
-            self._fresh(c)
+            if rec is None:
+                raise NotFound("there is no such cell")
+            self._fresh(c, rec)
             s = c.session
             if version is not None and version != s.version:
                 raise Conflict(f"version {version} is not the cell's: it is at version {s.version}",

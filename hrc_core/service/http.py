@@ -226,8 +226,12 @@ def create_app(store=None, *, registry: CellRegistry | None = None, api_token: s
             from .cells import Forbidden
             raise Forbidden("that is not the deployment's token")
 
-    def cell_key(cell_id: str, creds: HTTPAuthorizationCredentials | None = Depends(bearer)) -> str:
-        registry.authorize(cell_id, key_of(creds))
+    async def cell_key(cell_id: str, creds: HTTPAuthorizationCredentials | None = Depends(bearer)) -> str:
+        # a loaded cell's key is checked in memory, on the loop; only a cell read from the store takes a thread
+        if registry.is_loaded(cell_id):
+            registry.authorize(cell_id, key_of(creds))
+        else:
+            await run_in_threadpool(registry.authorize, cell_id, key_of(creds))
         return cell_id
 
     @app.get("/v1/health", tags=["service"])
@@ -247,15 +251,16 @@ def create_app(store=None, *, registry: CellRegistry | None = None, api_token: s
     @app.get("/v1/cells/{cell_id}", response_model=State, responses=ERRORS, tags=["cells"])
     def get_cell(cell_id: str = Depends(cell_key)):
         """The cell's STATE: the assignments with their reasons in words, what is done and in progress."""
-        return registry.state(cell_id)
+        return JSONResponse(registry.state(cell_id))
 
     @app.post("/v1/cells/{cell_id}/events", response_model=State, responses=ERRORS, tags=["cells"],
               max_body_size=EVENT_MAX_BYTES)
     def post_event(body: CellEvent, cell_id: str = Depends(cell_key)):
         """What happened: stored, then answered with the new STATE. The same event_id again: the same
         answer, no second effect."""
-        return registry.event(cell_id, event_id=body.event_id, operator=body.operator, type=body.type,
-                              task=body.task, time=body.time, version=body.version)
+        # the STATE is built by cell_state (its fields are the model's): answered as it is, not validated again
+        return JSONResponse(registry.event(cell_id, event_id=body.event_id, operator=body.operator, type=body.type,
+                                           task=body.task, time=body.time, version=body.version))
 
     @app.get("/v1/cells/{cell_id}/plan", responses=ERRORS, tags=["cells"])
     def get_plan(cell_id: str = Depends(cell_key)) -> dict:
