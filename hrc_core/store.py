@@ -460,6 +460,11 @@ class RunStore:
         with Session(self.engine) as session:
             return [_cell_record(*r) for r in session.execute(q).all()]
 
+    def cell_versions(self) -> dict[str, tuple[int, bool]]:
+        """Every service cell's session version and whether it is held: one query, for a poll."""
+        with self.engine.connect() as conn:
+            return {r.cell_id: (int(r.version), bool(r.held)) for r in conn.execute(_CELL_VERSIONS)}
+
     def set_cell_held(self, cell_id: str, held: bool, expected_version: int) -> int:
         """Hold or unhold a cell whose session is open and at ``expected_version``; returns the new
         version (the session's row counts it). :class:`LiveConflict` when it is not."""
@@ -536,6 +541,8 @@ _GET_CELL = (select(_CELLS.c.cell_id, _CELLS.c.live_key, _CELLS.c.key_sha256, _C
                     _LIVES.c.status, _LIVES.c.version)
              .join(_LIVES, _LIVES.c.key == _CELLS.c.live_key).where(_CELLS.c.cell_id == bindparam("cell_id")))
 _LIVE_VERSION = select(_LIVES.c.version).where(_LIVES.c.key == bindparam("k"))
+_CELL_VERSIONS = (select(_CELLS.c.cell_id, _LIVES.c.version, _CELLS.c.held)
+                  .join(_LIVES, _LIVES.c.key == _CELLS.c.live_key))
 
 
 def _cell_of(r) -> CellRecord:

@@ -351,7 +351,10 @@ def operator_panel(operator: str):
         st.dataframe(reasons, hide_index=True, key=f"live_reasons_{operator}")
     if running:
         options = live.override_options(d, operator)
-        with st.expander(f"Override: give the {row.lower()} another task"):
+        # A key and state tracking keep the box open while a task is chosen in it (without them the
+        # rerun that follows the choice closed it and hid the button).
+        with st.expander(f"Override: give the {row.lower()} another task", key=f"live_override_box_{operator}",
+                         on_change="rerun"):
             if not options:
                 st.caption("No other task is open to it now.")
             else:

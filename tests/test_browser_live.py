@@ -16,6 +16,7 @@ from hrc_core.product import load_product
 
 pytestmark = pytest.mark.browser
 tb = pytest.importorskip("test_browser", reason="the browser fixtures are not available")
+pages = pytest.importorskip("test_browser_pages", reason="the 1400 px checks are not available")
 server, browser = tb.server, tb.browser          # the module-scoped fixtures, as fixtures of this module
 
 
@@ -88,6 +89,23 @@ def test_live_cell_reports_survive_a_reload_and_export_a_plan(server, browser):
     assert _settled(page) == before
     assert page.locator('[data-testid="stException"]').count() == 0
 
+    # Override: choosing a task keeps the box open (the rerun after the choice used to close it and hide
+    # its button), and the button gives the person the task chosen
+    _settled(page)
+    page.get_by_text("Override: give the person another task").click()
+    choice = page.locator(".st-key-live_override_task_human")
+    choice.wait_for(timeout=10_000)
+    choice.get_by_role("button", name="Open").click()
+    option = page.get_by_role("option").last
+    chosen = option.inner_text().split(" · ")[0].strip()
+    option.click()
+    tb.wait_idle(page)
+    give = page.locator(".st-key-live_override_human button")
+    page.wait_for_timeout(500)
+    assert give.is_visible(), "the Override box closed when a task was chosen in it"
+    _click(page, "live_override_human")
+    assert f"Task {chosen}" in " ".join(_settled(page)["tasks"])
+
     for _ in range(40):                                     # report everything done, whoever is busy
         _settled(page)                                      # decide on the page as it is now, not mid-redraw
         if page.get_by_text("All 15 components are done").count():
@@ -96,6 +114,7 @@ def test_live_cell_reports_survive_a_reload_and_export_a_plan(server, browser):
         assert busy, "nobody is working, but the session is not finished"
         _click(page, f"live_done_{busy[0]}")
     page.get_by_text("All 15 components are done").wait_for(timeout=10_000)
+    pages._read(page, "Live cell, finished", cards=3)       # at 1400 px: no card cut ("153 po…")
     plan = Plan.from_json(tb.download(page, "Plan (JSON)"))
     assert validate_plan(plan, load_product(DATA / "hard_disk_drive.csv")) == []
     assert plan.settings["measured"] is True and [a.outcome for a in plan.attempts].count("failed") == 1

@@ -397,14 +397,14 @@ class CellRegistry:
         if not loaded:
             return []
         try:
-            records = {r.cell_id: r for r in self.store.list_cells(None)}
+            stored = self.store.cell_versions()
         except Exception:  # noqa: BLE001 - tried again at the next poll
             log.exception("the cells could not be polled")
             return []
         changed = []
         for cell_id, c in loaded.items():
-            r = records.get(cell_id)
-            if r is None or (r.version == c.session.version and r.held == c.held):
+            r = stored.get(cell_id)
+            if r is None or r == (c.session.version, c.held):
                 continue
             try:
                 self.state(cell_id)

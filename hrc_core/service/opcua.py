@@ -251,6 +251,7 @@ class OpcUaCells:
         self.server: Server | None = None
         self.ns = -1
         self._nodes: dict[str, dict[str, object]] = {}
+        self._shown: dict[str, dict[str, object]] = {}   # each cell's values as last written
         self._queue: asyncio.Queue | None = None
         self._tasks: list[asyncio.Task] = []
         self._stop_listening = None
@@ -331,21 +332,30 @@ class OpcUaCells:
         if state.get("status") == "closed":
             if nodes is not None:
                 del self._nodes[cell_id]
+                self._shown.pop(cell_id, None)
                 await self.server.delete_nodes([nodes["object"]], recursive=True)
             return
         if nodes is None:
             nodes = await self._add(cell_id)
+        shown = self._shown.setdefault(cell_id, {})
+        if int(state["version"]) < int(shown.get("Version", -1)):
+            return                                   # an older state than the one on show (a late listener call)
         a, r = state["assignments"], state["reasons"]
-        values = {"Version": ua.Variant(int(state["version"]), ua.VariantType.Int64),
-                  "HumanTask": a.get("human") or "", "CobotTask": a.get("cobot") or "",
-                  "HumanReason": r.get("human", ""), "CobotReason": r.get("cobot", ""), "State": state["packml"]}
+        values = {"HumanTask": a.get("human") or "", "CobotTask": a.get("cobot") or "",
+                  "HumanReason": r.get("human", ""), "CobotReason": r.get("cobot", ""), "State": state["packml"],
+                  "Version": int(state["version"])}   # Version last: a client that sees it sees the rest
         for name, v in values.items():
-            await nodes[name].write_value(v if isinstance(v, ua.Variant) else ua.Variant(v, ua.VariantType.String))
+            if shown.get(name) == v:
+                continue                              # a write costs; most events change two or three values
+            vtype = ua.VariantType.Int64 if name == "Version" else ua.VariantType.String
+            await nodes[name].write_value(ua.Variant(v, vtype))
+            shown[name] = v
 
     async def _error(self, cell_id: str, message: str) -> None:
         nodes = self._nodes.get(cell_id)
-        if nodes is not None:
+        if nodes is not None and self._shown.setdefault(cell_id, {}).get("LastError", "") != message:
             await nodes["LastError"].write_value(ua.Variant(message, ua.VariantType.String))
+            self._shown[cell_id]["LastError"] = message
 
     async def _apply_changes(self) -> None:
         while True:

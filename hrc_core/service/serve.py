@@ -9,6 +9,7 @@ uvicorn stops on SIGINT/SIGTERM; OPC UA stops with it.
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import os
 import sys
@@ -81,6 +82,12 @@ async def serve(args, store) -> None:
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level=args.log_level, lifespan="on",
                             server_header=False, proxy_headers=True)
     server = uvicorn.Server(config)
+    # What exists now (the libraries' modules, torch's among them, and the restored cells) lives as long as
+    # the service: frozen out of the cyclic garbage collector's sight, a full collection scans only what
+    # came later; over all of it, one took 100-180 ms, with every request in flight waiting (the p99 of
+    # benchmarks/cell_load.py's events)
+    gc.collect()
+    gc.freeze()
     print(f"HTTP: http://{args.host}:{args.port} (OpenAPI at /docs)", file=sys.stderr)
     try:
         await server.serve()
