@@ -221,9 +221,37 @@ class _RewardModel:
 def _hint_reward_model(rm: _RewardModel, seq) -> bool:
     """Warm start the reward model from a valid sequence; False (no hint) when it does not fit the slots."""
     P, m = rm.P, rm.m
-    top = P.top_level
     phase = _phases(P, seq)
     op_of = {i: op for i, op in seq}
+    slots = _hint_slots(rm, seq, phase)
+    if slots is None:
+        return False
+    slot, slot_of = slots
+    depth = _hint_depths(P, seq, phase, slot_of)
+    vals = {}
+    for i in range(P.n):
+        if P.both_can[i]:
+            vals[rm.to_person[i]] = 1 if op_of[i] == HUMAN else 0
+        if P.may_be_early[i]:
+            vals[rm.early[i]] = phase[i] - P.level[i]
+    for (i, q, k), v in rm.in_slot.items():
+        vals[v] = int(op_of[i] == HUMAN and phase[i] == q and slot[i] == k)
+    slots_tools = _hint_tool_slots(rm, seq, phase, slot, vals)
+    if P.tool_change_scaled > 0:
+        _hint_tool_boundaries(rm, slots_tools, vals)
+    for i in rm.key:
+        vals[rm.slot_of[i]] = slot_of[i]
+        vals[rm.depth[i]] = depth[i]
+    _hint_supports(rm, seq, phase, slot_of, depth, vals)
+    for v, val in vals.items():
+        m.add_hint(v, val)
+    return True
+
+
+def _hint_slots(rm: _RewardModel, seq, phase: dict) -> tuple[dict, dict] | None:
+    """The slot of each person task in its phase (a new one at each tool change), and the slot of every
+    task's key (a cobot task: its phase's current slot); None when a phase runs out of slots."""
+    P = rm.P
     slot, cur, last_tool = {}, {}, {}
     slot_of = {}
     for i, op in seq:
@@ -235,9 +263,14 @@ def _hint_reward_model(rm: _RewardModel, seq) -> bool:
                 cur[q] += 1
             last_tool[q] = P.tool[i]
             if cur[q] >= rm.slots_in_phase[q]:
-                return False
+                return None
             slot[i] = cur[q]
         slot_of[i] = slot[i] if op == HUMAN else cur.get(q, 0)
+    return slot, slot_of
+
+
+def _hint_depths(P: _Problem, seq, phase: dict, slot_of: dict) -> dict:
+    """Each task's depth: its rank in its (phase, slot) among those that need one, in sequence order."""
     depth, rank = {}, {}
     for i, op in seq:
         g = (phase[i], slot_of[i])
@@ -247,14 +280,13 @@ def _hint_reward_model(rm: _RewardModel, seq) -> bool:
             rank[g] += 1
         else:
             depth[i] = 0
-    vals = {}
-    for i in range(P.n):
-        if P.both_can[i]:
-            vals[rm.to_person[i]] = 1 if op_of[i] == HUMAN else 0
-        if P.may_be_early[i]:
-            vals[rm.early[i]] = phase[i] - P.level[i]
-    for (i, q, k), v in rm.in_slot.items():
-        vals[v] = int(op_of[i] == HUMAN and phase[i] == q and slot[i] == k)
+    return depth
+
+
+def _hint_tool_slots(rm: _RewardModel, seq, phase: dict, slot: dict, vals: dict) -> dict:
+    """Hints the slots used, their tools and the tools used per phase; the tool of each used slot of
+    each phase."""
+    P, top = rm.P, rm.P.top_level
     used = {}
     for q in range(1, top + 1):
         used[q] = [P.tool[i] for i, op in seq if op == HUMAN and phase[i] == q]
@@ -272,26 +304,33 @@ def _hint_reward_model(rm: _RewardModel, seq) -> bool:
                     vals[rm.slot_tool[q, k, t]] = int(k < len(st) and st[k] == t)
     for (q, t), v in rm.tool_used.items():
         vals[v] = int(t in used[q])
-    if P.tool_change_scaled > 0:
-        # first / last tools, virtual ones passed on through phases without person tasks
-        first = {q: st[0] for q, st in slots_tools.items() if st}
-        last = {q: st[-1] for q, st in slots_tools.items() if st}
-        carry = next((first[q] for q in range(top, 0, -1) if q in first), 0)
-        for q in range(top, 0, -1):
-            if q in first:
-                fq, gq = first[q], last[q]
-                carry = gq
-            else:
-                fq = gq = carry
-            for t in range(P.n_tools):
-                vals[rm.first_tool[q, t]] = int(t == fq)
-                vals[rm.last_tool[q, t]] = int(t == gq)
-        for q in range(2, top + 1):
-            for t in range(P.n_tools):
-                vals[rm.tool_carried[q, t]] = int(vals[rm.last_tool[q, t]] and vals[rm.first_tool[q - 1, t]])
-    for i in rm.key:
-        vals[rm.slot_of[i]] = slot_of[i]
-        vals[rm.depth[i]] = depth[i]
+    return slots_tools
+
+
+def _hint_tool_boundaries(rm: _RewardModel, slots_tools: dict, vals: dict) -> None:
+    """Hints the first / last tools, virtual ones passed on through phases without person tasks, and
+    the tools carried over the phase boundaries."""
+    P, top = rm.P, rm.P.top_level
+    first = {q: st[0] for q, st in slots_tools.items() if st}
+    last = {q: st[-1] for q, st in slots_tools.items() if st}
+    carry = next((first[q] for q in range(top, 0, -1) if q in first), 0)
+    for q in range(top, 0, -1):
+        if q in first:
+            fq, gq = first[q], last[q]
+            carry = gq
+        else:
+            fq = gq = carry
+        for t in range(P.n_tools):
+            vals[rm.first_tool[q, t]] = int(t == fq)
+            vals[rm.last_tool[q, t]] = int(t == gq)
+    for q in range(2, top + 1):
+        for t in range(P.n_tools):
+            vals[rm.tool_carried[q, t]] = int(vals[rm.last_tool[q, t]] and vals[rm.first_tool[q - 1, t]])
+
+
+def _hint_supports(rm: _RewardModel, seq, phase: dict, slot_of: dict, depth: dict, vals: dict) -> None:
+    """Hints which supporter each early task comes after: of those before it, the first in the sequence."""
+    P, top = rm.P, rm.P.top_level
     keyv = {i: (top - phase[i]) * rm.phase_weight + slot_of[i] * rm.slot_weight + depth[i] for i in range(P.n)}
     pos = {i: k for k, (i, _) in enumerate(seq)}
     for s in rm.supported_by.values():
@@ -301,6 +340,3 @@ def _hint_reward_model(rm: _RewardModel, seq) -> bool:
             j = min((j for j in P.early_supporters[i] if pos[j] < pos[i]), key=lambda j: pos[j])
             assert keyv[j] < keyv[i]
             vals[rm.supported_by[i, j]] = 1
-    for v, val in vals.items():
-        m.add_hint(v, val)
-    return True

@@ -174,20 +174,42 @@ def create_app(store=None, *, registry: CellRegistry | None = None, api_token: s
                               "exactly once per event_id and stored before they are answered.")
     app.state.registry = registry
     bearer = HTTPBearer(auto_error=False)
+    _error_handlers(app)
+    may_create, cell_key = _guards(registry, token, bearer)
 
-    def problem(status: int, detail: str, field: str | None = None, state: dict | None = None,
-                headers: dict | None = None) -> JSONResponse:
-        body: dict = {"detail": detail}
-        if field is not None:
-            body["field"] = field
-        if state is not None:
-            body["state"] = state
-        return JSONResponse(body, status_code=status, headers=headers)
+    @app.get("/v1/health", tags=["service"])
+    def health() -> dict:
+        """Up or not (no authentication, nothing about the cells)."""
+        return {"status": "ok"}
 
+    _cell_routes(app, registry, may_create, cell_key)
+    _stream_route(app, registry)
+    if cors_origins:
+        from fastapi.middleware.cors import CORSMiddleware
+        app.add_middleware(CORSMiddleware, allow_origins=list(cors_origins), allow_methods=["GET", "POST", "DELETE"],
+                           allow_headers=["Authorization", "Content-Type"])
+    app.add_middleware(ContentLength)
+    return app
+
+
+def _problem(status: int, detail: str, field: str | None = None, state: dict | None = None,
+             headers: dict | None = None) -> JSONResponse:
+    """An error answer: ``{"detail", "field"?, "state"?}``."""
+    body: dict = {"detail": detail}
+    if field is not None:
+        body["field"] = field
+    if state is not None:
+        body["state"] = state
+    return JSONResponse(body, status_code=status, headers=headers)
+
+
+def _error_handlers(app: FastAPI) -> None:
+    """The error answers: a service error as it is, bad input as a 422 naming the field, an HTTP error as
+    ``{"detail"}``, anything else as a 500 without a stack trace (the details go to the log)."""
     @app.exception_handler(ServiceError)
     async def _service_error(_request, exc: ServiceError):
         headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
-        return problem(exc.status, exc.message, exc.field, exc.state, headers)
+        return _problem(exc.status, exc.message, exc.field, exc.state, headers)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_request, exc: RequestValidationError):
@@ -196,30 +218,35 @@ def create_app(store=None, *, registry: CellRegistry | None = None, api_token: s
         loc = [str(p) for p in first.get("loc", ()) if p != "body"]
         field = ".".join(p for p in loc if not p.isdigit() and p not in ("str", "int")) or None
         if first.get("type") == "json_invalid" or not loc:
-            return problem(422, "the body must be a JSON object (Content-Type: application/json)", None)
+            return _problem(422, "the body must be a JSON object (Content-Type: application/json)", None)
         msg = first.get("msg", "invalid input")
         if first.get("type") == "extra_forbidden":
             msg = "no such field"
         elif first.get("type") == "missing":
             msg = "this field is required"
-        return problem(422, f"{field}: {msg}" if field else msg, field)
+        return _problem(422, f"{field}: {msg}" if field else msg, field)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(_request, exc: StarletteHTTPException):
-        return problem(exc.status_code, str(exc.detail), headers=getattr(exc, "headers", None))
+        return _problem(exc.status_code, str(exc.detail), headers=getattr(exc, "headers", None))
 
     @app.exception_handler(Exception)
     async def _crash(_request, exc: Exception):
         log.exception("internal error", exc_info=exc)
-        return problem(500, "internal error: nothing is known to have changed; see the service's log")
+        return _problem(500, "internal error: nothing is known to have changed; see the service's log")
 
-    def key_of(creds: HTTPAuthorizationCredentials | None) -> str | None:
-        return creds.credentials if creds is not None else None
 
+def _key_of(creds: HTTPAuthorizationCredentials | None) -> str | None:
+    return creds.credentials if creds is not None else None
+
+
+def _guards(registry: CellRegistry, token: str, bearer: HTTPBearer):
+    """The two security dependencies: ``may_create`` (the deployment's token, when there is one, compared
+    in constant time) and ``cell_key`` (the cell's key; the cell's id when it opens it)."""
     def may_create(creds: HTTPAuthorizationCredentials | None = Depends(bearer)) -> None:
         if not token:
             return
-        given = key_of(creds)
+        given = _key_of(creds)
         if not given:
             raise Unauthorized(f"creating a cell needs the deployment's token: Authorization: Bearer <{TOKEN_ENV}>")
         if not hmac.compare_digest(given.encode(), token.encode()):
@@ -229,16 +256,16 @@ def create_app(store=None, *, registry: CellRegistry | None = None, api_token: s
     async def cell_key(cell_id: str, creds: HTTPAuthorizationCredentials | None = Depends(bearer)) -> str:
         # a loaded cell's key is checked in memory, on the loop; only a cell read from the store takes a thread
         if registry.is_loaded(cell_id):
-            registry.authorize(cell_id, key_of(creds))
+            registry.authorize(cell_id, _key_of(creds))
         else:
-            await run_in_threadpool(registry.authorize, cell_id, key_of(creds))
+            await run_in_threadpool(registry.authorize, cell_id, _key_of(creds))
         return cell_id
 
-    @app.get("/v1/health", tags=["service"])
-    def health() -> dict:
-        """Up or not (no authentication, nothing about the cells)."""
-        return {"status": "ok"}
+    return may_create, cell_key
 
+
+def _cell_routes(app: FastAPI, registry: CellRegistry, may_create, cell_key) -> None:
+    """The cells' routes: create (``may_create``), then read, report to, hold and close one (``cell_key``)."""
     @app.post("/v1/cells", status_code=201, response_model=NewCell, responses=ERRORS, tags=["cells"],
               max_body_size=CREATE_MAX_BYTES)
     def create_cell(body: CellCreate, _ok: None = Depends(may_create)):
@@ -289,18 +316,14 @@ def create_app(store=None, *, registry: CellRegistry | None = None, api_token: s
         """Close the cell; it is kept in the store (the Live cell page can still show it)."""
         return registry.close(cell_id)
 
+
+def _stream_route(app: FastAPI, registry: CellRegistry) -> None:
+    """The state stream's WebSocket route (:func:`_stream`)."""
     @app.websocket("/v1/cells/{cell_id}/stream")
     async def stream(ws: WebSocket, cell_id: str):
         """Every new STATE as it happens (the current one first). The key: an ``Authorization: Bearer``
         header, or, without one, the first message ``{"key": "..."}`` within 5 s."""
         await _stream(ws, cell_id, registry)
-
-    if cors_origins:
-        from fastapi.middleware.cors import CORSMiddleware
-        app.add_middleware(CORSMiddleware, allow_origins=list(cors_origins), allow_methods=["GET", "POST", "DELETE"],
-                           allow_headers=["Authorization", "Content-Type"])
-    app.add_middleware(ContentLength)
-    return app
 
 
 async def _stream(ws: WebSocket, cell_id: str, registry: CellRegistry) -> None:
