@@ -283,34 +283,15 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
     measured = bool(plan.settings.get("measured"))
     if check_durations is None:
         check_durations = not measured
-    problems: list[Problem] = []
-    if plan.product.get("components") != product.n:
-        problems.append(Problem("", "product.components",
-                                f"the plan has {plan.product.get('components')!r} components, the product {product.n}"))
-    if plan.product.get("sha256") != product.sha256:
-        problems.append(Problem("", "product.sha256", "the plan was made for another product file (sha256 differs)"))
+    problems = _product_problems(plan, product)
     try:
         settings = CellSettings.from_dict(plan.settings)
         cell = Cell(product, settings)
     except (ValueError, TypeError, InputError) as exc:
         return problems + [Problem("", "settings", f"cannot be used: {exc}")]
-    index = {c.id: i for i, c in enumerate(product.components)}
     v2 = plan.schema != SCHEMA_V1
     mode_rule = v2 and not measured   # what happened on the floor is the truth
-
-    records = []
-    for k, a in enumerate(plan.attempts, start=1):
-        where = f"attempt {k}"
-        if a.task not in index:
-            problems.append(Problem(where, "task", f"unknown component {a.task!r}"))
-            continue
-        if a.end < a.start or a.start < 0:
-            problems.append(Problem(where, "end", f"ends at {a.end:g} before it starts at {a.start:g}"))
-            continue
-        if a.completed != (a.outcome == "done"):
-            problems.append(Problem(where, "completed", f"completed={a.completed} but outcome={a.outcome!r}"))
-            continue
-        records.append((k, a, index[a.task], OPERATORS.index(a.operator)))
+    records = _attempt_records(plan, product, problems)
     if problems:
         return problems
     raised = _raised_components(cell, records, settings, measured, problems)
@@ -349,8 +330,47 @@ def validate_plan(plan: Plan, product: Product, check_durations: bool | None = N
     left = [cell.task_id(i) for i in range(cell.n) if not ep.removed & (1 << i)]
     if left:
         problems.append(Problem("", "attempts", f"{len(left)} component(s) never completed: {', '.join(left[:20])}"))
+    problems.extend(_kpi_problems(plan, product, settings, v2))
+    return problems
+
+
+def _product_problems(plan: Plan, product: Product) -> list[Problem]:
+    """The plan's ``product`` against the product: the number of components and the file's sha256."""
+    problems: list[Problem] = []
+    if plan.product.get("components") != product.n:
+        problems.append(Problem("", "product.components",
+                                f"the plan has {plan.product.get('components')!r} components, the product {product.n}"))
+    if plan.product.get("sha256") != product.sha256:
+        problems.append(Problem("", "product.sha256", "the plan was made for another product file (sha256 differs)"))
+    return problems
+
+
+def _attempt_records(plan: Plan, product: Product, problems: list) -> list[tuple[int, PlanAttempt, int, int]]:
+    """(k, attempt, component index, operator index) of each attempt that names a component, ends
+    after it starts and whose ``completed`` agrees with its outcome; the others add a problem."""
+    index = {c.id: i for i, c in enumerate(product.components)}
+    records = []
+    for k, a in enumerate(plan.attempts, start=1):
+        where = f"attempt {k}"
+        if a.task not in index:
+            problems.append(Problem(where, "task", f"unknown component {a.task!r}"))
+            continue
+        if a.end < a.start or a.start < 0:
+            problems.append(Problem(where, "end", f"ends at {a.end:g} before it starts at {a.start:g}"))
+            continue
+        if a.completed != (a.outcome == "done"):
+            problems.append(Problem(where, "completed", f"completed={a.completed} but outcome={a.outcome!r}"))
+            continue
+        records.append((k, a, index[a.task], OPERATORS.index(a.operator)))
+    return records
+
+
+def _kpi_problems(plan: Plan, product: Product, settings: CellSettings, v2: bool) -> list[Problem]:
+    """Each KPI the plan states that its attempts do not give (those of ``hrc-plan/2`` when ``v2``,
+    those of a disturbed cell when present)."""
     kpis = compute_kpis(product, plan.attempts, settings)
     present = tuple(k for k in KPI_KEYS_DISTURBED if k in plan.kpis)
+    problems = []
     for key in KPI_KEYS + (KPI_KEYS_V2 if v2 else ()) + present:
         got = plan.kpis.get(key)
         if not isinstance(got, (int, float)) or isinstance(got, bool) or not _close(got, kpis[key]):

@@ -1,7 +1,10 @@
 """A product: its component table, checked, and its graph (SPEC §1).
 
 ``load_product`` reads the CSV form, refuses bad input with every problem
-listed (row id and column named), and returns a frozen :class:`Product`.
+listed (row id and column named), and returns a frozen :class:`Product`. The
+table's columns and limits, and the checks of its cells, are
+:mod:`hrc_core.product_table`'s (re-exported here); the checks of the graphs
+and of who can complete each task are made here.
 Difficulty (eq. 4.5), the difficulty and feasibility classes (§2.1) and the
 eligibility rule (levels, Algorithm 1, or explicit precedence) live here too:
 they are facts about the product under a run's settings, and the simulator,
@@ -13,47 +16,31 @@ import csv
 import hashlib
 import io
 import math
-from collections import Counter
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import networkx as nx
 
-from .csvio import CsvError, iter_rows, read_file, read_table, safe_cell
+from .csvio import CsvError, iter_rows, read_file, safe_cell
 from .errors import InputError, Problem
+from .product_table import (ALL_COLUMNS, BINARY_COLUMNS, ERGONOMIC_LABELS, ERGONOMIC_LEVELS, MAX_BYTES,
+                            MAX_COLUMNS, MAX_FEATURE, MAX_ID_LENGTH, MAX_LINKS, MAX_PROBLEMS, MAX_ROWS, MAX_TIME,
+                            MAX_UNKNOWN_LISTED, NUMBER_COLUMNS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS, check_ids,
+                            checked_rows, column_problems, links_problem, origin_problems, read_rows)
 
-# ---------------------------------------------------------------- limits
-MAX_BYTES = 2_000_000
-"""Largest product file accepted, in bytes (a 2,000-row table is ~300 kB)."""
-MAX_ROWS = 2_000
-"""Most components a product may have."""
-MAX_ID_LENGTH = 64
-"""Longest id or tool label accepted."""
-MAX_COLUMNS = 256
-"""Most columns a product file may have (the 20 of SPEC §1 and extra ones)."""
-MAX_FEATURE = 1_000_000.0
-"""Largest feature or feasibility value accepted (the shipped products stay below 20)."""
-MAX_TIME = 86_400.0
-"""Longest nominal task time accepted, in seconds (one day)."""
-MAX_LINKS = 50_000
-"""Most ids a product may list in ``connections`` and ``predecessors`` together (25 per component
-for the largest product): it bounds the graphs that validation builds, hence its time and memory."""
-MAX_PROBLEMS = 1_000
-"""At most this many problems are listed for one file; the rest are counted."""
-
-# ---------------------------------------------------------------- columns
-NUMBER_COLUMNS = ("strength", "weight", "size", "positioning", "accessibility",
-                  "liaison_score", "liaison_property",
-                  "human_feasibility", "cobot_feasibility")
-BINARY_COLUMNS = ("destructive", "hazardous", "origin")
-REQUIRED_COLUMNS = ("id", "strength", "weight", "size", "positioning", "accessibility",
-                    "destructive", "liaison_score", "liaison_property", "hazardous",
-                    "ergonomic_risk", "human_feasibility", "cobot_feasibility", "tool",
-                    "connections", "origin")
-OPTIONAL_COLUMNS = ("name", "predecessors", "human_time", "cobot_time")
-ALL_COLUMNS = REQUIRED_COLUMNS[:1] + ("name",) + REQUIRED_COLUMNS[1:] + OPTIONAL_COLUMNS[1:]
-ERGONOMIC_LEVELS = {"low": 0.0, "medium": 0.5, "high": 1.0}
-ERGONOMIC_LABELS = {0.0: "Low", 0.5: "Medium", 1.0: "High"}
+__all__ = [
+    # the model
+    "Component", "Product", "ProductError", "DifficultyWeights", "Thresholds", "LOW", "MEDIUM", "HIGH",
+    "CLASS_NAMES", "classify", "difficulty_classes", "completable", "completion_problems",
+    "Eligibility", "bits",
+    # reading, checking and writing
+    "load_product", "parse_product", "cycle_problems", "MAX_CYCLES_LISTED", "product_csv",
+    "spreadsheet_safe_csv", "with_ergonomic_risks", "ID_LIST_COLUMNS",
+    # the table's columns and limits (hrc_core.product_table), re-exported
+    "MAX_BYTES", "MAX_ROWS", "MAX_ID_LENGTH", "MAX_COLUMNS", "MAX_FEATURE", "MAX_TIME", "MAX_LINKS",
+    "MAX_PROBLEMS", "MAX_UNKNOWN_LISTED", "NUMBER_COLUMNS", "BINARY_COLUMNS", "REQUIRED_COLUMNS",
+    "OPTIONAL_COLUMNS", "ALL_COLUMNS", "ERGONOMIC_LEVELS", "ERGONOMIC_LABELS",
+]
 
 
 class ProductError(InputError):
@@ -381,112 +368,28 @@ def load_product(source, name: str | None = None) -> Product:
 
 def parse_product(data: bytes, name: str = "product") -> Product:
     """Check a product CSV's bytes and build the :class:`Product` (SPEC §1)."""
-    rows, header = _read_table(data)
-    problems: list[Problem] = []
-    header_set = set(header)
-    missing = [c for c in REQUIRED_COLUMNS if c not in header_set]
-    for col in missing:
-        near = [h for h in header if h.strip().lower() == col]
-        hint = f" (found {near[0]!r}: names are exact and lower case)" if near else ""
-        problems.append(Problem("", col, f"required column is missing{hint}"))
-    if ("human_time" in header_set) != ("cobot_time" in header_set):
-        have = "human_time" if "human_time" in header_set else "cobot_time"
-        other = "cobot_time" if have == "human_time" else "human_time"
-        problems.append(Problem("", other, f"column {have!r} is present, so {other!r} must be too "
-                                "(nominal times come in pairs)"))
-    if missing:
+    rows, header, problems = read_rows(data)
+    if problems:
         raise ProductError(problems)
-
-    ids: list[str] = []
-    seen: dict[str, int] = {}
-    for k, row in enumerate(rows, start=1):
-        rid = row.get("id", "").strip()
-        label = rid or f"row {k}"
-        if not rid:
-            problems.append(Problem(label, "id", "the id is empty"))
-        elif len(rid) > MAX_ID_LENGTH:
-            problems.append(Problem(f"row {k}", "id", f"the id is longer than {MAX_ID_LENGTH} characters"))
-        elif ";" in rid:
-            problems.append(Problem(label, "id", "an id may not contain ';'"))
-        elif rid in seen:
-            problems.append(Problem(rid, "id", f"duplicate id (rows {seen[rid]} and {k})"))
-        else:
-            seen[rid] = k
-        ids.append(label)
-    known = set(seen)
-    links = _links_problem(rows, ids, header_set)
+    problems = column_problems(header)
+    header_set = set(header)
+    if any(c not in header_set for c in REQUIRED_COLUMNS):
+        raise ProductError(problems)
+    ids, known = check_ids(rows, problems)
+    links = links_problem(rows, ids, header_set)
     if links:
         raise ProductError(problems + [links])
-
-    comps = []
-    has_pred_col = "predecessors" in header_set
-    has_times = "human_time" in header_set and "cobot_time" in header_set
     extras = [h for h in header if h not in ALL_COLUMNS]
-    for k, (row, rid) in enumerate(zip(rows, ids), start=1):
-        if len(problems) >= MAX_PROBLEMS:
-            problems.insert(0, Problem("", "", f"more than {MAX_PROBLEMS:,} problems: rows {k} to {len(rows)} "
-                                       "were not checked; fix these first"))
-            break
-        p0 = len(problems)
-        vals: dict = {}
-        for col in NUMBER_COLUMNS:
-            vals[col] = _number(row[col], rid, col, problems, minimum=0.0, maximum=MAX_FEATURE)
-        lp = vals["liaison_property"]
-        if lp is not None and not (1.0 <= lp <= 2.0):
-            problems.append(Problem(rid, "liaison_property", f"must be between 1 and 2, got {row['liaison_property'].strip()!r}"))
-        for col in BINARY_COLUMNS:
-            vals[col] = _binary(row[col], rid, col, problems)
-        vals["ergonomic_risk"] = _ergonomic(row["ergonomic_risk"], rid, problems)
-        tool = row["tool"].strip()
-        if not tool:
-            problems.append(Problem(rid, "tool", "the tool is empty (every task needs one tool)"))
-        elif len(tool) > MAX_ID_LENGTH:
-            problems.append(Problem(rid, "tool", f"longer than {MAX_ID_LENGTH} characters"))
-        vals["connections"] = _id_list(row["connections"], rid, "connections", known, problems)
-        vals["predecessors"] = (_id_list(row["predecessors"], rid, "predecessors", known, problems)
-                                if has_pred_col else ())
-        times = (None, None)
-        if has_times:
-            times = tuple(_number(row[col], rid, col, problems, minimum=0.0, positive=True, maximum=MAX_TIME,
-                                  unit=" s")
-                          for col in ("human_time", "cobot_time"))
-        if len(problems) == p0:
-            comps.append(Component(
-                id=rid, name=row.get("name", "").strip() or rid,
-                strength=vals["strength"], weight=vals["weight"], size=vals["size"],
-                positioning=vals["positioning"], accessibility=vals["accessibility"],
-                destructive=vals["destructive"], liaison_score=vals["liaison_score"],
-                liaison_property=vals["liaison_property"], hazardous=vals["hazardous"],
-                ergonomic_risk=vals["ergonomic_risk"], human_feasibility=vals["human_feasibility"],
-                cobot_feasibility=vals["cobot_feasibility"], tool=tool,
-                connections=vals["connections"], origin=bool(vals["origin"]),
-                predecessors=vals["predecessors"], human_time=times[0], cobot_time=times[1],
-                extra={h: row[h] for h in extras}))
-    origins = [r for r, row in zip(ids, rows) if row["origin"].strip() in ("1", "1.0")]
-    if not origins:
-        problems.append(Problem("", "origin", "no row has origin = 1: exactly one component must be the base"))
-    elif len(origins) > 1:
-        problems.append(Problem(origins[1], "origin",
-                                f"several rows have origin = 1 ({', '.join(origins[:10])}); exactly one must"))
+    comps = [_component(row, rid, vals, extras)
+             for row, rid, vals in checked_rows(rows, ids, known, header, problems)]
+    problems.extend(origin_problems(rows, ids))
     if problems:
         raise ProductError(problems)
 
-    graph = nx.Graph()
-    graph.add_nodes_from(c.id for c in comps)
-    for c in comps:
-        graph.add_edges_from((c.id, other) for other in c.connections)
-    origin = next(c.id for c in comps if c.origin)
-    dist = nx.single_source_shortest_path_length(graph, origin)
-    for c in comps:
-        if c.id not in dist:
-            problems.append(Problem(c.id, "connections",
-                                    f"not reachable from the origin {origin!r} through the connections"))
-    uses_precedence = has_pred_col and any(c.predecessors for c in comps)
+    graph, dist, problems = _connection_graph(comps)
+    uses_precedence = "predecessors" in header_set and any(c.predecessors for c in comps)
     if uses_precedence:
-        dag = nx.DiGraph()
-        dag.add_nodes_from(c.id for c in comps)
-        dag.add_edges_from((p, c.id) for c in comps for p in c.predecessors)
-        problems.extend(cycle_problems(dag))
+        problems.extend(_precedence_problems(comps))
     if problems:
         raise ProductError(problems)
 
@@ -497,6 +400,35 @@ def parse_product(data: bytes, name: str = "product") -> Product:
     if problems:
         raise ProductError(problems)
     return product
+
+
+def _component(row: dict, rid: str, vals: dict, extras: list[str]) -> Component:
+    """The component of a row whose cells passed (``vals``: :func:`~hrc_core.product_table.cell_values`);
+    the columns outside SPEC §1 (``extras``) kept as their text."""
+    return Component(id=rid, name=row.get("name", "").strip() or rid, **{**vals, "origin": bool(vals["origin"])},
+                     extra={h: row[h] for h in extras})
+
+
+def _connection_graph(comps: list[Component]) -> tuple[nx.Graph, dict[str, int], list[Problem]]:
+    """The graph of the connections, each component's distance from the origin through it, and a
+    problem for each component the origin does not reach."""
+    graph = nx.Graph()
+    graph.add_nodes_from(c.id for c in comps)
+    for c in comps:
+        graph.add_edges_from((c.id, other) for other in c.connections)
+    origin = next(c.id for c in comps if c.origin)
+    dist = nx.single_source_shortest_path_length(graph, origin)
+    problems = [Problem(c.id, "connections", f"not reachable from the origin {origin!r} through the connections")
+                for c in comps if c.id not in dist]
+    return graph, dist, problems
+
+
+def _precedence_problems(comps: list[Component]) -> list[Problem]:
+    """The precedence cycles of the ``predecessors`` column (:func:`cycle_problems`)."""
+    dag = nx.DiGraph()
+    dag.add_nodes_from(c.id for c in comps)
+    dag.add_edges_from((p, c.id) for c in comps for p in c.predecessors)
+    return cycle_problems(dag)
 
 
 MAX_CYCLES_LISTED = 10
@@ -528,130 +460,6 @@ def cycle_problems(dag: nx.DiGraph, limit: int = MAX_CYCLES_LISTED) -> list[Prob
                                 "components on precedence cycles"))
     return problems
 
-
-def _read_table(data: bytes) -> tuple[list[dict], list[str]]:
-    try:
-        header, body = read_table(data, max_bytes=MAX_BYTES, max_rows=MAX_ROWS, max_columns=MAX_COLUMNS,
-                                  empty_hint=": expected a CSV with a header row and one row per component",
-                                  dialects=True)
-    except CsvError as exc:
-        raise ProductError(exc.problems) from None
-    if len(header) < 2:
-        raise ProductError(Problem("", "", "this does not look like a CSV file: the first line has no "
-                                   "comma-separated column names"))
-    counts = Counter(header)
-    dupes = sorted(h for h, k in counts.items() if k > 1)
-    if dupes:
-        raise ProductError([Problem("", h, "the column appears more than once") for h in dupes])
-    if not body:
-        raise ProductError(Problem("", "", "the file has a header but no component rows"))
-    rows, problems = [], []
-    for k, r in enumerate(body, start=1):
-        if len(r) != len(header):
-            rid = r[header.index("id")].strip() if "id" in header and len(r) > header.index("id") else ""
-            problems.append(Problem(rid or f"row {k}", "",
-                                    f"the row has {len(r)} fields but the header has {len(header)}"))
-            continue
-        rows.append(dict(zip(header, r)))
-    if problems:
-        raise ProductError(problems)
-    return rows, header
-
-
-def _links_problem(rows: list[dict], ids: list[str], header: set) -> Problem | None:
-    """The problem of a file that lists more than :data:`MAX_LINKS` ids in its graph columns (None if not)."""
-    cols = [c for c in ("connections", "predecessors") if c in header]
-    counts = [sum(row[c].count(";") + 1 for c in cols if row[c].strip()) for row in rows]
-    total = sum(counts)
-    if total <= MAX_LINKS:
-        return None
-    most = max(range(len(rows)), key=counts.__getitem__)
-    return Problem("", " and ".join(cols), f"the file lists {total:,} ids in {' and '.join(cols)}; the limit is "
-                   f"{MAX_LINKS:,} (about {MAX_LINKS // MAX_ROWS} per component for the largest product); "
-                   f"row id {ids[most]!r} alone lists {counts[most]:,}")
-
-
-def _number(text: str, rid: str, col: str, problems: list, minimum: float | None = None,
-            positive: bool = False, maximum: float | None = None, unit: str = "") -> float | None:
-    s = text.strip()
-    if not s:
-        problems.append(Problem(rid, col, "the value is empty; a number is needed"))
-        return None
-    try:
-        v = float(s)
-    except ValueError:
-        problems.append(Problem(rid, col, f"{_short(s)!r} is not a number"))
-        return None
-    if not math.isfinite(v):
-        bound = f" (at most {maximum:,.0f}{unit})" if maximum is not None else ""
-        problems.append(Problem(rid, col, f"{_short(s)!r} is not a finite number{bound}"))
-        return None
-    if positive and v <= 0:
-        problems.append(Problem(rid, col, f"must be greater than 0, got {_short(s)}"))
-        return None
-    if minimum is not None and v < minimum:
-        problems.append(Problem(rid, col, f"must not be negative, got {_short(s)}"))
-        return None
-    if maximum is not None and v > maximum:
-        problems.append(Problem(rid, col, f"must be at most {maximum:,.0f}{unit}, got {_short(s)}"))
-        return None
-    return v
-
-
-def _short(text: str, limit: int = 24) -> str:
-    """A value as quoted in a message: long ones cut."""
-    return text if len(text) <= limit else text[:limit] + f"... ({len(text):,} characters)"
-
-
-def _binary(text: str, rid: str, col: str, problems: list) -> int | None:
-    s = text.strip()
-    if s in ("0", "0.0"):
-        return 0
-    if s in ("1", "1.0"):
-        return 1
-    problems.append(Problem(rid, col, f"must be 0 or 1, got {s!r}" if s else "the value is empty; 0 or 1 is needed"))
-    return None
-
-
-def _ergonomic(text: str, rid: str, problems: list) -> float | None:
-    s = text.strip()
-    if s.lower() in ERGONOMIC_LEVELS:
-        return ERGONOMIC_LEVELS[s.lower()]
-    try:
-        v = float(s)
-    except ValueError:
-        v = None
-    if v in (0.0, 0.5, 1.0):
-        return float(v)
-    problems.append(Problem(rid, "ergonomic_risk", f"must be Low, Medium or High (or 0, 0.5, 1), got {s!r}"))
-    return None
-
-
-MAX_UNKNOWN_LISTED = 5
-"""Unknown ids named per cell; the rest are counted."""
-
-
-def _id_list(text: str, rid: str, col: str, known: set, problems: list) -> tuple[str, ...]:
-    out: dict[str, None] = {}
-    unknown: dict[str, None] = {}
-    for part in text.split(";"):
-        ref = part.strip()
-        if not ref:
-            continue
-        if ref not in known:
-            unknown[ref] = None
-        elif ref == rid:
-            if rid not in out:
-                problems.append(Problem(rid, col, "a component cannot refer to itself"))
-            out[rid] = None
-        else:
-            out[ref] = None
-    named = list(unknown)[:MAX_UNKNOWN_LISTED]
-    problems.extend(Problem(rid, col, f"unknown id {_short(ref)!r}") for ref in named)
-    if len(unknown) > len(named):
-        problems.append(Problem(rid, col, f"... and {len(unknown) - len(named):,} more unknown ids"))
-    out.pop(rid, None)
-    return tuple(out)
 
 
 # ---------------------------------------------------------------- writing
