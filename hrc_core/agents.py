@@ -3,7 +3,9 @@
 This module knows tensors, not disassembly. An agent takes state vectors,
 boolean masks of the actions allowed in a state, and rewards; what a state or
 an action means is the caller's business. It imports nothing else of the
-project.
+project but its two parts, both re-exported here: the settings
+(:class:`DQNConfig`, in :mod:`hrc_core.dqn_config`) and the replay memory
+(:class:`ReplayMemory` and its minibatch :class:`Batch`, in :mod:`hrc_core.replay`).
 
 The algorithm is the DQN of the thesis (§7.5) and of CleanRL's ``dqn.py``:
 
@@ -38,10 +40,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal, NamedTuple
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+
+from .dqn_config import DQNConfig
+from .replay import Batch, ReplayMemory
 
 if TYPE_CHECKING:  # torch is imported where it is used, so importing this module does not wait for it
     import torch
@@ -97,255 +101,6 @@ def configure_blas_threads(n: int = 1) -> None:
     # a new controller each time (0.2 ms): a BLAS loaded since the last call (scipy's, torch's) is
     # limited too
     ThreadpoolController().limit(limits=n, user_api="blas")
-
-
-@dataclass(frozen=True)
-class DQNConfig:
-    """Settings of one DQN agent. The defaults are the project's.
-
-    :meth:`thesis` gives the values of the thesis (§7.6) where it states them.
-    """
-
-    hidden: tuple[int, ...] = (8, 8)
-    """Widths of the hidden layers of the MLP, input to output, ReLU between;
-    ``()`` gives a linear Q-function.
-
-    ``(8, 8)`` is the thesis's "two layers of eight", and it stays the
-    default: on the synthetic masked task of ``benchmarks/agents_speed.py
-    --quality`` wider layers plan no better after 300 episodes (figures in
-    ``docs/training.md``)."""
-
-    gamma: float = 0.1
-    """Discount factor in [0, 1] (thesis 0.1)."""
-
-    lr: float = 3e-3
-    """Adam learning rate. The thesis's alpha = 0.2 is a tabular rate, not an
-    optimiser's. On the quality benchmark 3e-3 ends ahead of Adam's usual
-    1e-3 and of 1e-2 after 300 episodes with (8, 8) (figures in
-    ``docs/training.md``). Adam's betas and eps are torch's defaults."""
-
-    batch_size: int = 50
-    """Transitions per gradient step, drawn without replacement (thesis 50)."""
-
-    memory_size: int = 100
-    """Capacity of the circular replay memory (thesis 100)."""
-
-    target_sync: int = 50
-    """Copy the prediction network into the target network every this many
-    updates (thesis 50)."""
-
-    train_every: int = 1
-    """One gradient update every this many transitions stored, once
-    ``learning_starts`` is reached. 1 is the thesis's one update per decision.
-    On the quality benchmark 2 and 4 learn worse, so speed is not bought with
-    learning (figures in ``docs/training.md``)."""
-
-    learning_starts: int = 50
-    """Transitions stored before the first update; at least ``batch_size``
-    because minibatches are drawn without replacement."""
-
-    loss: Literal["huber", "mse"] = "huber"
-    """``"huber"`` (smooth L1 with delta 1, as Stable-Baselines3) or ``"mse"``
-    (squared error, as CleanRL). Huber bounds each transition's pull, which
-    suits rewards of -20 to +25; the quality benchmark finds the two alike."""
-
-    max_grad_norm: float | None = 10.0
-    """Clip the gradient to this global L2 norm before the Adam step
-    (as ``torch.nn.utils.clip_grad_norm_``); ``None`` for no clipping. A
-    guard against a rare large step: with the Huber loss it did not bind in
-    the quality benchmark."""
-    zero_output: bool = False
-    """Start the output layer at zero, so that the network's Q-values start at 0
-    everywhere. With an action prior (see :meth:`DQNAgent.act`) the agent then
-    starts as the prior's greedy policy and learns only what the prior misses."""
-
-    def __post_init__(self) -> None:
-        def fail(field: str, expected: str) -> None:
-            raise ValueError(
-                f"DQNConfig.{field}: expected {expected}, got {getattr(self, field)!r}")
-
-        def is_int(v: Any) -> bool:
-            return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
-
-        def is_real(v: Any) -> bool:
-            return (isinstance(v, (int, float, np.integer, np.floating))
-                    and not isinstance(v, (bool, np.bool_)) and math.isfinite(v))
-
-        hidden = tuple(self.hidden) if isinstance(self.hidden, list) else self.hidden
-        if not isinstance(hidden, tuple) or not all(is_int(h) and h >= 1 for h in hidden):
-            fail("hidden", "a tuple of integers >= 1, e.g. (8, 8)")
-        object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
-        if not is_real(self.gamma) or not 0.0 <= self.gamma <= 1.0:
-            fail("gamma", "a number in [0, 1]")
-        if not is_real(self.lr) or self.lr <= 0:
-            fail("lr", "a number > 0")
-        for field in ("batch_size", "memory_size", "target_sync", "train_every",
-                      "learning_starts"):
-            value = getattr(self, field)
-            if not is_int(value) or value < 1:
-                fail(field, "an integer >= 1")
-        if self.batch_size > self.memory_size:
-            fail("batch_size", f"at most memory_size ({self.memory_size})")
-        if self.learning_starts < self.batch_size:
-            fail("learning_starts", f"at least batch_size ({self.batch_size})")
-        if self.loss not in ("huber", "mse"):
-            fail("loss", "'huber' or 'mse'")
-        if self.max_grad_norm is not None and (
-                not is_real(self.max_grad_norm) or self.max_grad_norm <= 0):
-            fail("max_grad_norm", "a number > 0 or None")
-        # Plain Python numbers, so that state_dict() stays loadable with weights_only.
-        for field in ("gamma", "lr") + (("max_grad_norm",) if self.max_grad_norm is not None
-                                        else ()):
-            object.__setattr__(self, field, float(getattr(self, field)))
-        for field in ("batch_size", "memory_size", "target_sync", "train_every",
-                      "learning_starts"):
-            object.__setattr__(self, field, int(getattr(self, field)))
-        object.__setattr__(self, "loss", str(self.loss))
-
-    @classmethod
-    def thesis(cls, **changes: Any) -> "DQNConfig":
-        """The thesis's settings (§7.6): two layers of eight, gamma 0.1,
-        batch 50, memory 100, target sync 50, one update per decision.
-
-        What the thesis does not fix is filled in plainly: squared error, no
-        gradient clipping, training from the first full batch, and the
-        project's Adam rate (the thesis's alpha = 0.2 is not an optimiser's).
-        ``changes`` override fields, e.g. ``DQNConfig.thesis(gamma=0.9)``.
-        """
-        values: dict[str, Any] = dict(hidden=(8, 8), gamma=0.1, batch_size=50,
-                                      memory_size=100, target_sync=50, train_every=1,
-                                      learning_starts=50, loss="mse", max_grad_norm=None)
-        values.update(changes)
-        return cls(**values)
-
-
-class Batch(NamedTuple):
-    """A minibatch of transitions, one row per transition (torch tensors)."""
-
-    states: torch.Tensor
-    """float32, (B, state_dim)."""
-    actions: torch.Tensor
-    """int64, (B,)."""
-    rewards: torch.Tensor
-    """float32, (B,)."""
-    next_states: torch.Tensor
-    """float32, (B, state_dim)."""
-    next_masks: torch.Tensor
-    """bool, (B, n_actions): the actions allowed in the next state."""
-    dones: torch.Tensor
-    """bool, (B,)."""
-    next_priors: torch.Tensor | None = None
-    """float32, (B, n_actions): a known part of the next state's action values (see
-    :meth:`DQNAgent.act`); zeros, or None, when the agent has no prior."""
-
-
-class ReplayMemory:
-    """A circular replay memory on preallocated numpy arrays.
-
-    Holds the last ``capacity`` transitions ``(state, action, reward,
-    next_state, next_mask, done)``; once full, each new transition overwrites
-    the oldest.
-    """
-
-    def __init__(self, capacity: int, state_dim: int, n_actions: int):
-        for name, value in (("capacity", capacity), ("state_dim", state_dim),
-                            ("n_actions", n_actions)):
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name}: expected an integer >= 1, got {value!r}")
-        self.capacity = int(capacity)
-        self.state_dim = int(state_dim)
-        self.n_actions = int(n_actions)
-        self.states = np.zeros((capacity, state_dim), np.float32)
-        self.actions = np.zeros(capacity, np.int64)
-        self.rewards = np.zeros(capacity, np.float32)
-        self.next_states = np.zeros((capacity, state_dim), np.float32)
-        self.next_masks = np.zeros((capacity, n_actions), np.bool_)
-        self.dones = np.zeros(capacity, np.bool_)
-        self.next_priors = np.zeros((capacity, n_actions), np.float32)
-        self._size = 0
-        self._pos = 0  # where the next transition goes
-
-    def __len__(self) -> int:
-        return self._size
-
-    def add(self, state, action: int, reward: float, next_state, next_mask, done: bool,
-            next_prior=None) -> None:
-        """Store one transition, overwriting the oldest when full."""
-        if not 0 <= action < self.n_actions:
-            raise ValueError(f"action: expected 0 <= action < {self.n_actions}, got {action!r}")
-        for name, value, shape in (("state", state, (self.state_dim,)),
-                                   ("next_state", next_state, (self.state_dim,)),
-                                   ("next_mask", next_mask, (self.n_actions,))):
-            if np.shape(value) != shape:
-                raise ValueError(f"{name}: expected shape {shape}, got {np.shape(value)}")
-        i = self._pos
-        self.states[i] = state
-        self.actions[i] = action
-        self.rewards[i] = reward
-        self.next_states[i] = next_state
-        self.next_masks[i] = next_mask
-        self.dones[i] = done
-        if next_prior is None:
-            self.next_priors[i] = 0.0
-        else:
-            if np.shape(next_prior) != (self.n_actions,):
-                raise ValueError(f"next_prior: expected shape ({self.n_actions},), got {np.shape(next_prior)}")
-            self.next_priors[i] = next_prior
-        self._pos = i + 1 if i + 1 < self.capacity else 0
-        if self._size < self.capacity:
-            self._size += 1
-
-    def sample_indices(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
-        """``batch_size`` distinct indices of filled entries, drawn with ``rng``."""
-        if not 1 <= batch_size <= self._size:
-            raise ValueError(
-                f"batch_size: expected 1 to {self._size} (transitions stored), got {batch_size!r}")
-        return rng.choice(self._size, batch_size, replace=False)
-
-    def sample_arrays(self, batch_size: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-        """As :meth:`sample`, as numpy arrays (copies), in :class:`Batch` order."""
-        idx = self.sample_indices(batch_size, rng)
-        return (self.states[idx], self.actions[idx], self.rewards[idx],
-                self.next_states[idx], self.next_masks[idx], self.dones[idx], self.next_priors[idx])
-
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
-        """``batch_size`` distinct stored transitions, uniformly at random.
-
-        The draw uses only ``rng``, so a caller that seeds it gets the same
-        batches again.
-        """
-        import torch
-        return Batch(*(torch.from_numpy(a) for a in self.sample_arrays(batch_size, rng)))
-
-    def state_dict(self) -> dict[str, Any]:
-        """The filled part of the memory as tensors, plus its position."""
-        import torch
-        return {
-            "capacity": self.capacity, "size": self._size, "pos": self._pos,
-            "states": torch.from_numpy(self.states.copy()),
-            "actions": torch.from_numpy(self.actions.copy()),
-            "rewards": torch.from_numpy(self.rewards.copy()),
-            "next_states": torch.from_numpy(self.next_states.copy()),
-            "next_masks": torch.from_numpy(self.next_masks.copy()),
-            "dones": torch.from_numpy(self.dones.copy()),
-            "next_priors": torch.from_numpy(self.next_priors.copy()),
-        }
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore what :meth:`state_dict` gave (same capacity and shapes)."""
-        import torch
-        if state["capacity"] != self.capacity:
-            raise ValueError(f"capacity: saved {state['capacity']}, this memory {self.capacity}")
-        for name in ("states", "actions", "rewards", "next_states", "next_masks", "dones", "next_priors"):
-            if name not in state:
-                continue
-            mine = getattr(self, name)
-            value = np.asarray(state[name].numpy() if torch.is_tensor(state[name]) else state[name])
-            if value.shape != mine.shape:
-                raise ValueError(f"{name}: saved shape {value.shape}, expected {mine.shape}")
-            mine[...] = value
-        self._size = int(state["size"])
-        self._pos = int(state["pos"])
 
 
 class DQNAgent:

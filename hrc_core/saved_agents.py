@@ -204,27 +204,9 @@ def scan_pickle(pkl: bytes, folder: str, records: dict[str, bytes]) -> None:
     if len(pkl) > MAX_PICKLE_BYTES:
         raise _refuse(f"the payload's description is {len(pkl):,} bytes; a saved-agents file's is at most "
                       f"{MAX_PICKLE_BYTES:,}")
-    stack: list[_Node] = []
-    marks: list[int] = []
-    memo: dict[int, _Node] = {}
+    m = _Machine()
+    stack, marks, memo = m.stack, m.marks, m.memo
     root = None
-
-    def pop() -> _Node:
-        if not stack or (marks and len(stack) <= marks[-1]):
-            raise ValueError("stack underflow")
-        return stack.pop()
-
-    def pop_mark() -> list[_Node]:
-        start = marks.pop()
-        items = stack[start:]
-        del stack[start:]
-        return items
-
-    def top(kind: str) -> _Node:
-        if not stack or stack[-1].kind != kind or (marks and len(stack) <= marks[-1]):
-            raise ValueError(f"not a {kind}")
-        return stack[-1]
-
     try:
         for op, arg, _ in pickletools.genops(pkl):
             name = op.name
@@ -238,47 +220,23 @@ def scan_pickle(pkl: bytes, folder: str, records: dict[str, bytes]) -> None:
                 stack.append(memo[arg])
             elif name == "MARK":
                 marks.append(len(stack))
-            elif name in ("EMPTY_LIST", "EMPTY_DICT", "EMPTY_TUPLE"):
-                stack.append(_Node(name[6:].lower(), children=[]))
-            elif name == "APPEND":
-                x = pop()
-                top("list").children.append(x)
-            elif name == "APPENDS":
-                items = pop_mark()
-                top("list").children.extend(items)
-            elif name == "SETITEM":
-                v, k = pop(), pop()
-                top("dict").children.extend((k, v))
-            elif name == "SETITEMS":
-                items = pop_mark()
-                top("dict").children.extend(items)
-            elif name == "TUPLE":
-                stack.append(_Node("tuple", children=pop_mark()))
-            elif name in ("TUPLE1", "TUPLE2", "TUPLE3"):
-                n = int(name[-1])
-                items = [pop() for _ in range(n)][::-1]
-                stack.append(_Node("tuple", children=items))
+            elif name in _CONTAINER_OPS:
+                m.collect(name)
             elif name == "GLOBAL":
-                if arg not in _GLOBALS:
-                    kind = arg.split(" ")[-1]
-                    if arg.startswith("torch ") and kind.endswith("Storage"):
-                        raise _refuse(f"the file holds tensors of a kind saved agents never have ({quote(kind)}): "
-                                      "only float32, int64 and bool")
-                    raise AgentsError(Problem("", "", UNREAD))
-                stack.append(_Node("global", arg))
+                stack.append(_global(arg))
             elif name == "REDUCE":
-                args = pop()
-                func = top("global")
+                args = m.pop()
+                func = m.top("global")
                 if args.kind != "tuple" or _GLOBALS[func.value] not in ("rebuild", "OrderedDict"):
                     raise ValueError("a call that is not a tensor's or a table's")
                 stack[-1] = _Node("call", func.value, [args])
             elif name == "BINPERSID":
-                stack.append(_storage(pop(), folder, records))
+                stack.append(_storage(m.pop(), folder, records))
             elif name == "PROTO":
                 if arg != 2:
                     raise ValueError("pickle protocol")
             elif name == "STOP":
-                root = pop()
+                root = m.pop()
                 break
             else:
                 raise AgentsError(Problem("", "", UNREAD))
@@ -289,6 +247,71 @@ def scan_pickle(pkl: bytes, folder: str, records: dict[str, bytes]) -> None:
     if root is None:
         raise _refuse("not a saved-agents file: its payload's description is incomplete")
     _measure(root)
+
+
+_CONTAINER_OPS = {"EMPTY_LIST", "EMPTY_DICT", "EMPTY_TUPLE", "APPEND", "APPENDS", "SETITEM", "SETITEMS",
+                  "TUPLE", "TUPLE1", "TUPLE2", "TUPLE3"}
+"""The opcodes that make or fill a list, a table or a tuple (:meth:`_Machine.collect`)."""
+
+
+class _Machine:
+    """The pickle machine's stack, marks and memo, of :class:`_Node` s, as :func:`scan_pickle` runs the
+    opcodes on them; a malformed description raises (ValueError, IndexError), never builds a value."""
+
+    def __init__(self):
+        self.stack: list[_Node] = []
+        self.marks: list[int] = []
+        self.memo: dict[int, _Node] = {}
+
+    def pop(self) -> _Node:
+        if not self.stack or (self.marks and len(self.stack) <= self.marks[-1]):
+            raise ValueError("stack underflow")
+        return self.stack.pop()
+
+    def pop_mark(self) -> list[_Node]:
+        start = self.marks.pop()
+        items = self.stack[start:]
+        del self.stack[start:]
+        return items
+
+    def top(self, kind: str) -> _Node:
+        if not self.stack or self.stack[-1].kind != kind or (self.marks and len(self.stack) <= self.marks[-1]):
+            raise ValueError(f"not a {kind}")
+        return self.stack[-1]
+
+    def collect(self, name: str) -> None:
+        """Run one of :data:`_CONTAINER_OPS`."""
+        if name in ("EMPTY_LIST", "EMPTY_DICT", "EMPTY_TUPLE"):
+            self.stack.append(_Node(name[6:].lower(), children=[]))
+        elif name == "APPEND":
+            x = self.pop()
+            self.top("list").children.append(x)
+        elif name == "APPENDS":
+            items = self.pop_mark()
+            self.top("list").children.extend(items)
+        elif name == "SETITEM":
+            v, k = self.pop(), self.pop()
+            self.top("dict").children.extend((k, v))
+        elif name == "SETITEMS":
+            items = self.pop_mark()
+            self.top("dict").children.extend(items)
+        elif name == "TUPLE":
+            self.stack.append(_Node("tuple", children=self.pop_mark()))
+        else:                                       # TUPLE1, TUPLE2, TUPLE3
+            n = int(name[-1])
+            items = [self.pop() for _ in range(n)][::-1]
+            self.stack.append(_Node("tuple", children=items))
+
+
+def _global(arg: str) -> _Node:
+    """A GLOBAL's node; refused unless one of :data:`_GLOBALS` (another kind of storage is named as such)."""
+    if arg not in _GLOBALS:
+        kind = arg.split(" ")[-1]
+        if arg.startswith("torch ") and kind.endswith("Storage"):
+            raise _refuse(f"the file holds tensors of a kind saved agents never have ({quote(kind)}): "
+                          "only float32, int64 and bool")
+        raise AgentsError(Problem("", "", UNREAD))
+    return _Node("global", arg)
 
 
 def _storage(pid: _Node, folder: str, records: dict[str, bytes]) -> _Node:

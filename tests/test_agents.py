@@ -1,8 +1,8 @@
-"""Tests of hrc_core.agents: config, replay memory, masks, targets, gradients,
-reproducibility, saving, learning."""
+"""Tests of hrc_core.agents: masks, targets, gradients, reproducibility, saving,
+learning (the config is tested in tests/test_dqn_config.py, the replay memory in
+tests/test_replay.py)."""
 from __future__ import annotations
 
-import dataclasses
 import random
 
 import numpy as np
@@ -70,53 +70,15 @@ def torch_loss(agent: DQNAgent, net: torch.nn.Module, batch: Batch) -> torch.Ten
     return torch.nn.functional.mse_loss(q, y)
 
 
-# -- config -----------------------------------------------------------------
+# -- the module's names and the constructor ----------------------------------
 
-def test_default_config_is_valid_and_frozen():
-    cfg = DQNConfig()
-    assert cfg.batch_size <= cfg.memory_size and cfg.learning_starts >= cfg.batch_size
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        cfg.gamma = 0.5  # type: ignore[misc]
-
-
-def test_thesis_preset():
-    cfg = DQNConfig.thesis()
-    assert (cfg.hidden, cfg.gamma, cfg.batch_size, cfg.memory_size, cfg.target_sync) == (
-        (8, 8), 0.1, 50, 100, 50)
-    assert DQNConfig.thesis(gamma=0.9).gamma == 0.9
-
-
-def test_every_field_has_a_docstring():
-    import ast
-    import inspect
-
-    import hrc_core.agents as mod
-    tree = ast.parse(inspect.getsource(mod.DQNConfig))
-    body = tree.body[0].body
-    documented = {node.target.id for node, nxt in zip(body, body[1:])
-                  if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr)
-                  and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)}
-    assert documented == {f.name for f in dataclasses.fields(DQNConfig)}
-
-
-@pytest.mark.parametrize("field, value", [
-    ("hidden", (8, 0)), ("hidden", (8.5,)), ("hidden", 8),
-    ("gamma", -0.1), ("gamma", 1.5), ("gamma", float("nan")), ("lr", 0.0), ("lr", -1e-3),
-    ("batch_size", 0), ("batch_size", 101), ("memory_size", 0), ("target_sync", 0),
-    ("train_every", 0), ("train_every", 1.5), ("learning_starts", 49), ("loss", "l1"),
-    ("max_grad_norm", 0.0), ("max_grad_norm", float("inf")), ("batch_size", True),
-])
-def test_invalid_config_raises_naming_the_field(field, value):
-    with pytest.raises(ValueError, match=rf"DQNConfig\.{field}\b"):
-        DQNConfig(**{field: value})
-
-
-def test_config_values_become_plain_python_numbers():
-    cfg = DQNConfig(hidden=[np.int64(4), 4], gamma=np.float32(0.5), lr=np.float64(1e-3),
-                    batch_size=np.int64(10), learning_starts=np.int32(10))
-    assert cfg.hidden == (4, 4) and type(cfg.hidden) is tuple and type(cfg.hidden[0]) is int
-    assert type(cfg.gamma) is float and type(cfg.lr) is float
-    assert type(cfg.batch_size) is int and type(cfg.learning_starts) is int
+def test_the_config_and_the_replay_memory_are_importable_from_agents():
+    import hrc_core.agents as agents
+    import hrc_core.dqn_config as dqn_config
+    import hrc_core.replay as replay
+    assert agents.DQNConfig is dqn_config.DQNConfig
+    assert agents.ReplayMemory is replay.ReplayMemory and agents.Batch is replay.Batch
+    assert {"Batch", "DQNConfig", "ReplayMemory"} <= set(agents.__all__)
 
 
 def test_agent_constructor_validates():
@@ -128,80 +90,6 @@ def test_agent_constructor_validates():
         DQNAgent(3, 3, seed=-1)
     with pytest.raises(ValueError, match="config"):
         DQNAgent(3, 3, config={"gamma": 0.1})  # type: ignore[arg-type]
-
-
-# -- replay memory ----------------------------------------------------------
-
-def fill(memory: ReplayMemory, n: int) -> None:
-    for i in range(n):
-        mask = np.zeros(memory.n_actions, bool)
-        mask[i % memory.n_actions] = True
-        memory.add(np.full(memory.state_dim, i, np.float32), i % memory.n_actions, float(i),
-                   np.full(memory.state_dim, i + 1, np.float32), mask, i % 2 == 0)
-
-
-def test_memory_wraps_around():
-    memory = ReplayMemory(5, 3, 4)
-    fill(memory, 7)
-    assert len(memory) == 5
-    # 5 and 6 overwrote the two oldest (0 and 1); the order in the arrays is circular.
-    assert memory.states[:, 0].tolist() == [5, 6, 2, 3, 4]
-    assert memory.rewards.tolist() == [5, 6, 2, 3, 4]
-    assert memory.next_states[:, 0].tolist() == [6, 7, 3, 4, 5]
-    assert memory.dones.tolist() == [False, True, True, False, True]
-    assert memory.next_masks[0].tolist() == [False, True, False, False]  # 5 % 4 == 1
-    rng = np.random.default_rng(0)
-    seen = set()
-    for _ in range(50):
-        seen |= set(memory.sample(5, rng).rewards.tolist())
-    assert seen == {2.0, 3.0, 4.0, 5.0, 6.0}
-
-
-def test_memory_samples_only_filled_entries_without_replacement():
-    memory = ReplayMemory(10, 3, 4)
-    fill(memory, 3)
-    rng = np.random.default_rng(1)
-    for _ in range(100):
-        batch = memory.sample(3, rng)
-        assert sorted(batch.rewards.tolist()) == [0.0, 1.0, 2.0]
-    with pytest.raises(ValueError, match="batch_size"):
-        memory.sample(4, rng)
-
-
-def test_batch_types_and_consistency():
-    memory = ReplayMemory(10, 3, 4)
-    fill(memory, 8)
-    batch = memory.sample(6, np.random.default_rng(2))
-    assert isinstance(batch, Batch) and all(torch.is_tensor(t) for t in batch)
-    assert batch.states.shape == (6, 3) and batch.states.dtype == torch.float32
-    assert batch.actions.shape == (6,) and batch.actions.dtype == torch.int64
-    assert batch.rewards.dtype == torch.float32 and batch.next_states.shape == (6, 3)
-    assert batch.next_masks.shape == (6, 4) and batch.next_masks.dtype == torch.bool
-    assert batch.dones.dtype == torch.bool
-    # Rows stay together: each row's fields belong to the same transition.
-    i = batch.rewards.long()
-    assert torch.equal(batch.states[:, 0].long(), i)
-    assert torch.equal(batch.next_states[:, 0].long(), i + 1)
-    assert torch.equal(batch.actions, i % 4)
-    assert torch.equal(batch.dones, i % 2 == 0)
-
-
-def test_memory_rejects_bad_action():
-    memory = ReplayMemory(4, 2, 3)
-    with pytest.raises(ValueError, match="action"):
-        memory.add(np.zeros(2), 3, 0.0, np.zeros(2), np.ones(3, bool), False)
-
-
-def test_sampling_is_reproducible_with_a_seed():
-    memory = ReplayMemory(50, 3, 4)
-    fill(memory, 40)
-    a = [memory.sample(10, np.random.default_rng(7)) for _ in range(2)]
-    assert all(torch.equal(x, y) for x, y in zip(*a))
-    rng1, rng2 = np.random.default_rng(7), np.random.default_rng(7)
-    for _ in range(5):
-        assert torch.equal(memory.sample(10, rng1).rewards, memory.sample(10, rng2).rewards)
-    other = memory.sample(10, np.random.default_rng(8))
-    assert not torch.equal(a[0].rewards, other.rewards)
 
 
 # -- acting ------------------------------------------------------------------
