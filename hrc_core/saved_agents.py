@@ -244,7 +244,7 @@ def scan_pickle(pkl: bytes, folder: str, records: dict[str, bytes]) -> None:
         raise
     except Exception:  # noqa: BLE001 - a malformed description: truncated, unbalanced, an unknown memo
         raise _refuse("not a saved-agents file: its payload's description is damaged") from None
-    if root is None:
+    if root is None or root.children is None:       # nothing, or one number or string: not the agents' dict
         raise _refuse("not a saved-agents file: its payload's description is incomplete")
     _measure(root)
 

@@ -5,6 +5,7 @@ record is inflated), not by allocating gigabytes."""
 from __future__ import annotations
 
 import io
+import pickle
 import json
 import math
 import struct
@@ -368,3 +369,9 @@ def test_messages_quote_only_short_scalars():
     assert len(message) < 300
     assert saved_agents.quote([1, 2]) == "a list" and saved_agents.quote("x" * 100).endswith("...")
     assert saved_agents.quote(10**400) == "a very large integer"
+
+
+@pytest.mark.parametrize("value", [1.5, "agents", None])
+def test_a_payload_of_one_bare_value_is_refused_in_words(value):
+    # it used to end in a TypeError from the size check, not in an AgentsError the user is shown
+    _refused(_with_pickle(pickle.dumps(value, protocol=2)), "not a saved-agents file")
