@@ -71,3 +71,24 @@ def test_the_exact_planner_does_not_import_the_policies_that_solve_it():
         tree = ast.parse(path.read_text(encoding="utf-8"))
         imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
         assert not {m for m in imported if m.split(".")[-1] in ("policies", "dispatch", "training", "planning")}, path
+
+
+MAX_MODULE_LINES = 600
+MAX_FUNCTION_LINES = 80
+"""Issue 23's house rules: a module a newcomer can read through, a function that fits on a screen."""
+
+
+def test_no_module_over_600_lines_and_no_function_over_80():
+    import ast
+    too_long = []
+    for path in sorted((ROOT / "hrc_core").rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        name = path.relative_to(ROOT).as_posix()
+        if text.count("\n") > MAX_MODULE_LINES:
+            too_long.append(f"{name}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    too_long.append(f"{name}: {node.name} {n} lines")
+    assert too_long == []
