@@ -234,10 +234,7 @@ def load_agents(path: str, cell: Cell):
     p = Path(path)
     if not p.exists():
         raise BadInput(f"cannot read {path}: no such file")
-    saved = TrainedAgents.load(p, cell.product)   # read within bounds; AgentsError (exit 2) for any bad file
-    out = TrainedAgents(cell, saved.settings, *saved.agents, anchor=saved.anchor)
-    out.anchor_bonus = saved.anchor_bonus                      # with everything they were saved with
-    return out
+    return TrainedAgents.load(p, cell.product, cell)   # within bounds; AgentsError (exit 2) for any bad file
 
 
 def cmd_simulate(args) -> int:

@@ -699,6 +699,10 @@ def test_anchored_agents_save_their_anchor(tmp_path, hdd):
     trained.save(path)
     back = TrainedAgents.load(path, hdd)
     assert back.anchor.lists == trained.anchor.lists and back.anchor_bonus == trained.anchor_bonus
+    run_cell = Cell(hdd)                                   # a run's own cell (here: the nominal one)
+    onto = TrainedAgents.load(path, hdd, run_cell)         # loaded once, on it, with everything saved
+    assert onto.cell is run_cell and onto.anchor.lists == trained.anchor.lists
+    assert onto.anchor_bonus == trained.anchor_bonus
     for k in range(5):
         assert [a.task for a in cell.run(back.policy, seed=k).attempts] == \
                [a.task for a in cell.run(trained.policy, seed=k).attempts]

@@ -202,11 +202,9 @@ def plan_with_agents(product: Product, product_data: bytes, agents_bytes: bytes,
     another product. Stored like a run when ``store`` is given (``store_error`` says why not, when it fails).
     """
     from ..training import TrainedAgents
-    saved = TrainedAgents.load(agents_bytes, product)
     cell = Cell(product, cell_settings)
-    trained = TrainedAgents(cell, saved.settings, *saved.agents, anchor=saved.anchor)
-    trained.anchor_bonus = saved.anchor_bonus
-    outcome = finish_run(product, product_data, cell, saved.settings, exact_seconds, agents=trained)
+    trained = TrainedAgents.load(agents_bytes, product, cell)     # once, on the run's cell, anchor and all
+    outcome = finish_run(product, product_data, cell, trained.settings, exact_seconds, agents=trained)
     outcome.agents = agents_bytes                   # the file as it came: nothing was trained
     outcome.agents_source = source
     if store is not None:

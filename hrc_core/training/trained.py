@@ -84,9 +84,11 @@ class TrainedAgents:
         return buf.getvalue()
 
     @classmethod
-    def load(cls, source, product) -> "TrainedAgents":
+    def load(cls, source, product, cell: Cell | None = None) -> "TrainedAgents":
         """Load agents saved by :meth:`save` (bytes, a path or a binary file); refused with
-        :class:`AgentsError` for another product and for any file that is not saved agents.
+        :class:`AgentsError` for another product and for any file that is not saved agents. ``cell``: the
+        cell to play them in (a run's settings, on ``product``); by default one with the settings they
+        were saved with. Either way they keep the anchor and its bonus they were saved with.
 
         The file is read within bounds and checked against ``product`` before anything is built
         (:mod:`hrc_core.saved_agents`): only tensors, numbers, strings and plain containers are read
@@ -95,7 +97,7 @@ class TrainedAgents:
         """
         saved = saved_agents.check_payload(saved_agents.load_payload(source), product)
         try:
-            cell = Cell(product, saved.cell_settings)
+            cell = cell if cell is not None else Cell(product, saved.cell_settings)
             human, cobot = (DQNAgent.from_state_dict(saved.human), DQNAgent.from_state_dict(saved.cobot))
             anchor = PlanAnchor(saved.anchor) if saved.anchor is not None else None
             out = cls(cell, saved.training, human, cobot, anchor)
