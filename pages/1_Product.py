@@ -116,7 +116,7 @@ if slot.has_edits and d3.button("Discard my edits", key="reset_edits",
                                      "or they are discarded here: back to the opened file."):
     slot.reset_edits()
     st.rerun()
-if slot.undo_label and d4.button(f"Undo {md(slot.undo_label)}", key="undo",
+if slot.undo_label and d4.button(f"Undo {md(slot.undo_label)}", key="undo", shortcut="Ctrl+Z",
                                  help="Takes back the last change: an edit, an opened or uploaded file, discarded "
                                       "edits, ergonomic risks applied (one at a time, the last 30; a reload "
                                       "forgets them). The editor starts again from the table as it was."):

@@ -126,7 +126,7 @@ if p is None:
 applied = erg.applied_message(p)   # until another product is opened
 if applied:
     st.success(applied)
-    if slot.undo_label == erg.apply_label and st.button("Undo this apply", key="erg_undo",
+    if slot.undo_label == erg.apply_label and st.button("Undo this apply", key="erg_undo", shortcut="Ctrl+Z",
                                                        help="The product goes back to what it was before."):
         erg.undo_apply(slot)
         page_session.save()

@@ -160,6 +160,20 @@ def test_an_edit_survives_page_changes_and_reloads_and_is_what_is_planned(server
     page.close()
 
 
+def test_ctrl_z_takes_back_the_last_edit(server, browser):
+    page = open_page(browser, server)
+    edit_cell(page, 4, 2, "3")                                   # row 5, strength 2 -> 3
+    page.get_by_text("(edited (case study").wait_for(timeout=15_000)
+    wait_idle(page)
+    page.get_by_role("heading", name="Product").click()          # out of the grid: the page's own shortcut
+    assert "Ctrl + Z" in page.locator(".st-key-undo").inner_text()      # the button says its key
+    page.keyboard.press("Control+z")
+    until(lambda: page.get_by_text("(edited (case study").count() == 0, 15, "the edit to be taken back")
+    wait_idle(page)
+    assert download(page, "Download this table (CSV)") == csv_from_table(table_from_csv(METER))
+    page.close()
+
+
 def test_a_bad_cell_is_named_in_the_grid_and_the_mark_goes_when_fixed_the_edits_kept(server, browser):
     page = open_page(browser, server)
     page.context.grant_permissions(["clipboard-read", "clipboard-write"])
