@@ -201,6 +201,7 @@ class HttpCellLoad:
         self.http = httpx.Client(base_url=base, timeout=300.0)
         self.token, self.interval, self.deadline, self.rng = token, interval, deadline, rng
         self.latencies: list[float] = []
+        self.sent: list[float] = []                      # when each event of latencies was sent (monotonic)
         self.create_latencies: list[float] = []
         self.accepted: list[tuple[str, int]] = []        # (event_id, version after) of every answered event
         self.retries = self.stale = 0
@@ -254,6 +255,7 @@ class HttpCellLoad:
         event_id = uuid.uuid4().hex
         body = {"event_id": event_id, "version": version, "operator": operator, "type": kind, "time": time_,
                 **({"task": task} if task is not None else {})}
+        self.sent.append(time.monotonic())
         t0 = time.perf_counter()
         r = self._request("POST", f"/v1/cells/{self.cell_id}/events", body)
         self.latencies.append(time.perf_counter() - t0)
@@ -296,6 +298,8 @@ class Tally:
     def __init__(self):
         self.lock = threading.Lock()
         self.latencies: list[float] = []
+        self.sent: list[float] = []
+        self.last_sends: list[float] = []                # each cell's last event in the phase
         self.creates: list[float] = []
         self.events = self.episodes = self.cells = self.retries = self.stale = self.checked = 0
         self.problems: list[str] = []
@@ -305,12 +309,24 @@ class Tally:
     def add(self, t: HttpCellLoad) -> None:
         with self.lock:
             self.latencies += t.latencies
+            self.sent += t.sent
+            if t.sent:
+                self.last_sends.append(t.sent[-1])
             self.creates += t.create_latencies
             self.retries += t.retries
             self.stale += t.stale
             for k, v in t.why.items():
                 self.why[k] = self.why.get(k, 0) + v
-        t.latencies, t.create_latencies, t.retries, t.stale, t.why = [], [], 0, 0, {}
+        t.latencies, t.sent, t.create_latencies, t.retries, t.stale, t.why = [], [], [], 0, 0, {}
+
+    def all_playing(self) -> tuple[float, list[float]]:
+        """The events sent while every cell was still playing (up to the first cell's last event): their
+        rate and latencies."""
+        if not self.sent:
+            return 0.0, []
+        start, end = min(self.sent), min(self.last_sends)
+        inside = [lat for at, lat in zip(self.sent, self.latencies) if at <= end]
+        return len(inside) / max(end - start, 1e-9), inside
 
 
 def play_cells(svc: Service, product, product_csv: str, args, interval: float, seconds: float,
@@ -542,6 +558,9 @@ def main(argv: list[str] | None = None) -> int:
             say(f"  {m.seconds:.0f} s, {rate:.0f} events/s (offered {args.cells / args.interval:.0f}/s); "
                 f"events {ms(tally.latencies)}")
             why = ", ".join(f"{k} {v}" for k, v in sorted(tally.why.items()))
+            all_rate, all_lat = tally.all_playing()
+            say(f"  while all {args.cells} cells played (to the first one's last event): {all_rate:.0f} events/s, "
+                f"events {ms(all_lat)}")
             say(f"  {tally.episodes} of {args.cells} episodes finished, {tally.retries} retries with the same "
                 f"event_id{f' ({why})' if why else ''}, {tally.stale} stale (409)")
             say(f"  stored logs checked: {tally.checked} cells, {tally.events} events answered; "
@@ -563,6 +582,9 @@ def main(argv: list[str] | None = None) -> int:
                             f"({'met' if p99 <= target and tally.episodes == args.cells else 'NOT met'}, "
                             f"target <= {args.target_ms:.0f} ms at about 200/s; "
                             f"baseline GET /v1/health p99 {pct(base, 99) * 1000:.1f} ms)")
+            verdicts.append(f"p99 event latency while all {args.cells} cells played, at {all_rate:.0f} events/s: "
+                            f"{pct(all_lat, 99) * 1000:.1f} ms "
+                            f"({'met' if pct(all_lat, 99) <= target else 'NOT met'}, target <= {args.target_ms:.0f} ms)")
             ok = not tally.problems and not tally.errors and tally.events > 0
             verdicts.append(f"no event lost or applied twice: {'met' if ok else 'NOT met'} "
                             f"({tally.events} events in {tally.checked} stored logs, "
