@@ -26,17 +26,20 @@ import math
 from time import perf_counter
 from dataclasses import dataclass
 
+from . import replan
 from .cell import COBOT, HUMAN, OPERATORS, Cell, Episode
 from .plan import Plan, make_plan
 from .policies import Copilot
+from .replan import NOMINAL_SOLVE_SECONDS
 from .product import Product, bits
 from .settings import CellSettings
 
 OUTCOMES = ("done", "failed", "infeasible")
 MODES = ("repair", "rolling")
 """Dispatcher modes beside the default (None: the agents if given, else the copilot)."""
-REPAIR_TIME_LIMIT = 10.0
-"""Seconds (wall, one worker) the repair mode gives the exact planner at the start of a session."""
+REPAIR_TIME_LIMIT = NOMINAL_SOLVE_SECONDS
+"""Seconds (wall, one worker) the repair mode gives the exact planner at the start of a session: the one
+setting of every nominal optimum played with repair (:data:`hrc_core.replan.NOMINAL_SOLVE_SECONDS`)."""
 WAIT = "(wait)"
 """The task name of a reason that says the agent chose to wait."""
 DISPATCH_FORMAT = "hrc-dispatch/1"
@@ -490,12 +493,10 @@ def _solve_repair_plan(cell: Cell, time_limit: float) -> dict:
     model does not take these settings; what happened is in ``status`` and ``note``."""
     t0 = perf_counter()
     try:
-        from .exact import optimal_lists, solve     # OR-Tools only where the exact model is used
-        res = solve(cell, time_limit=time_limit, workers=1)
+        res, lists = replan.nominal_optimum(cell, time_limit)
     except (ValueError, AssertionError, ImportError) as exc:
         return {"status": "NONE", "lists": None, "solve_seconds": round(perf_counter() - t0, 3),
                 "note": f"no plan: {exc}; the copilot dispatches instead"}
-    lists = optimal_lists(res)
     secs = round(perf_counter() - t0, 3)
     note = (f"the optimal plan, proved in {secs:g} s" if res.status == "OPTIMAL" else
             f"the best plan found in the {time_limit:g} s limit, not proved optimal (gap at most "

@@ -12,7 +12,9 @@ import math
 import time
 
 from .base_policies import Copilot, FixedListPolicy, GreedyPolicy, RandomPolicy, list_choice, repair_failure
+from . import replan
 from .cell import COBOT, HUMAN, Cell, Episode
+from .replan import NOMINAL_SOLVE_SECONDS, nominal_cell
 
 __all__ = ["POLICIES", "ROLLING_TIME_LIMIT", "LOOKAHEAD_ALTERNATIVES", "make_policy", "nominal_cell",
            "repair_policy", "RollingPolicy", "LookaheadPolicy",
@@ -43,19 +45,9 @@ def make_policy(name: str, cell: Cell, seed: int = 0):
     raise ValueError(f"unknown policy {name!r}; choose from {', '.join(POLICIES)}")
 
 
-def nominal_cell(cell: Cell) -> Cell:
-    """The same product and weights without variable times, failures or disturbances (what a
-    plan made beforehand, or a re-solve, can know)."""
-    s = cell.settings
-    if not s.uncertain:
-        return cell
-    return Cell(cell.product, s.nominal())
-
-
-def repair_policy(cell: Cell, time_limit: float = 20.0) -> FixedListPolicy:
+def repair_policy(cell: Cell, time_limit: float = NOMINAL_SOLVE_SECONDS) -> FixedListPolicy:
     """``repair`` (SPEC §3.2): the nominal optimum played as per-operator lists, with repair."""
-    from .exact import optimal_lists, solve   # OR-Tools only where the exact model is used
-    return FixedListPolicy(optimal_lists(solve(nominal_cell(cell), time_limit=time_limit, workers=1)))
+    return FixedListPolicy(replan.nominal_optimum(cell, time_limit)[1])
 
 
 def playout(nominal: Cell, ep: Episode, lists: dict[int, list[int]]) -> tuple[float, dict]:
@@ -100,13 +92,14 @@ class RollingPolicy:
     name = "rolling"
 
     def __init__(self, cell: Cell, time_limit: float = ROLLING_TIME_LIMIT, workers: int = 1, seed: int = 0,
-                 lists: dict[int, list[int]] | None = None, solve_seconds: float = 20.0, live: bool = False):
+                 lists: dict[int, list[int]] | None = None, solve_seconds: float = NOMINAL_SOLVE_SECONDS,
+                 live: bool = False):
         """``live``: never re-solve inside a decision; set ``wanted`` instead, for a live dispatcher
         to re-solve between events (:meth:`schedule_for`) and offer the result (:meth:`adopt`)."""
-        from .exact import RollingPlanner, optimal_lists, solve   # OR-Tools only where the exact model is used
+        from .exact import RollingPlanner   # OR-Tools only where the exact model is used
         self.nominal = nominal_cell(cell)
         if lists is None:
-            lists = optimal_lists(solve(self.nominal, time_limit=solve_seconds, workers=1, seed=seed))
+            lists = replan.nominal_optimum(self.nominal, solve_seconds, seed)[1]
         self.planned = {op: list(v) for op, v in lists.items()}
         self.planner = RollingPlanner(self.nominal, time_limit, workers, seed)
         self.decision_seconds: list[float] = []
@@ -223,11 +216,11 @@ class LookaheadPolicy:
     name = "lookahead"
 
     def __init__(self, cell: Cell, alternatives: int = LOOKAHEAD_ALTERNATIVES,
-                 lists: dict[int, list[int]] | None = None, solve_seconds: float = 20.0, seed: int = 0):
+                 lists: dict[int, list[int]] | None = None, solve_seconds: float = NOMINAL_SOLVE_SECONDS,
+                 seed: int = 0):
         self.nominal = nominal_cell(cell)
         if lists is None:
-            from .exact import optimal_lists, solve   # OR-Tools only where the exact model is used
-            lists = optimal_lists(solve(self.nominal, time_limit=solve_seconds, workers=1, seed=seed))
+            lists = replan.nominal_optimum(self.nominal, solve_seconds, seed)[1]
         self.lists = FixedListPolicy(lists)
         self.alternatives = alternatives
         self.decision_seconds: list[float] = []

@@ -3,11 +3,14 @@ from __future__ import annotations
 
 import time
 
+from .. import replan
+from ..base_policies import list_choice, repair_failure
 from ..cell import Cell, Episode
-from ..policies import list_choice, repair_failure
+from ..replan import NOMINAL_SOLVE_SECONDS
 
-ANCHOR_TIME_LIMIT = 20.0
-"""Seconds the exact planner has for the anchor's nominal optimum (as ``repair``'s)."""
+ANCHOR_TIME_LIMIT = NOMINAL_SOLVE_SECONDS
+"""Seconds the exact planner has for the anchor's nominal optimum: :data:`hrc_core.replan.NOMINAL_SOLVE_SECONDS`,
+as ``repair``'s."""
 
 
 class PlanAnchor:
@@ -29,14 +32,12 @@ class PlanAnchor:
         it does not prove the optimum in time: the best plan found within a wall-clock limit depends
         on the machine's speed and load, and the agents' training would no longer be reproducible
         (measured at 100 components: two solves of one product gave anchored agents 24 reward apart)."""
-        from ..exact import optimal_lists, solve   # OR-Tools only where the exact model is used
-        from ..policies import nominal_cell
         t0 = time.perf_counter()
         try:
-            result = solve(nominal_cell(cell), time_limit=time_limit, workers=1)
+            result, lists = replan.nominal_optimum(cell, time_limit)
         except ValueError:
             return None
-        return cls(optimal_lists(result), time.perf_counter() - t0) if result.status == "OPTIMAL" else None
+        return cls(lists, time.perf_counter() - t0) if result.status == "OPTIMAL" else None
 
     def current_lists(self, ep: Episode) -> dict[int, list[int]]:
         """The lists as ``repair`` has them after the episode's attempts (none consumed)."""
