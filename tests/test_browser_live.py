@@ -95,7 +95,8 @@ def test_live_cell_reports_survive_a_reload_and_export_a_plan(server, browser):
     page.get_by_text("Override: give the person another task").click()
     choice = page.locator(".st-key-live_override_task_human")
     choice.wait_for(timeout=10_000)
-    choice.get_by_role("button", name="Open").click()
+    tb.wait_idle(page)
+    choice.get_by_role("button", name="Open").first.click()     # (drawn twice while the page redraws)
     option = page.get_by_role("option").last
     chosen = option.inner_text().split(" · ")[0].strip()
     option.click()

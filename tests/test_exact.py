@@ -430,3 +430,28 @@ def test_the_assignment_bound_is_above_every_proven_optimum_and_tighter_than_the
         assert ab >= res.reward - 1e-6 * max(1.0, abs(res.reward))      # a bound, never below a plan
         if weights == (100, 0, 0):      # the cycle's cost dominates: coupling load and assignment is tighter
             assert ab < res.stats["closed_form_bound"]
+
+
+def test_ctrl_c_during_a_solve_interrupts_the_command_instead_of_ending_the_search(tmp_path):
+    # CP-SAT caught SIGINT itself: the solve ended early and the command went on to write a plan
+    # (a study told to stop went on with its next rows)
+    import signal
+    import subprocess
+    import sys
+    import time
+    from hrc_core.generate import generate_product_csv
+    product = tmp_path / "gen100.csv"
+    product.write_bytes(generate_product_csv(100, 0))
+    out = tmp_path / "plan.json"
+    proc = subprocess.Popen([sys.executable, "-m", "hrc_core", "optimal", str(product), "--out", str(out),
+                             "--economic", "100", "--social", "0", "--environmental", "0",
+                             "--time-limit", "6", "--workers", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)                                   # imports done, the solve under way (it needs its 6 s)
+    proc.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
+    _, err = proc.communicate(timeout=60)
+    # stopped by the interrupt: "interrupted" (exit 1), or killed by it where the solver's native code
+    # has it (-2); not a plan written after a search cut short (exit 0)
+    assert proc.returncode in (1, -signal.SIGINT), (proc.returncode, err[-500:])
+    assert not out.exists() and time.monotonic() - t0 < 4.0

@@ -13,6 +13,9 @@ def _solver(time_limit: float, workers: int, seed: int, stage: int) -> cp_model.
     prm.max_time_in_seconds = max(0.001, float(time_limit))
     prm.num_workers = workers
     prm.random_seed = seed
+    # CP-SAT would catch Ctrl+C (SIGINT) itself and only end its search early, so that a command or a
+    # study told to stop went on with the next stage and the next row: the interrupt is Python's
+    prm.catch_sigint_signal = False
     first = ["core", "max_lp"] if stage == 1 else ["max_lp", "default_lp"]
     if workers == 1:
         if stage == 1:
