@@ -13,30 +13,13 @@ import pytest
 
 from conftest import DATA
 from hrc_core import Plan
-from hrc_core.cli import main
 from hrc_core.study import (SerialExecutor, StudyProgress, expand, load_study, parse_study, run_row,
                             run_study)
 from hrc_core.study_table import CSV_NAME, PARQUET_NAME, StudyTable, read_plan, read_table
+from test_study_spec import run_cli, study_doc, write_study  # the helpers of both files, in one place
 
 ROOT = Path(__file__).resolve().parent.parent
 HDD = str(DATA / "hard_disk_drive.csv")
-
-
-def study_doc(**grid):
-    return {"study": {"name": "t", "products": [HDD], "planner": "greedy", "seeds": 2, "history": False},
-            "grid": grid or {"weights": [[50, 50, 50], [100, 0, 0]]}}
-
-
-def write_study(tmp_path, text: str) -> Path:
-    p = tmp_path / "s.toml"
-    p.write_text(text, encoding="utf-8")
-    return p
-
-
-def run_cli(args, capsys):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 # ---------------------------------------------------------------- the grid

@@ -180,15 +180,7 @@ class CellRegistry:
             c = self._cells.get(cell_id)
         if c is not None:
             return c
-        if not cell_id or len(cell_id) > 40:
-            raise NotFound("there is no such cell")
-        try:
-            rec = self.store.get_cell(cell_id)
-        except Exception as exc:  # noqa: BLE001
-            log.exception("cell %s could not be read", cell_id)
-            raise Unavailable("the store could not be read") from exc
-        if rec is None:
-            raise NotFound("there is no such cell")
+        rec = self._record(cell_id)
         try:
             session = load_live(self.store, rec.live_key)
         except LiveError as exc:
@@ -224,6 +216,10 @@ class CellRegistry:
             c = self._cells.get(cell_id)
         if c is not None:
             return c.key_sha256
+        return self._record(cell_id).key_sha256
+
+    def _record(self, cell_id: str):
+        """The cell's row in the store: NotFound when there is none, Unavailable when it cannot be read."""
         if not cell_id or len(cell_id) > 40:
             raise NotFound("there is no such cell")
         try:
@@ -233,7 +229,7 @@ class CellRegistry:
             raise Unavailable("the store could not be read") from exc
         if rec is None:
             raise NotFound("there is no such cell")
-        return rec.key_sha256
+        return rec
 
     def key_opens(self, cell_id: str, key: str | None) -> bool:
         """True when ``key`` is ``cell_id``'s (False for an unknown cell too); never raises."""
