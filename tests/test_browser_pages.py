@@ -15,6 +15,7 @@ from hrc_core.study import SerialExecutor, parse_study, run_study
 pytestmark = pytest.mark.browser
 tb = pytest.importorskip("test_browser", reason="the browser fixtures are not available")
 browser = tb.browser                       # the module-scoped chromium, as a fixture of this module
+results = pytest.importorskip("test_browser_results", reason="the Gantt's checks are not available")
 
 CUT_METRICS = """() => {
     const cut = [];
@@ -91,6 +92,8 @@ def test_every_page_at_1400_px_shows_whole_cards_and_clear_figures(server, brows
     page.get_by_role("button", name="Train and plan").click()
     tb.wait_result(page)
     _read(page, "Plan, the result", cards=12)
+    bars = page.evaluate(results.GANTT_BARS)                     # the meter's 35 bars: each with its id
+    assert bars["bars"] >= 35 and bars["labelled"] == bars["bars"], bars
     tb.go(page, "History")
     page.get_by_text("Makespan (time units)").first.wait_for(timeout=30_000)
     _read(page, "History, a run open", cards=12)
