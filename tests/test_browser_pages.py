@@ -102,7 +102,10 @@ def test_every_page_at_1400_px_shows_whole_cards_and_clear_figures(server, brows
     page.get_by_text("Makespan (s)").first.wait_for(timeout=30_000)        # the template gives task times
     _read(page, "Trade-offs, a point", cards=12)
     tb.go(page, "Ergonomics")
+    assert tb.download(page, "Download the sample angles file (CSV)") == (DATA / "standing_fan_angles.csv").read_bytes()
     tb.upload(page, DATA / "standing_fan_angles.csv")
     page.get_by_text("Risk per task and body part").wait_for(timeout=30_000)
+    # the fan's file names its tasks by number only: the page says so before it applies them to the meter
+    assert page.get_by_text("nothing in the file says it is for").count() == 1
     _read(page, "Ergonomics, the sample")
     page.close()

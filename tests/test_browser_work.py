@@ -174,6 +174,27 @@ def test_ctrl_z_takes_back_the_last_edit(server, browser):
     page.close()
 
 
+def test_an_upload_over_edits_asks_first_and_keeps_the_edits_unless_told(server, browser, tmp_path):
+    page = open_page(browser, server)
+    edit_cell(page, 4, 2, "3")                                   # row 5, strength 2 -> 3
+    page.get_by_text("(edited (case study").wait_for(timeout=15_000)
+    wait_idle(page)
+    upload = page.locator('[data-testid="stFileUploader"] input[type="file"]')
+    upload.set_input_files(str(DATA / "hard_disk_drive.csv"))
+    page.get_by_text("Replace your edits with it?").wait_for(timeout=15_000)
+    wait_idle(page)
+    page.get_by_role("button", name="Keep my edits").click()
+    wait_idle(page)
+    assert page.get_by_text("(edited (case study").count() >= 1
+    assert download(page, "Download this table (CSV)") == edited_meter()
+    other = tmp_path / "disk2.csv"                                 # another file: the uploader holds the first
+    other.write_bytes((DATA / "hard_disk_drive.csv").read_bytes())
+    upload.set_input_files(str(other))
+    page.get_by_role("button", name="Replace my edits with disk2.csv").click()
+    page.get_by_text("disk2 is valid").first.wait_for(timeout=15_000)
+    page.close()
+
+
 def test_a_bad_cell_is_named_in_the_grid_and_the_mark_goes_when_fixed_the_edits_kept(server, browser):
     page = open_page(browser, server)
     page.context.grant_permissions(["clipboard-read", "clipboard-write"])
