@@ -97,10 +97,26 @@ def test_every_page_at_1400_px_shows_whole_cards_and_clear_figures(server, brows
     tb.go(page, "History")
     page.get_by_text("Makespan (time units)").first.wait_for(timeout=30_000)
     _read(page, "History, a run open", cards=12)
+    assert page.get_by_text("electric_meter").count() >= 1     # the run is named for its product
     page.locator('[data-testid="stSidebarNavLink"]', has_text="Trade offs").click()    # its heading: Trade-offs
     page.get_by_role("heading", name="Trade-offs").wait_for(timeout=30_000)
     page.get_by_text("Makespan (s)").first.wait_for(timeout=30_000)        # the template gives task times
     _read(page, "Trade-offs, a point", cards=12)
+    # a point chosen is kept with the session: a reload shows the same point and its weights
+    row = page.locator('.st-key-to_row input[role="combobox"]')
+    row.click()
+    row.press("ArrowDown")                                       # the list opens on the arrow key
+    page.get_by_role("option").nth(1).wait_for(timeout=15_000)
+    page.get_by_role("option").nth(1).click()
+    tb.wait_idle(page)
+    chosen = page.get_by_text("The Plan page's weights are this point's")
+    chosen.wait_for(timeout=15_000)
+    said = chosen.inner_text()
+    page.reload()
+    page.get_by_role("heading", name="Trade-offs").wait_for(timeout=30_000)
+    tb.wait_idle(page)
+    page.get_by_text("The Plan page's weights are this point's").wait_for(timeout=15_000)
+    assert page.get_by_text("The Plan page's weights are this point's").inner_text() == said
     tb.go(page, "Ergonomics")
     assert tb.download(page, "Download the sample angles file (CSV)") == (DATA / "standing_fan_angles.csv").read_bytes()
     tb.upload(page, DATA / "standing_fan_angles.csv")
