@@ -61,3 +61,14 @@ def test_a_plan_in_seconds_reads_without_a_manual(server, browser):
         tb.go(page, name)
         assert _jargon(page.inner_text("body")) == [], (name, _jargon(page.inner_text("body")))
     page.close()
+
+
+def test_an_address_without_its_session_says_how_to_come_back(server, browser):
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    page.goto(f"{server}/Plan")                                   # no ?s=: a new session, and the page says why
+    page.get_by_text("A new session: your work").wait_for(timeout=30_000)
+    assert "?s=" in page.url
+    page.goto(f"{server}/Plan?s={'Q' * 32}")                       # a key this server does not know
+    page.get_by_text("The session of this address was not found").wait_for(timeout=30_000)
+    assert "the History page keeps every finished run" in page.inner_text("body")
+    page.close()
