@@ -40,6 +40,18 @@ def add_parser(sub) -> None:
     p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
 
 
+def freeze_what_lives() -> int:
+    """Take what lives as long as the service out of the cyclic garbage collector's sight: the libraries'
+    modules (those a cell needs too: the fuzzy copilot's scikit-fuzzy and SciPy, the exact planner's
+    OR-Tools, imported here for that) and the cells restored so far. A full collection then scans only
+    what came later; over all of it one held every request in flight for tens of milliseconds
+    (``benchmarks/gc_pause.py``). Returns the number of objects frozen."""
+    from .. import exact, fuzzy  # noqa: F401 - imported before the freeze, not by the first cell after it
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
+
+
 def check_args(args) -> str | None:
     """What is wrong with the arguments, in words (None: nothing)."""
     for name in ("port", "opcua_port"):
@@ -82,12 +94,7 @@ async def serve(args, store) -> None:
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level=args.log_level, lifespan="on",
                             server_header=False, proxy_headers=True)
     server = uvicorn.Server(config)
-    # What exists now (the libraries' modules, torch's among them, and the restored cells) lives as long as
-    # the service: frozen out of the cyclic garbage collector's sight, a full collection scans only what
-    # came later; over all of it, one took 100-180 ms, with every request in flight waiting (the p99 of
-    # benchmarks/cell_load.py's events)
-    gc.collect()
-    gc.freeze()
+    freeze_what_lives()
     print(f"HTTP: http://{args.host}:{args.port} (OpenAPI at /docs)", file=sys.stderr)
     try:
         await server.serve()
