@@ -44,8 +44,8 @@ def freeze_what_lives() -> int:
     """Take what lives as long as the service out of the cyclic garbage collector's sight: the libraries'
     modules (those a cell needs too: the fuzzy copilot's scikit-fuzzy and SciPy, the exact planner's
     OR-Tools, imported here for that) and the cells restored so far. A full collection then scans only
-    what came later; over all of it one held every request in flight for tens of milliseconds
-    (``benchmarks/gc_pause.py``). Returns the number of objects frozen."""
+    what came later: with 100 cells, 36 ms where a collection over all of it held every request in
+    flight for 239 ms (``benchmarks/gc_pause.py``). Returns the number of objects frozen."""
     from .. import exact, fuzzy  # noqa: F401 - imported before the freeze, not by the first cell after it
     gc.collect()
     gc.freeze()
