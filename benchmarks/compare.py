@@ -121,7 +121,7 @@ def robustness(episodes_train, n_episodes, seed, objective="cycle") -> list[dict
         cell = Cell(product, settings)
         trained, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed))
         # the default before the plan anchor (issue 13): learn on the nominal cell, play on the uncertain one
-        on_nominal, _ = train(cell, TrainingSettings(episodes=episodes_train, seed=seed, nominal_training=True,
+        on_nominal, _ = train(cell, TrainingSettings.of(episodes=episodes_train, seed=seed, nominal_training=True,
                                                      anchor=False, validation=0))
         fixed = FixedListPolicy(optimal_lists(ex))
         policies = {"trained agents": trained.policy,

@@ -59,7 +59,7 @@ def main() -> None:
             ev, ms = run(EVAL_SEED0, args.episodes)
             rec.append((episode, val, conf, ev, ms, cms))
     T.RobustKeepBest._evaluate = record
-    T.train(cell, T.TrainingSettings(seed=args.seed, validation_margin=0.0, validation_confirm=0))
+    T.train(cell, T.TrainingSettings.of(seed=args.seed, validation_margin=0.0, validation_confirm=0))
     _, v0, c0, x0, m0, cm0 = rec[0]
     print(f"{args.product} seed {args.seed}: untrained val {v0.mean():.3f} conf{args.confirm} {c0.mean():.3f} "
           f"eval {x0.mean():.3f} ms {m0:.3f} cms {cm0:.3f}")

@@ -40,7 +40,7 @@ from hrc_core.training import StateEncoder, TrainedAgents, TrainingSettings, tra
 
 from robustness import EVAL_SEED0, PRODUCTS  # noqa: E402  (the same products and evaluation seeds)
 
-MAIN = TrainingSettings(validation=0, failure_prior=False, anchor=False, nominal_training=True, lookahead=None,
+MAIN = TrainingSettings.of(validation=0, failure_prior=False, anchor=False, nominal_training=True, lookahead=None,
                         validation_confirm=0)
 """The settings of main before issue 13 (nominal training, nominal keep-best, nominal prior)."""
 VARIANTS = {
@@ -67,15 +67,15 @@ VARIANTS = {
     "anchor10+uncertain-la8-robust": MAIN.replace(anchor=True, anchor_bonus=10.0, nominal_training=False,
                                                   lookahead=8, validation=100, validation_margin=2.0),
     "default": TrainingSettings(),
-    "default+plan-first": TrainingSettings(anchor_plan_first=True, validation_margin=2.0, validation_confirm=0),
-    "default-m1": TrainingSettings(validation_margin=1.0, validation_confirm=0),
-    "default-m2": TrainingSettings(validation_margin=2.0, validation_confirm=0),
-    "default-m3": TrainingSettings(validation_margin=3.0, validation_confirm=0),
-    "default-m1-c200": TrainingSettings(validation_margin=1.0, validation_confirm=200),
-    "default-m1-c200m1": TrainingSettings(validation_margin=1.0, validation_confirm=200, validation_confirm_margin=1.0),
-    "default-m0-c200m1": TrainingSettings(validation_margin=0.0, validation_confirm=200, validation_confirm_margin=1.0),
-    "default-m0-c1000": TrainingSettings(validation_margin=0.0, validation_confirm=1000),
-    "default-m1-c1000": TrainingSettings(validation_margin=1.0, validation_confirm=1000),
+    "default+plan-first": TrainingSettings.of(anchor_plan_first=True, validation_margin=2.0, validation_confirm=0),
+    "default-m1": TrainingSettings.of(validation_margin=1.0, validation_confirm=0),
+    "default-m2": TrainingSettings.of(validation_margin=2.0, validation_confirm=0),
+    "default-m3": TrainingSettings.of(validation_margin=3.0, validation_confirm=0),
+    "default-m1-c200": TrainingSettings.of(validation_margin=1.0, validation_confirm=200),
+    "default-m1-c200m1": TrainingSettings.of(validation_margin=1.0, validation_confirm=200, validation_confirm_margin=1.0),
+    "default-m0-c200m1": TrainingSettings.of(validation_margin=0.0, validation_confirm=200, validation_confirm_margin=1.0),
+    "default-m0-c1000": TrainingSettings.of(validation_margin=0.0, validation_confirm=1000),
+    "default-m1-c1000": TrainingSettings.of(validation_margin=1.0, validation_confirm=1000),
 }
 
 

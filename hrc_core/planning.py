@@ -223,14 +223,14 @@ def learned_candidate(cell: Cell, training, anchor_lists: dict | None = None, on
                       should_stop=None, agents=None):
     """The trained agents' greedy plan (``method learned``), the agents and their training result.
 
-    ``anchor_lists`` (the exact plan's, when ``training.anchor``) anchors the agents on any cell.
+    ``anchor_lists`` (the exact plan's, when ``training.anchoring.enabled``) anchors the agents on any cell.
     ``agents``: saved :class:`hrc_core.training.TrainedAgents` to play instead of training."""
     from .training import PlanAnchor, train, trained_plan   # torch only where agents are used
     t0 = time.perf_counter()
     if agents is not None:
         trained, result = agents, None
     else:
-        anchor = PlanAnchor(anchor_lists) if (anchor_lists is not None and training.anchor) else None
+        anchor = PlanAnchor(anchor_lists) if (anchor_lists is not None and training.anchoring.enabled) else None
         trained, result = train(cell, training, on_progress, should_stop=should_stop, anchor=anchor)
     plan = trained_plan(trained, result, seed=None if agents is None else training.seed)
     plan.settings["method"] = "learned"
@@ -301,7 +301,7 @@ def best_plan(cell: Cell, training=None, method: str = "best", seed: int | None 
             st.on_candidate(c, candidates)
 
     lists = None
-    needs_exact = method in ("best", "exact") or (method == "learned" and training.anchor and agents is None)
+    needs_exact = method in ("best", "exact") or (method == "learned" and training.anchoring.enabled and agents is None)
     if needs_exact:
         stage("exact")
         cand, lists = exact_candidate(cell, seed, time_limit)

@@ -446,7 +446,7 @@ def check_payload(d: dict, product) -> SavedAgents:
         check_agent(d[who], who, enc.dims[op], enc.n_actions, product.name, storages)
     anchor, bonus = None, None
     if "anchor" in d:
-        anchor, bonus = check_anchor(d["anchor"], product.n, training.anchor_bonus)
+        anchor, bonus = check_anchor(d["anchor"], product.n, training.anchoring.bonus)
         anchor = {HUMAN: anchor[0], COBOT: anchor[1]}
     return SavedAgents(cell_settings, training, d["human"], d["cobot"], anchor, bonus)
 

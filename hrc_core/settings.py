@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass, field, fields, replace
 
 from .product import DifficultyWeights, Thresholds
+from .setting_words import for_people
 from .rewards import Alphas, PillarWeights, alphas_from_weights
 
 SKILLS = ("acceptable", "medium", "high")
@@ -40,19 +41,29 @@ class CellSettings:
 
     weights: PillarWeights = PillarWeights()
     """Economic, social and environmental importance, 0–100 each."""
-    skill: str = "medium"
+    skill: str = field(default="medium", metadata=for_people(
+        "Skill level of the person", "How practised the person is: acceptable, medium or high. With a task's "
+        "difficulty it sets how long the person takes and the quality they reach (see how a task's time is worked "
+        "out, below the settings)."))
     """The person's skill level: acceptable, medium or high (§4.4.2)."""
     thresholds: Thresholds = Thresholds()
     """TD1, TD2, TF1, TF2 (§2.1)."""
     difficulty_weights: DifficultyWeights = DifficultyWeights()
     """w1..w7 of eq. 4.5."""
-    outcome_model: str = "crisp"
+    outcome_model: str = field(default="crisp", metadata=for_people(
+        "How times and quality are worked out", "crisp: a task's time and quality come from fixed tables by "
+        "difficulty and skill (the default). fuzzy: the same worked out by fuzzy rules, which give values between "
+        "the tables' steps."))
     """``crisp`` (tables of §2.2) or ``fuzzy`` (a FIS gives time and quality, §5.5.2)."""
-    variable_times: bool = False
+    variable_times: bool = field(default=False, metadata=for_people(
+        "Variable times", "Now and then a task takes longer than planned, at random, as on a real line: about one "
+        "attempt in twelve takes 1 to 4 time units more (with task times, 1 to 4 times its nominal time more)."))
     """Add a ``T_var`` drawn from ``time_variations`` to every attempt (§3.1)."""
     time_variations: tuple[float, ...] = DEFAULT_TIME_VARIATIONS
     """The vector ``T_var`` is drawn from, uniformly, in table time units."""
-    failures: bool = False
+    failures: bool = field(default=False, metadata=for_people(
+        "Cobot failures", "The cobot sometimes fails a task (about one cobot task in ten on the electric meter); "
+        "the task then goes back to the person."))
     """Cobot attempts may fail (§7.5.5)."""
     failure_a: float = 0.2
     """Beta distribution ``a`` of the failure draw."""

@@ -84,8 +84,8 @@ def _cell_fields() -> set[str]:
 
 
 def _training_fields() -> set[str]:
-    from .training import TrainingSettings
-    return {f.name for f in fields(TrainingSettings)} - {"seed", "human", "cobot"}
+    from .training.settings import FILE_ORDER
+    return set(FILE_ORDER) - {"seed"}          # flat file keys: the groups' fields by their file names
 
 
 def _planners() -> tuple[str, ...]:
@@ -386,9 +386,10 @@ def _float_fields() -> set[str]:
     from .agents import DQNConfig
     from .training import TrainingSettings
     out = set()
-    for cls in (CellSettings, TrainingSettings, DQNConfig):
+    for cls in (CellSettings, DQNConfig):
         out |= {f.name for f in fields(cls) if isinstance(f.default, float)}
-    return out
+    defaults = TrainingSettings()
+    return out | {k for k in _training_fields() if isinstance(defaults.file_value(k), float)}
 
 
 def _as_float_field(key: str, value):

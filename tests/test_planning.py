@@ -93,7 +93,7 @@ def test_the_same_seed_gives_the_same_plan():
 
 def test_under_uncertainty_candidates_are_scored_on_many_episodes_and_the_best_policy_is_played():
     cell = _cell(DATA / "hard_disk_drive.csv", failures=True, variable_times=True)
-    res = best_plan(cell, TrainingSettings(episodes=10, validation=10, validation_confirm=0))
+    res = best_plan(cell, TrainingSettings.of(episodes=10, validation=10, validation_confirm=0))
     for c in res.candidates.values():
         assert c.se is not None and c.plan.extra.get("candidates") is None
     scores = {m: c.score for m, c in res.candidates.items()}

@@ -296,7 +296,7 @@ def test_keep_best_keeps_the_best_plan_seen_and_only_without_uncertainty(hdd):
     assert any(not np.array_equal(trained.agents[op].snapshot()[0], last.agents[op].snapshot()[0]) for op in (0, 1))
     _, off = train(cell, TrainingSettings(episodes=5, keep_best=False))
     assert off.plan_rewards == [] and off.kept_episode is None
-    _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings(episodes=5, nominal_training=False,
+    _, noisy = train(Cell(hdd, CellSettings(failures=True)), TrainingSettings.of(episodes=5, nominal_training=False,
                                                                               **OFF13))
     assert noisy.plan_rewards == [] and noisy.kept_episode is None
 
@@ -306,7 +306,7 @@ def test_with_uncertainty_the_agents_learn_on_the_nominal_cell(hdd):
     draw), the best plan is kept, and the agents are returned for the uncertain cell (issue 13's
     anchor and robust selection off: what nominal training did before them)."""
     cell = Cell(hdd, CellSettings(failures=True, variable_times=True))
-    trained, res = train(cell, TrainingSettings(episodes=5, **OFF))
+    trained, res = train(cell, TrainingSettings.of(episodes=5, **OFF))
     assert trained.cell is cell and len(res.plan_rewards) == 6
     # the very episodes of training on the nominal cell
     again, res_nominal = train(Cell(hdd, CellSettings()), TrainingSettings(episodes=5))
@@ -356,16 +356,19 @@ def test_settings_saved_before_lookahead_load_as_one_step():
 def test_default_lookahead_is_eight_and_one_step_with_uncertainty_without_anchor_or_selection():
     st = TrainingSettings()
     assert st.lookahead is None
-    assert st.lookahead_for(CellSettings()) == 8
-    assert st.lookahead_for(CellSettings(failures=True)) == 8          # anchored, robust selection
-    old = st.replace(**OFF)                                           # as before issue 13
-    assert old.lookahead_for(CellSettings()) == 8
-    assert old.lookahead_for(CellSettings(failures=True)) == 0
-    assert old.lookahead_for(CellSettings(variable_times=True)) == 0
-    assert st.replace(validation=0).lookahead_for(CellSettings(failures=True)) == 8
-    assert st.replace(anchor=False).lookahead_for(CellSettings(failures=True)) == 8
-    assert st.replace(lookahead=3).lookahead_for(CellSettings(failures=True)) == 3
-    assert PRESETS["thesis"].lookahead_for(CellSettings()) == 0
+    assert st.resolve(CellSettings()).lookahead == 8
+    assert st.resolve(CellSettings(failures=True)).lookahead == 8          # anchored, robust selection
+    old = st.replace(**OFF13)                                         # as before issue 13, on the uncertain cell
+    assert old.resolve(CellSettings()).lookahead == 8
+    assert old.resolve(CellSettings(failures=True)).lookahead == 0
+    assert old.resolve(CellSettings(variable_times=True)).lookahead == 0
+    nominal = st.replace(**OFF)                                       # learning on the nominal cell: its look-ahead
+    assert nominal.resolve(CellSettings(failures=True)).lookahead == 8
+    assert nominal.resolve(CellSettings(failures=True)).learns_on == CellSettings()
+    assert st.replace(validation=0).resolve(CellSettings(failures=True)).lookahead == 8
+    assert st.replace(anchor=False).resolve(CellSettings(failures=True)).lookahead == 8
+    assert st.replace(lookahead=3).resolve(CellSettings(failures=True)).lookahead == 3
+    assert PRESETS["thesis"].resolve(CellSettings()).lookahead == 0
 
 
 def test_training_runs_numpys_blas_on_one_thread_at_1000_components():
@@ -405,9 +408,9 @@ def test_early_stop_cuts_the_run_short_and_keeps_the_best_plan(hdd):
     # off when the agents learn on an uncertain cell (no plan to judge by) and with early_stop=None;
     # on when they learn on its nominal cell (nominal_training, the default)
     noisy_cell = Cell(hdd, CellSettings(failures=True))
-    _, noisy = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, nominal_training=False, **OFF13))
+    _, noisy = train(noisy_cell, TrainingSettings.of(episodes=30, early_stop=2, nominal_training=False, **OFF13))
     assert noisy.early_stop_episode is None and len(noisy.rewards_total) == 30
-    _, nominal = train(noisy_cell, TrainingSettings(episodes=30, early_stop=2, **OFF))
+    _, nominal = train(noisy_cell, TrainingSettings.of(episodes=30, early_stop=2, **OFF))
     assert nominal.early_stop_episode is not None and len(nominal.rewards_total) == nominal.early_stop_episode < 30
     assert full.early_stop_episode is None and len(full.rewards_total) == 120
 
@@ -420,8 +423,8 @@ def test_early_stop_setting_is_validated_and_old_files_played_every_episode():
     assert TrainingSettings.from_dict(d).early_stop == TrainingSettings().early_stop
     del d["early_stop"]
     assert TrainingSettings.from_dict(d).early_stop is None
-    assert TrainingSettings().early_stop_for(CellSettings(variable_times=True)) is None   # the cell learned on
-    assert PRESETS["thesis"].early_stop_for(CellSettings()) is None      # the thesis keeps no best plan
+    assert TrainingSettings().resolve(CellSettings(variable_times=True)).early_stop is None   # the cell learned on
+    assert PRESETS["thesis"].resolve(CellSettings()).early_stop is None      # the thesis keeps no best plan
 
 
 def test_the_precomputed_prior_is_cell_expected_reward_less_the_baseline():
@@ -443,7 +446,7 @@ def test_the_precomputed_prior_is_cell_expected_reward_less_the_baseline():
 
 
 # ---------------------------------------------------------------- issue 13: training for the uncertain cell
-ROBUST = TrainingSettings(episodes=12, nominal_training=False, lookahead=8, validation=6, validation_every=3,
+ROBUST = TrainingSettings.of(episodes=12, nominal_training=False, lookahead=8, validation=6, validation_every=3,
                           anchor=True, anchor_bonus=20.0, failure_prior=True)
 
 
@@ -470,7 +473,7 @@ def test_robust_selection_never_keeps_a_snapshot_below_the_untrained_agents(hdd,
     from hrc_core.agents import DQNAgent
     from hrc_core.training import RobustKeepBest, StateEncoder
     cell = _uncertain(hdd)
-    st = TrainingSettings(episodes=20, nominal_training=nominal, lookahead=8, validation=8, validation_every=4,
+    st = TrainingSettings.of(episodes=20, nominal_training=nominal, lookahead=8, validation=8, validation_every=4,
                           validation_margin=margin, validation_confirm=0, early_stop=None, anchor=False)
     trained, res = train(cell, st)
     episodes = [e for e, _ in res.validation_rewards]
@@ -543,7 +546,7 @@ def test_a_candidate_is_kept_only_when_fresh_confirmation_seeds_agree(hdd):
 def test_robust_selection_with_confirmation_never_returns_agents_below_the_untrained_ones_there(hdd):
     from hrc_core.training import CONFIRM_SEED0, RobustKeepBest
     cell = _uncertain(hdd)
-    st = TrainingSettings(episodes=30, validation=6, validation_every=3, validation_margin=0.0,
+    st = TrainingSettings.of(episodes=30, validation=6, validation_every=3, validation_margin=0.0,
                           validation_confirm=12, early_stop=None)
     trained, res = train(cell, st)
     judge = RobustKeepBest(cell, 6, 3, confirm=12)
@@ -572,7 +575,7 @@ def test_a_stop_request_ends_robust_selections_scoring_at_once(hdd):
             Counting.runs += 1
             return super().run(*a, **k)
     cell = Counting(hdd, CellSettings(variable_times=True, failures=True))
-    st = TrainingSettings(anchor=False)
+    st = TrainingSettings.of(anchor=False)
     enc = StateEncoder(cell, st.tool_state, st.wait_action)
     trained = TrainedAgents(cell, st, DQNAgent(enc.dims[0], enc.n_actions, st.human, seed=0),
                             DQNAgent(enc.dims[1], enc.n_actions, st.cobot, seed=1))
@@ -598,31 +601,31 @@ def test_a_stop_request_ends_robust_selections_scoring_at_once(hdd):
     judge._evaluate(trained, res, 3)
     assert Counting.runs == 50 + 50 + 2 * STOP_CHECK_EPISODES + 50 + 1000 + 1000
     # and train() passes it on: a run asked to stop ends after the episode in hand
-    _, r = train(_uncertain(hdd), TrainingSettings(episodes=50, validation=20, validation_every=1, early_stop=None),
+    _, r = train(_uncertain(hdd), TrainingSettings.of(episodes=50, validation=20, validation_every=1, early_stop=None),
                  on_progress=lambda info: info.episode < 3, should_stop=lambda: True)
     assert r.stopped and len(r.rewards_total) == 3 and [e for e, _ in r.validation_rewards] == [0]
 
 
 def test_robust_selection_is_off_without_uncertainty_and_in_old_files(hdd):
-    st = TrainingSettings(validation=5)
-    assert st.robust_for(CellSettings(failures=True)) and not st.robust_for(CellSettings())
+    st = TrainingSettings.of(validation=5)
+    assert st.resolve(CellSettings(failures=True)).robust and not st.resolve(CellSettings()).robust
     _, res = train(Cell(hdd), st.replace(episodes=5))
     assert res.validation_rewards == [] and "validation_rewards" not in res.to_dict()
     for bad in (-1, 2.5, True):
         with pytest.raises(ValueError, match="validation"):
-            TrainingSettings(validation=bad)
+            TrainingSettings.of(validation=bad)
     with pytest.raises(ValueError, match="validation_every"):
-        TrainingSettings(validation_every=0)
+        TrainingSettings.of(validation_every=0)
     with pytest.raises(ValueError, match="anchor_bonus"):
-        TrainingSettings(anchor_bonus=-1.0)
+        TrainingSettings.of(anchor_bonus=-1.0)
     with pytest.raises(ValueError, match="validation_margin"):
-        TrainingSettings(validation_margin=-1.0)
+        TrainingSettings.of(validation_margin=-1.0)
     for bad in (-1, 1.5, True, 100_001):
         with pytest.raises(ValueError, match="validation_confirm must"):
-            TrainingSettings(validation_confirm=bad)
+            TrainingSettings.of(validation_confirm=bad)
     for bad in (-0.5, True, "1"):
         with pytest.raises(ValueError, match="validation_confirm_margin"):
-            TrainingSettings(validation_confirm_margin=bad)
+            TrainingSettings.of(validation_confirm_margin=bad)
 
 
 def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with(hdd):
@@ -631,8 +634,9 @@ def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with
               "anchor_plan_first"):
         d.pop(k)
     old = TrainingSettings.from_dict(d)
-    assert old.validation == 0 and old.failure_prior is False and old.anchor is False and not old.anchor_plan_first
-    before = TrainingSettings(episodes=6, **{k: d[k] for k in ("nominal_training", "lookahead", "keep_best",
+    assert old.selection.episodes == 0 and old.failure_prior is False and old.anchoring.enabled is False
+    assert not old.anchoring.plan_first
+    before = TrainingSettings.of(episodes=6, **{k: d[k] for k in ("nominal_training", "lookahead", "keep_best",
                                                                 "early_stop")}, **OFF13)
     cell = _uncertain(hdd)
     (a1, r1), (a2, r2) = train(cell, old), train(cell, before)
@@ -644,13 +648,14 @@ def test_settings_saved_before_issue_13_give_the_training_they_were_trained_with
 
 
 def test_the_thesis_preset_is_unchanged():
-    assert PRESETS["thesis"] == TrainingSettings(tool_state=False, reward_prior=False, wait_action=False,
+    assert PRESETS["thesis"] == TrainingSettings.of(tool_state=False, reward_prior=False, wait_action=False,
                                                  lookahead=0, keep_best=False, nominal_training=False,
                                                  human=DQNConfig.thesis(), cobot=DQNConfig.thesis(),
                                                  update_scale=None, **OFF13)   # one update a decision at any size
     cs = CellSettings(variable_times=True, failures=True)
     th = PRESETS["thesis"]
-    assert not th.robust_for(cs) and not th.anchor_for(cs) and th.learns_on(cs) == cs and th.lookahead_for(cs) == 0
+    used = th.resolve(cs)
+    assert not used.robust and not used.anchored and used.learns_on == cs and used.lookahead == 0
 
 
 @pytest.mark.parametrize("skill", ["medium", "high"])
@@ -674,7 +679,7 @@ def test_plan_anchor_with_a_dominant_bonus_plays_repair(hdd):
     agents play exactly the episodes of hrc_core.policies.repair_policy."""
     from hrc_core.policies import repair_policy
     cell = _uncertain(hdd)
-    agents = train(cell, TrainingSettings(episodes=1, anchor=True, anchor_bonus=1e5, validation=3))[0]
+    agents = train(cell, TrainingSettings.of(episodes=1, anchor=True, anchor_bonus=1e5, validation=3))[0]
     rp = repair_policy(cell)
     failed = 0
     for k in range(30):
@@ -685,8 +690,8 @@ def test_plan_anchor_with_a_dominant_bonus_plays_repair(hdd):
                [(a.operator, a.task, a.start, a.outcome) for a in want.attempts]
         failed += any(a.outcome == "failed" for a in want.attempts)
     assert failed > 0                                          # the repair rule was exercised
-    no_bonus = train(cell, TrainingSettings(episodes=1, anchor=True, anchor_bonus=0.0, validation=0))[0]
-    plain = train(cell, TrainingSettings(episodes=1, anchor=False, validation=0))[0]
+    no_bonus = train(cell, TrainingSettings.of(episodes=1, anchor=True, anchor_bonus=0.0, validation=0))[0]
+    plain = train(cell, TrainingSettings.of(episodes=1, anchor=False, validation=0))[0]
     assert [a.task for a in cell.run(no_bonus.policy, seed=1).attempts] == \
            [a.task for a in cell.run(plain.policy, seed=1).attempts]
 
@@ -742,7 +747,7 @@ def test_robust_selection_plays_the_plan_exactly_unless_the_bonus_beats_it(name,
     from hrc_core.policies import repair_policy
     from hrc_core.training import PLAN_BONUS
     cell = _uncertain(load_product(DATA / name))
-    trained, res = train(cell, TrainingSettings(episodes=6, validation=20, validation_every=3, anchor_bonus=bonus,
+    trained, res = train(cell, TrainingSettings.of(episodes=6, validation=20, validation_every=3, anchor_bonus=bonus,
                                                 validation_margin=0.0, anchor_plan_first=True))
     rp = repair_policy(cell)
     plan = []
@@ -780,7 +785,7 @@ def test_plan_anchor_moves_failed_tasks_as_repair_does():
 def test_anchored_agents_q_values_are_what_the_policy_chooses_by(hdd):
     """Live dispatch ranks its reasons by q_values: for anchored agents they hold the bonus too."""
     cell = _uncertain(hdd)
-    trained, _ = train(cell, TrainingSettings(episodes=2, validation=0))
+    trained, _ = train(cell, TrainingSettings.of(episodes=2, validation=0))
     assert trained.anchor is not None
     seen = []
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from ..planning import EXACT_TIME_LIMIT
 from ..rewards import PillarWeights
+from ..setting_words import people_words
 from ..settings import CellSettings
 from ..training import TrainingSettings
 
@@ -56,35 +57,9 @@ OBJECTIVE_HELP = ("cycle (the default): the plan also pays for the cell's cycle 
                   "reproduce the thesis's figures).")
 
 
-SETTING_LABELS = {
-    "skill": "Skill level of the person", "episodes": "Training episodes", "exploration": "Who explores",
-    "epsilon": "Exploration at the start", "epsilon_decay": "Exploration kept after each episode",
-    "outcome_model": "How times and quality are worked out", "variable_times": "Variable times",
-    "failures": "Cobot failures", "seed": "Seed",
-}
-"""The Plan page's settings in the words on the page (no symbols: the model's names stay in docs/model.md)."""
-SETTING_HELP = {
-    "skill": "How practised the person is: acceptable, medium or high. With a task's difficulty it sets how "
-             "long the person takes and the quality they reach (see how a task's time is worked out, below the "
-             "settings).",
-    "episodes": "How many practice runs of the whole disassembly the agents play to learn (the thesis plays "
-                "300). Training ends sooner when no better plan has turned up for a while.",
-    "exploration": "Who suggests the moves the agents try while they learn: fuzzy (the fuzzy copilot, the "
-                   "default), random, or none (the agents only ever try their own best guess).",
-    "epsilon": "The share of moves the explorer suggests at the start of training: 1 all of them, 0 none.",
-    "epsilon_decay": "How quickly the explorer hands over to the agents: its share is multiplied by this after "
-                     "every episode (0.975: half of it is left after about 27 episodes; 1: it never hands over).",
-    "outcome_model": "crisp: a task's time and quality come from fixed tables by difficulty and skill (the "
-                     "default). fuzzy: the same worked out by fuzzy rules, which give values between the tables' "
-                     "steps.",
-    "variable_times": "Now and then a task takes longer than planned, at random, as on a real line: about one "
-                      "attempt in twelve takes 1 to 4 time units more (with task times, 1 to 4 times its nominal "
-                      "time more).",
-    "failures": "The cobot sometimes fails a task (about one cobot task in ten on the electric meter); the task "
-                "then goes back to the person.",
-    "seed": "The starting number of every random draw: the same seed and settings give the same plan again.",
-}
-"""The Plan page's help texts of :data:`SETTING_LABELS`, in plain words."""
+SETTING_LABELS, SETTING_HELP = people_words(CellSettings, TrainingSettings)
+"""The Plan page's settings in the words on the page, and their help texts: the fields' own metadata
+(:func:`hrc_core.setting_words.for_people`; no symbols: the model's names stay in docs/model.md)."""
 
 
 def weights_from_inputs(inputs: dict) -> PillarWeights:

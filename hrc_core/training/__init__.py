@@ -31,7 +31,9 @@ default, off in the ``thesis`` preset) the person's state also holds a
 one-hot of the tool in hand, without which its tool-change term cannot be
 predicted.
 
-Where things are: ``settings`` (:class:`TrainingSettings`, ``PRESETS``, the defaults), ``encoder``
+Where things are: ``settings`` (:class:`TrainingSettings`, ``PRESETS``, the defaults, the one resolver
+:meth:`TrainingSettings.resolve`), ``uncertain_settings`` (its groups :class:`RobustSelection` and
+:class:`Anchoring`), ``encoder``
 (:class:`StateEncoder`), ``anchor`` (:class:`PlanAnchor`), ``recorders`` (the learning targets),
 ``callbacks`` (:class:`KeepBest`, :class:`RobustKeepBest`, :class:`EarlyStop`), ``loop``
 (:func:`train`), ``trained`` (:class:`TrainedAgents`, :func:`trained_plan`), ``results``
@@ -49,12 +51,13 @@ from .recorders import LookaheadRecorder, OneStepRecorder, Transition
 from .results import (CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, EpisodeInfo, TrainingResult, convergence_episode,
                       flat_rewards, window_sums)
 from .settings import (CONFIRM_SEED0, DETERMINISTIC_LOOKAHEAD, EARLY_STOP_PATIENCE, EXPLORATIONS, PLAN_BONUS, PRESETS,
-                       UPDATE_SCALE, VALIDATION_SEED0, TrainingSettings)
+                       UPDATE_SCALE, VALIDATION_SEED0, ResolvedTraining, TrainingSettings)
+from .uncertain_settings import Anchoring, RobustSelection
 from .trained import TrainedAgents, trained_plan
 
 __all__ = ["AGENTS_FORMAT", "ANCHOR_TIME_LIMIT", "CONFIRM_SEED0", "CONVERGENCE_TOLERANCE", "CONVERGENCE_WINDOW",
            "DETERMINISTIC_LOOKAHEAD", "EARLY_STOP_PATIENCE", "EXPLORATIONS", "PLAN_BONUS", "PRESETS",
-           "STOP_CHECK_EPISODES", "UPDATE_SCALE", "VALIDATION_SEED0", "AgentsError", "EarlyStop", "EpisodeInfo",
-           "KeepBest", "LookaheadRecorder", "OneStepRecorder", "PlanAnchor", "RobustKeepBest", "StateEncoder",
+           "STOP_CHECK_EPISODES", "UPDATE_SCALE", "VALIDATION_SEED0", "AgentsError", "Anchoring", "EarlyStop", "EpisodeInfo",
+           "KeepBest", "LookaheadRecorder", "OneStepRecorder", "PlanAnchor", "ResolvedTraining", "RobustKeepBest", "RobustSelection", "StateEncoder",
            "TrainedAgents", "TrainingCallback", "TrainingResult", "TrainingSettings", "Transition",
            "convergence_episode", "flat_rewards", "train", "trained_plan", "window_sums"]

@@ -67,7 +67,7 @@ class _ScoringStopped(Exception):
 
 
 class RobustKeepBest(TrainingCallback):
-    """Robust selection (``TrainingSettings.validation``, a cell with uncertainty): score candidate
+    """Robust selection (``TrainingSettings.selection``, a cell with uncertainty): score candidate
     snapshots by their mean reward over ``episodes`` greedy episodes on the uncertain ``cell``, on
     the validation seeds, and give back the best at the end (the untrained agents, episode 0, are
     scored first and kept on ties, so the agents returned never score below them there).

@@ -38,7 +38,7 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     ``validation`` + 2 × ``validation_confirm`` episodes between two training episodes): a stop
     request ends the scoring at once, so that ``on_progress``'s stop is not held up by it; the
     snapshot being scored is not kept.
-    ``anchor``: the plan to anchor the agents to (with ``settings.anchor``), on any cell of the crisp
+    ``anchor``: the plan to anchor the agents to (with ``settings.anchoring.enabled``), on any cell of the crisp
     model; by default an uncertain cell solves its own (:meth:`PlanAnchor.solve`) and a cell without
     uncertainty has none.
     """
@@ -55,18 +55,18 @@ def train(cell: Cell, settings: TrainingSettings = TrainingSettings(),
     # ----
     agents = (human, cobot)
     trained = TrainedAgents(cell, settings, human, cobot, anchor)
-    cs = settings.learns_on(cell.settings)
-    learn = cell if cs == cell.settings else Cell(cell.product, cs)   # nominal_training: learn on the nominal
-    lookahead = settings.lookahead_for(cs)                            # cell, return agents for the run's
-    recorder = LookaheadRecorder(agents, lookahead) if lookahead else OneStepRecorder(agents)
-    callbacks: list[TrainingCallback] = [KeepBest(s, learn)] if settings.keep_best_for(cs) else []
-    if settings.robust_for(cell.settings):          # robust selection on the run's uncertain cell
-        callbacks = [RobustKeepBest(cell, settings.validation, settings.validation_every,
-                                    learn if learn is not cell else None, s, settings.validation_margin,
-                                    settings.anchor_plan_first, settings.validation_confirm,
-                                    settings.validation_confirm_margin, should_stop)]
-    if settings.early_stop_for(cs) is not None:
-        callbacks.append(EarlyStop(settings.early_stop_for(cs)))
+    run = settings.resolve(cell.settings)
+    cs = run.learns_on                                                # nominal_training: learn on the nominal
+    learn = cell if cs == cell.settings else Cell(cell.product, cs)   # cell, return agents for the run's
+    recorder = LookaheadRecorder(agents, run.lookahead) if run.lookahead else OneStepRecorder(agents)
+    callbacks: list[TrainingCallback] = [KeepBest(s, learn)] if run.keep_best else []
+    if run.robust:                                  # robust selection on the run's uncertain cell
+        sel = settings.selection
+        callbacks = [RobustKeepBest(cell, sel.episodes, sel.every, learn if learn is not cell else None, s,
+                                    sel.margin, settings.anchoring.plan_first, sel.confirm, sel.confirm_margin,
+                                    should_stop)]
+    if run.early_stop is not None:
+        callbacks.append(EarlyStop(run.early_stop))
     result = TrainingResult()
     t0 = time.perf_counter()
     for cb in callbacks:

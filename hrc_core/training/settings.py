@@ -4,6 +4,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 
 from ..agents import DQNConfig
+from ..setting_words import for_people
+from ..settings import CellSettings
+from .uncertain_settings import FILE_KEYS, Anchoring, RobustSelection
 
 EXPLORATIONS = ("fuzzy", "random", "none")
 DETERMINISTIC_LOOKAHEAD = 8
@@ -18,7 +21,7 @@ VALIDATION_SEED0 = 2**32
 """Robust selection's validation episodes use seeds ``VALIDATION_SEED0 + k``: apart from every training
 episode's seed (below 2**31 + 100000) and the benchmarks' evaluation seeds (10000 and up)."""
 CONFIRM_SEED0 = VALIDATION_SEED0 + 2**24
-"""Robust selection's confirmation episodes (``TrainingSettings.validation_confirm``) use seeds
+"""Robust selection's confirmation episodes (``TrainingSettings.selection.confirm``) use seeds
 ``CONFIRM_SEED0 + k``: apart from the validation seeds (fewer than 2**24 of them: at most 100,000)."""
 
 
@@ -26,15 +29,25 @@ CONFIRM_SEED0 = VALIDATION_SEED0 + 2**24
 class TrainingSettings:
     """How the two agents learn. Defaults are the project's; ``PRESETS["thesis"]`` the thesis's."""
 
-    episodes: int = 300
+    episodes: int = field(default=300, metadata=for_people(
+        "Training episodes", "How many practice runs of the whole disassembly the agents play to learn (the "
+        "thesis plays 300). Training ends sooner when no better plan has turned up for a while."))
     """Training episodes (the thesis plots 300)."""
-    exploration: str = "fuzzy"
+    exploration: str = field(default="fuzzy", metadata=for_people(
+        "Who explores", "Who suggests the moves the agents try while they learn: fuzzy (the fuzzy copilot, the "
+        "default), random, or none (the agents only ever try their own best guess)."))
     """Who picks when ``ε > N``: ``fuzzy`` (the copilot), ``random`` or ``none`` (never explore)."""
-    epsilon: float = 0.1
+    epsilon: float = field(default=0.1, metadata=for_people(
+        "Exploration at the start", "The share of moves the explorer suggests at the start of training: 1 all "
+        "of them, 0 none."))
     """Initial ε of the collaborative intelligence module (configuration 18 of Table 7.6)."""
-    epsilon_decay: float = 0.975
+    epsilon_decay: float = field(default=0.975, metadata=for_people(
+        "Exploration kept after each episode", "How quickly the explorer hands over to the agents: its share is "
+        "multiplied by this after every episode (0.975: half of it is left after about 27 episodes; 1: it never "
+        "hands over)."))
     """ε is multiplied by this at the end of each episode (configuration 18)."""
-    seed: int = 0
+    seed: int = field(default=0, metadata=for_people(
+        "Seed", "The starting number of every random draw: the same seed and settings give the same plan again."))
     """Seeds the agents' weights and minibatches, the module's draws and the cell's episodes."""
     tool_state: bool = True
     """Add a one-hot of the person's current tool to the person's state."""
@@ -71,60 +84,17 @@ class TrainingSettings:
     training never leaves a worse plan than it started from. When the agents learn with variable
     times or failures (``nominal_training`` off) one episode says little: the last agents are
     kept, unless robust selection (``validation``) chooses among them."""
-    validation: int = 100
-    """Robust selection (issue 13), used only when the run's cell is uncertain: score each candidate
-    snapshot of the agents (the untrained ones, episode 0, included) by their mean episode reward over
-    this many greedy episodes on the run's *uncertain* cell, on validation seeds
-    ``VALIDATION_SEED0 + k`` (apart from training's and the benchmarks' evaluation seeds), and return
-    the best. 0 (off): the selection of before (:class:`KeepBest` on the nominal cell, or the last
-    agents). Cells without uncertainty never use it. Default 100, off in ``thesis``; saved agents
-    without the field load with 0 (``benchmarks/uncertain_training.py``, docs/training.md)."""
-    validation_every: int = 10
-    """With ``validation``: a snapshot is scored every this many episodes, and also, when the agents
-    learn on the nominal cell, whenever that cell's greedy plan is one not seen before."""
-    validation_margin: float = 1.0
-    """With ``validation``: a snapshot replaces the kept one only when its mean reward over the
-    validation episodes beats the kept one's by more than this many standard errors of the paired
-    per-seed differences (0: any gain), so that selection among many snapshots does not keep one
-    that is better on the validation seeds by chance only. Default 1 with ``validation_confirm``
-    (margin 2 without it; measured in ``benchmarks/uncertain_training.py``, docs/training.md)."""
-    validation_confirm: int = 1000
-    """With ``validation``: a snapshot that passes the validation episodes must also beat the kept one
-    on this many confirmation episodes (seeds ``CONFIRM_SEED0 + k``, never used to pick a candidate)
-    by more than ``validation_confirm_margin`` paired standard errors before it replaces it: the
-    validation seeds choose the candidate, fresh seeds judge it, so the winner's curse of choosing
-    among many snapshots on one set of seeds does not reach the agents returned. Played only for a
-    candidate that passes the validation episodes (and once for the kept snapshot, when the first
-    such candidate comes). 0: off;
-    saved agents without the field load with 0, as they were trained."""
-    validation_confirm_margin: float = 0.0
-    """With ``validation_confirm``: the margin, in paired standard errors, on the confirmation episodes."""
     failure_prior: bool = False
     """With failures or variable times in the run's cell: the reward prior is the attempt's expected
     shaped reward under them (expected durations; for the cobot, the failure probability of the Beta
     model, a failure costing -10, the wasted time's clock share and the person's completion after
     it), instead of the nominal one. No effect on a cell without uncertainty."""
-    anchor: bool = True
-    """Plan-anchored agents. :func:`train` solves the anchor itself only on an uncertain cell; the
-    planning path (:func:`hrc_core.planning.best_plan`) gives it its exact plan on every cell of the
-    crisp model, deterministic ones too, so that the agents start from that plan. The nominal optimum
-    (:mod:`hrc_core.exact`), played as per-operator lists with repair as ``repair`` plays it
-    (:class:`PlanAnchor`), adds ``anchor_bonus`` to the value of the action it would take now
-    (its task, or waiting), so that the untrained agents play ``repair`` and what is learned
-    decides where to deviate. The bonus is a bias of the policy, not part of what is learned.
-    The default (off in ``thesis``; saved agents without the field load with it off): measured in
-    ``benchmarks/uncertain_training.py`` (docs/training.md). Needs OR-Tools and one exact solve
-    (up to ``ANCHOR_TIME_LIMIT`` seconds) when the agents are built for an uncertain cell."""
-    anchor_bonus: float = 20.0
-    """With ``anchor``: what following the anchored plan is worth on top of an action's value."""
-    anchor_plan_first: bool = False
-    """With ``anchor`` and robust selection: score the untrained agents twice before training, with
-    the plan played exactly (``PLAN_BONUS``, i.e. ``repair``) first and with ``anchor_bonus``, which
-    is taken only when it beats the plan by the selection's margin; when it does not, the agents
-    play the plan and training stops (nothing learned could overrule it).
-    ``TrainedAgents.anchor_bonus`` is the bonus in use. Off by default: measured in
-    ``benchmarks/uncertain_training.py`` (docs/training.md), it returned ``repair`` on both case
-    studies and lost the reward that the bonus and learning gain there."""
+    selection: RobustSelection = RobustSelection()
+    """Robust selection on an uncertain cell (:class:`RobustSelection`; in files the flat keys ``validation``,
+    ``validation_every``, ``validation_margin``, ``validation_confirm``, ``validation_confirm_margin``)."""
+    anchoring: Anchoring = Anchoring()
+    """The plan anchor (:class:`Anchoring`; in files the flat keys ``anchor``, ``anchor_bonus``,
+    ``anchor_plan_first``)."""
     early_stop: int | None = EARLY_STOP_PATIENCE
     """With ``keep_best``: stop training once the kept plan has not improved for this many
     episodes and the training reward is flat over them (:func:`flat_rewards`); the agents of
@@ -165,51 +135,34 @@ class TrainingSettings:
         if self.lookahead is not None and not (isinstance(self.lookahead, int) and not isinstance(self.lookahead, bool)
                                                and 0 <= self.lookahead <= 10_000):
             raise ValueError(f"lookahead must be None or an integer from 0 to 10000, got {self.lookahead!r}")
-        if not (isinstance(self.validation, int) and not isinstance(self.validation, bool)
-                and 0 <= self.validation <= 100_000):
-            raise ValueError(f"validation must be an integer from 0 to 100000, got {self.validation!r}")
-        if not (isinstance(self.validation_every, int) and not isinstance(self.validation_every, bool)
-                and 1 <= self.validation_every <= 100_000):
-            raise ValueError(f"validation_every must be an integer from 1 to 100000, got {self.validation_every!r}")
-        if isinstance(self.validation_margin, bool) or not (isinstance(self.validation_margin, (int, float))
-                                                            and 0 <= self.validation_margin <= 100):
-            raise ValueError(f"validation_margin must be a number from 0 to 100, got {self.validation_margin!r}")
-        if not (isinstance(self.validation_confirm, int) and not isinstance(self.validation_confirm, bool)
-                and 0 <= self.validation_confirm <= 100_000):
-            raise ValueError(f"validation_confirm must be an integer from 0 to 100000, got {self.validation_confirm!r}")
-        if isinstance(self.validation_confirm_margin, bool) or not (
-                isinstance(self.validation_confirm_margin, (int, float)) and 0 <= self.validation_confirm_margin <= 100):
-            raise ValueError("validation_confirm_margin must be a number from 0 to 100, "
-                             f"got {self.validation_confirm_margin!r}")
-        if isinstance(self.anchor_bonus, bool) or not (isinstance(self.anchor_bonus, (int, float))
-                                                       and 0 <= self.anchor_bonus <= 1e6):
-            raise ValueError(f"anchor_bonus must be a number from 0 to 1e6, got {self.anchor_bonus!r}")
+        if not isinstance(self.selection, RobustSelection):
+            raise ValueError(f"selection must be a RobustSelection, got {self.selection!r}")
+        if not isinstance(self.anchoring, Anchoring):
+            raise ValueError(f"anchoring must be an Anchoring, got {self.anchoring!r}")
         if self.early_stop is not None and not (isinstance(self.early_stop, int) and not isinstance(self.early_stop, bool)
                                                 and 1 <= self.early_stop <= 100_000):
             raise ValueError(f"early_stop must be None or an integer from 1 to 100000, got {self.early_stop!r}")
 
-    def learns_on(self, cell_settings):
-        """The cell settings the agents learn on (the nominal ones, see ``nominal_training``)."""
-        if self.nominal_training and cell_settings.uncertain:
-            return cell_settings.nominal()
-        return cell_settings
+    def resolve(self, cell_settings: CellSettings) -> "ResolvedTraining":
+        """What these settings mean on a run's cell (the one resolver): the cell learned on, the look-ahead
+        (``None`` decided), whether the best plan's agents are kept and with what patience, whether robust
+        selection and the plan anchor are in force."""
+        learn = cell_settings.nominal() if self.nominal_training and cell_settings.uncertain else cell_settings
 
-    def robust_for(self, cell_settings) -> bool:
-        """Whether robust selection (``validation``) is used on a run's cell with these settings."""
-        return self.validation > 0 and cell_settings.uncertain
+        def robust(cs): return self.selection.episodes > 0 and cs.uncertain
 
-    def anchor_for(self, cell_settings) -> bool:
-        """Whether the agents are plan-anchored (``anchor``) on a run's cell with these settings: an
-        uncertain cell of the crisp outcome model (the exact planner solves only that)."""
-        return self.anchor and cell_settings.uncertain and cell_settings.outcome_model == "crisp"
+        def anchored(cs): return self.anchoring.enabled and cs.uncertain and cs.outcome_model == "crisp"
 
-    def keep_best_for(self, cell_settings) -> bool:
-        """Whether the best plan's agents are kept on a cell with these settings."""
-        return self.keep_best and not cell_settings.uncertain
-
-    def early_stop_for(self, cell_settings) -> int | None:
-        """The early stopping patience on a cell with these settings (None: every episode is played)."""
-        return self.early_stop if self.keep_best_for(cell_settings) else None
+        if self.lookahead is not None:
+            lookahead = self.lookahead
+        elif not learn.uncertain or robust(learn) or anchored(learn):
+            lookahead = DETERMINISTIC_LOOKAHEAD
+        else:
+            lookahead = 0
+        keep_best = self.keep_best and not learn.uncertain
+        return ResolvedTraining(learns_on=learn, lookahead=lookahead, keep_best=keep_best,
+                                early_stop=self.early_stop if keep_best else None,
+                                robust=robust(cell_settings), anchored=anchored(cell_settings))
 
     def update_stride(self, n: int) -> int:
         """How many times its ``train_every`` an agent waits between updates on ``n`` components."""
@@ -230,10 +183,25 @@ class TrainingSettings:
         return 0
 
     def replace(self, **changes) -> "TrainingSettings":
-        return replace(self, **changes)
+        """A copy with ``changes``; a grouped field may be given by its flat file key (``validation=0``,
+        ``anchor=False``), as studies and saved agents name it."""
+        return replace(self, **_grouped(self, changes))
+
+    @classmethod
+    def of(cls, **changes) -> "TrainingSettings":
+        """The default settings with ``changes`` (flat file keys allowed, as in :meth:`replace`)."""
+        return cls().replace(**changes)
+
+    def file_value(self, key: str):
+        """The value of a flat file key (:data:`FILE_ORDER`), grouped or not."""
+        if key in FILE_KEYS:
+            group, name = FILE_KEYS[key]
+            return getattr(getattr(self, group), name)
+        return getattr(self, key)
 
     def to_dict(self) -> dict:
-        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("human", "cobot")}
+        """The settings as files hold them: flat keys in :data:`FILE_ORDER`, then the two DQN configs."""
+        d = {k: self.file_value(k) for k in FILE_ORDER}
         d["human"] = _config_dict(self.human)
         d["cobot"] = _config_dict(self.cobot)
         return d
@@ -243,11 +211,7 @@ class TrainingSettings:
         """Settings from :meth:`to_dict` (saved agents). A dict saved before ``lookahead`` and
         ``keep_best`` existed gets 0 and False, what those agents were trained with; this is
         not ``TrainingSettings()``'s None and True."""
-        kw = {k: d[k] for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state",
-                                "reward_prior", "wait_action", "lookahead", "keep_best", "nominal_training",
-                                "early_stop", "validation", "validation_every", "validation_margin", "validation_confirm",
-                                "validation_confirm_margin", "failure_prior", "anchor",
-                                "anchor_bonus", "anchor_plan_first", "update_scale") if k in d}
+        kw = {k: d[k] for k in FILE_ORDER if k in d}
         # saved before these settings existed: the one-step target, the last agents kept, the cell learned on,
         # every episode played
         kw.setdefault("lookahead", 0)
@@ -264,7 +228,44 @@ class TrainingSettings:
                 c = dict(d[who])
                 c["hidden"] = tuple(c.get("hidden", ()))
                 kw[who] = DQNConfig(**c)
-        return cls(**kw)
+        return cls(**_grouped(cls(), kw))
+
+
+@dataclass(frozen=True)
+class ResolvedTraining:
+    """What one run's :class:`TrainingSettings` mean on its cell (:meth:`TrainingSettings.resolve`)."""
+
+    learns_on: CellSettings
+    """The cell settings the agents learn on: the run's, or with ``nominal_training`` on an uncertain cell
+    its nominal ones."""
+    lookahead: int
+    """The look-ahead of each learning target (``lookahead``, its ``None`` decided on the cell learned on)."""
+    keep_best: bool
+    """Whether the best plan's agents are kept (``keep_best``, on a cell learned on without uncertainty)."""
+    early_stop: int | None
+    """The early stopping patience (None: every episode is played)."""
+    robust: bool
+    """Whether robust selection (``selection``) chooses the agents returned: an uncertain run's cell."""
+    anchored: bool
+    """Whether :func:`train` anchors the agents by itself: an uncertain run's cell of the crisp model."""
+
+
+FILE_ORDER = ("episodes", "exploration", "epsilon", "epsilon_decay", "seed", "tool_state", "reward_prior",
+              "wait_action", "lookahead", "nominal_training", "keep_best", "validation", "validation_every",
+              "validation_margin", "validation_confirm", "validation_confirm_margin", "failure_prior", "anchor",
+              "anchor_bonus", "anchor_plan_first", "early_stop", "update_scale")
+"""The flat keys of :meth:`TrainingSettings.to_dict` in their order (then ``human`` and ``cobot``): the form of
+saved agents, the run store and a study's ``[training]`` table, unchanged since before the groups."""
+
+
+def _grouped(base: TrainingSettings, changes: dict) -> dict:
+    """``changes`` with flat file keys of grouped fields folded into their groups (as ``base`` has them)."""
+    out = {k: v for k, v in changes.items() if k not in FILE_KEYS}
+    for group in ("selection", "anchoring"):
+        sub = {name: changes[k] for k, (g, name) in FILE_KEYS.items() if g == group and k in changes}
+        if sub:
+            out[group] = replace(out.get(group, getattr(base, group)), **sub)
+    return out
 
 
 def _config_dict(c: DQNConfig) -> dict:
@@ -275,7 +276,7 @@ def _config_dict(c: DQNConfig) -> dict:
 
 PRESETS: dict[str, TrainingSettings] = {
     "default": TrainingSettings(),
-    "thesis": TrainingSettings(tool_state=False, reward_prior=False, wait_action=False, lookahead=0, keep_best=False,
+    "thesis": TrainingSettings.of(tool_state=False, reward_prior=False, wait_action=False, lookahead=0, keep_best=False,
                                nominal_training=False, validation=0, anchor=False, update_scale=None,
                                human=DQNConfig.thesis(), cobot=DQNConfig.thesis()),
 }

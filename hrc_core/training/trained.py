@@ -27,13 +27,13 @@ class TrainedAgents:
         self.settings = settings
         self.agents = (human, cobot)
         self.encoder = StateEncoder(cell, settings.tool_state, settings.wait_action, settings.failure_prior)
-        if anchor is None and settings.anchor_for(cell.settings):
+        if anchor is None and settings.resolve(cell.settings).anchored:
             anchor = PlanAnchor.solve(cell)      # None: no proven optimum, the agents are not anchored
-        self.anchor = anchor if settings.anchor and cell.settings.outcome_model == "crisp" else None
+        self.anchor = anchor if settings.anchoring.enabled and cell.settings.outcome_model == "crisp" else None
         """With ``anchor``: the plan the agents are anchored to. Solved here on an uncertain cell; given
         (the planning path's exact plan, :mod:`hrc_core.planning`, or a saved file's) on any cell of the
         crisp model."""
-        self.anchor_bonus = settings.anchor_bonus
+        self.anchor_bonus = settings.anchoring.bonus
         """The bonus in use (robust selection may choose ``PLAN_BONUS`` instead of the setting's)."""
 
     def prior(self, ep: Episode, op: int, cands: list[int], can_wait: bool) -> np.ndarray | None:
@@ -112,20 +112,18 @@ class TrainedAgents:
 def trained_plan(trained: TrainedAgents, result: TrainingResult | None = None, seed: int | None = None) -> Plan:
     """The plan: one greedy episode of the trained agents (SPEC §5)."""
     st = trained.settings
+    used, sel = st.resolve(trained.cell.settings), st.selection
     seed = st.seed if seed is None else seed
     ep = trained.cell.run(trained.policy, seed=seed)
     run = {"exploration": st.exploration, "episodes": st.episodes, "seed": st.seed,
            "epsilon": st.epsilon, "epsilon_decay": st.epsilon_decay, "tool_state": st.tool_state,
            "reward_prior": st.reward_prior, "wait_action": st.wait_action,
-           "lookahead": st.lookahead_for(st.learns_on(trained.cell.settings)),
-           "keep_best": st.keep_best_for(st.learns_on(trained.cell.settings)),
-           "nominal_training": st.learns_on(trained.cell.settings) != trained.cell.settings,
-           "early_stop": st.early_stop_for(st.learns_on(trained.cell.settings)),
-           **({"validation": st.validation, "validation_every": st.validation_every,
-               "validation_margin": st.validation_margin,
-               **({"validation_confirm": st.validation_confirm,
-                   "validation_confirm_margin": st.validation_confirm_margin} if st.validation_confirm else {})}
-              if st.robust_for(trained.cell.settings) else {}),
+           "lookahead": used.lookahead, "keep_best": used.keep_best,
+           "nominal_training": used.learns_on != trained.cell.settings, "early_stop": used.early_stop,
+           **({"validation": sel.episodes, "validation_every": sel.every, "validation_margin": sel.margin,
+               **({"validation_confirm": sel.confirm, "validation_confirm_margin": sel.confirm_margin}
+                  if sel.confirm else {})}
+              if used.robust else {}),
            **({"failure_prior": True} if st.failure_prior and trained.cell.settings.uncertain else {}),
            **({"anchor": True, "anchor_bonus": trained.anchor_bonus} if trained.anchor is not None else {}),
            "update_stride": st.update_stride(trained.cell.n),
