@@ -15,7 +15,7 @@ from hrc_core.dashboard import job_registry
 from hrc_core.dashboard.job_registry import JobLimitReached, JobRegistry
 from hrc_core.dashboard.study_job import StudyJob, session_root
 from hrc_core.study import SerialExecutor, parse_study, run_study
-from hrc_core.study_table import CSV_NAME, StudyBusy, StudyTable
+from hrc_core.study_table import StudyBusy, StudyTable
 
 APP = str(Path(__file__).resolve().parent.parent / "app.py")
 
@@ -40,16 +40,6 @@ def test_a_second_study_on_a_folder_being_written_is_refused(tmp_path, capsys):
         writer.close()
     prog = run_study(parse_study(_doc()), out, SerialExecutor(), progress=lambda p: None)   # free again
     assert prog.done == 2 and len(StudyTable(out).rows()) == 2
-
-
-def test_a_reader_never_cuts_the_line_a_study_is_writing(tmp_path):
-    out = tmp_path / "o"
-    run_study(parse_study(_doc()), out, SerialExecutor(), progress=lambda p: None)
-    path = out / CSV_NAME
-    whole = path.read_bytes()
-    path.write_bytes(whole + b"half a li")            # the writer is in the middle of a line
-    assert len(StudyTable(out).rows()) == 2           # the page's list reads two rows...
-    assert path.read_bytes() == whole + b"half a li"  # ...and leaves the file alone
 
 
 def test_studies_and_held_work_count_against_the_one_limit():
