@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import random
 
-from .cell import COBOT, HUMAN, Cell, Episode
+from .cell import COBOT, HUMAN, Cell, Episode, waiting_stalls
 
 
 class RandomPolicy:
@@ -98,19 +98,18 @@ def repair_failure(lists: dict[int, list[int]], attempt, human_can: int) -> bool
 
 def list_choice(lists: dict[int, list[int]], ep: Episode, op: int, cands: list[int]) -> tuple[int, int] | None:
     """Repair's choice for ``op`` now: ``(task, the operator whose list holds it)``, or None (wait).
-    The first task of ``op``'s list open to it; when it has none and the idle other operator has no
-    task of its own list open either (the cell would stall), the first open task of the other's."""
+    The first task of ``op``'s list open to it; when it has none and waiting would stall the cell
+    (:func:`hrc_core.cell.waiting_stalls`: the idle other operator has no task of its own list open
+    either; whether it has decided already is not asked), the first open task of the other's."""
     open_ = set(cands)
     for i in lists[op]:
         if i in open_:
             return i, op
     other = 1 - op
-    if ep.current[other] is None:
-        other_open = set(ep.candidates(other))
-        if not any(i in other_open for i in lists[other]):
-            for i in lists[other]:
-                if i in open_:
-                    return i, other
+    if waiting_stalls(ep, op, other_decided=False, other_tasks=lists[other]):
+        for i in lists[other]:
+            if i in open_:
+                return i, other
     return None
 
 
@@ -121,9 +120,9 @@ class FixedListPolicy:
     Repair (:func:`repair_failure`, :func:`list_choice`): a free operator takes the first task of
     its list that is open to it now, or waits; a task the cobot failed moves to the front of the
     person's list (unless only the cobot can do it: then to the front of the cobot's); when an
-    operator has nothing of its own list open and the other operator has nothing either (so the
-    cell would stall), it takes the first open task of the other's list. A task leaves its list
-    when it is started; one handed out but not started (the person chose another, a deviation of
+    operator has nothing of its own list open and the other operator, idle, has nothing of its own
+    either (the cell would stall, :func:`hrc_core.cell.waiting_stalls`), it takes the first open
+    task of the other's list. A task leaves its list when it is started; one handed out but not started (the person chose another, a deviation of
     SPEC §3.3) goes back to the front of its list, one a cobot stop cut short to the front of
     the cobot's, and one found infeasible (a worse condition) to the front of the other's. Counted in ``repairs``: tasks moved to the person, tasks taken from the
     other's list.

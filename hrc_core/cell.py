@@ -8,7 +8,8 @@ outcome is applied and every free operator picks again from what is
 eligible and open to it. Any *policy* drives it: a callable
 ``policy(episode, operator, candidates) -> (task, decided_by)`` that picks one
 of ``candidates`` (component indices) for ``operator`` (``HUMAN`` or ``COBOT``),
-or returns None to let the operator wait for the next event.
+or returns None to let the operator wait for the next event (where waiting would leave nobody
+working, :func:`waiting_stalls`, the cell stalls: :class:`CellStuck`).
 
 The learned agents, the copilot, greedy, random, the exact planner's replay
 and the live dispatcher all use this module; none re-implements its rules.
@@ -16,14 +17,15 @@ and the live dispatcher all use this module; none re-implements its rules.
 from __future__ import annotations
 
 import random
-from typing import Callable, NamedTuple
+from typing import Callable, Iterable, NamedTuple
 
 from .outcomes import COBOT, HUMAN, OPERATORS, outcome_tables
 from .product import LOW, Eligibility, Product, ProductError, bits, classify, completion_problems
 from .rewards import NOT_COMPLETED_REWARD, cobot_reward, cycle_cost, human_reward
 from .settings import CellSettings
 
-__all__ = ["Cell", "Episode", "Attempt", "CellStuck", "HUMAN", "COBOT", "OPERATORS", "Policy"]
+__all__ = ["Cell", "Episode", "Attempt", "CellStuck", "HUMAN", "COBOT", "OPERATORS", "Policy",
+           "waiting_stalls"]
 
 INF = float("inf")
 
@@ -525,3 +527,28 @@ class Episode:
     def rewards_by_operator(self) -> tuple[float, float]:
         h = sum(a.reward for a in self.attempts if a.operator == HUMAN)
         return h, sum(a.reward for a in self.attempts) - h
+
+
+def waiting_stalls(ep: Episode, op: int, other_decided: bool | None = None,
+                   other_tasks: Iterable[int] | None = None) -> bool:
+    """The rule that the cell must not stall (SPEC §3): True when ``op`` waiting now would leave
+    nobody working, so a policy that would let ``op`` wait must give it a task instead.
+
+    That is when the other operator is idle and starts nothing at this instant, because it has
+    decided already (``other_decided``; default: ``op`` is the cobot, which :meth:`Episode.offer`
+    offers after the person) or has nothing to start: none of its candidates
+    (:meth:`Episode.candidates`, the cobot's mode and stops included), or, where it plays a list
+    (``other_tasks``, :func:`hrc_core.base_policies.list_choice`), none of that list's tasks among them.
+    The other operator working means an event is coming: ``op`` may wait."""
+    other = 1 - op
+    if ep.current[other] is not None:
+        return False
+    if other_decided is None:
+        other_decided = op == COBOT
+    if other_decided:
+        return True
+    cands = ep.candidates(other)
+    if other_tasks is None:
+        return not cands
+    open_ = set(cands)
+    return not any(i in open_ for i in other_tasks)

@@ -27,7 +27,7 @@ from time import perf_counter
 from dataclasses import dataclass
 
 from . import replan
-from .cell import COBOT, HUMAN, OPERATORS, Cell, Episode
+from .cell import COBOT, HUMAN, OPERATORS, Cell, Episode, waiting_stalls
 from .plan import Plan, make_plan
 from .policies import Copilot
 from .replan import NOMINAL_SOLVE_SECONDS
@@ -149,21 +149,20 @@ class Dispatcher:
         eff = self.copilot.effectiveness[op]
         if self.repair is not None:
             choice = self.repair(ep, op, cands)
-            if choice is None and self.repair.stalls(ep, op):
+            if choice is None and waiting_stalls(ep, op):
                 self.repair.fallbacks += 1          # nobody would work: the copilot's choice keeps the cell going
                 choice = self.copilot.choose(op, cands), "fuzzy"
             if choice is None:
                 self.reasons[OPERATORS[op]] = []
                 return None
-            nxt = [i for i in self.repair.lists.lists[op] if i != choice[0]][:2]
+            nxt = [i for i in self.repair.lists[op] if i != choice[0]][:2]
             self.reasons[OPERATORS[op]] = [Candidate(self.cell.task_id(i), None, float(eff[i]))
                                            for i in [choice[0], *nxt]]
             self.repair.holder[choice[0]] = op
             return choice
         if self.rolling is not None:
             choice = self.rolling(ep, op, cands)
-            other = 1 - op
-            if choice is None and ep.current[other] is None and (op == COBOT or not ep.candidates(other)):
+            if choice is None and waiting_stalls(ep, op):
                 choice = self.copilot.choose(op, cands), "fuzzy"     # nobody would work: keep the cell going
             self.reasons[OPERATORS[op]] = [] if choice is None else [
                 Candidate(self.cell.task_id(choice[0]), None, float(eff[choice[0]]))]
@@ -404,7 +403,7 @@ class Dispatcher:
         ids = self.cell.task_id
         return {"status": p["status"], "note": p["note"], "solve_seconds": p["solve_seconds"],
                 "planned": _copy_lists(p["lists"]),
-                "lists": None if r is None else {OPERATORS[op]: [ids(i) for i in r.lists.lists[op]]
+                "lists": None if r is None else {OPERATORS[op]: [ids(i) for i in r.lists[op]]
                                                  for op in (HUMAN, COBOT)},
                 "repairs": 0 if r is None else r.repairs, "fallbacks": 0 if r is None else r.fallbacks}
 
@@ -527,27 +526,34 @@ def _check_repair_plan(product: Product, plan) -> dict:
 
 
 class _Repair:
-    """The repair mode's lists (a :class:`FixedListPolicy`) and the repairs the live cell needs
-    beside the simulated one's: after every event each open task in neither list (failed, reported
-    infeasible, or displaced by an override) goes to the front of a list; an overridden task leaves
-    the lists."""
+    """The repair mode's plan played as lists (``policy``, a :class:`FixedListPolicy`; ``lists``:
+    its per-operator task lists as they stand) and the repairs the live cell needs beside the
+    simulated one's: after every event each open task in neither list (failed, reported infeasible,
+    or displaced by an override) goes to the front of a list; an overridden task leaves the lists.
+    Where the lists let an operator wait and nobody would work (:func:`hrc_core.cell.waiting_stalls`),
+    the dispatcher gives it the copilot's choice (``fallbacks``)."""
 
     def __init__(self, cell: Cell, lists: dict[int, list[int]]):
         from .policies import FixedListPolicy
         self.cell = cell
-        self.lists = FixedListPolicy(lists, decided_by="optimal")
+        self.policy = FixedListPolicy(lists, decided_by="optimal")
         self.holder: dict[int, int] = {}
         """Task → the operator that last had it (by the lists or an override)."""
         self.displaced: set[int] = set()
         self.repairs = 0
         self.fallbacks = 0
 
+    @property
+    def lists(self) -> dict[int, list[int]]:
+        """``HUMAN``/``COBOT`` → the tasks left in that operator's list, in order (the policy's own)."""
+        return self.policy.lists
+
     def __call__(self, ep: Episode, op: int, cands: list[int]):
-        return self.lists(ep, op, cands)
+        return self.policy(ep, op, cands)
 
     def overridden(self, task: int, op: int, displaced: int | None) -> None:
         """A person gave ``task`` to ``op`` (it leaves the lists); ``displaced`` was ``op``'s task."""
-        for v in self.lists.lists.values():
+        for v in self.lists.values():
             if task in v:
                 v.remove(task)
         self.holder[task] = op
@@ -560,7 +566,7 @@ class _Repair:
         displaced by an override back to its operator; one that failed or was infeasible to the
         other operator when it can complete it (and it is not closed to it), else back to the same;
         a task closed to its operator to the other."""
-        listed = set(self.lists.lists[HUMAN]) | set(self.lists.lists[COBOT])
+        listed = set(self.lists[HUMAN]) | set(self.lists[COBOT])
         left = ((1 << self.cell.n) - 1) & ~ep.removed & ~ep.busy
         for i in bits(left):
             if i in listed:
@@ -574,11 +580,5 @@ class _Repair:
             else:
                 to = op if not ep.closed[op] & (1 << i) else other
             self.displaced.discard(i)
-            self.lists.lists[to].insert(0, i)
+            self.lists[to].insert(0, i)
             self.repairs += to != op
-
-    def stalls(self, ep: Episode, op: int) -> bool:
-        """True when ``op`` waiting now would leave nobody working: the other operator is idle and
-        either has decided already (the cobot decides after the person) or has nothing to pick."""
-        other = 1 - op
-        return ep.current[other] is None and (op == COBOT or not ep.candidates(other))

@@ -13,7 +13,7 @@ import time
 
 from .base_policies import Copilot, FixedListPolicy, GreedyPolicy, RandomPolicy, list_choice, repair_failure
 from . import replan
-from .cell import COBOT, HUMAN, Cell, Episode
+from .cell import COBOT, HUMAN, Cell, Episode, waiting_stalls
 from .replan import NOMINAL_SOLVE_SECONDS, nominal_cell
 
 __all__ = ["POLICIES", "ROLLING_TIME_LIMIT", "LOOKAHEAD_ALTERNATIVES", "make_policy", "nominal_cell",
@@ -232,7 +232,7 @@ class LookaheadPolicy:
         pol._episode, pol._seen = f, len(f.attempts)
         if task is not None:
             f.start(op, task, "optimal")
-        elif f.current[1 - op] is None and op == COBOT:
+        elif waiting_stalls(f, op):
             return -math.inf                     # nobody would be working
         f.offer(pol)
         while not f.done:

@@ -443,7 +443,7 @@ def waiting_reason(d: Dispatcher, operator: str) -> str:
                     f"and none of the {len(options)} open task(s) is. It checks again at the next report; an "
                     "override can give it one.")
     if d.repair is not None:
-        mine = d.repair.lists.lists[_op(operator)]
+        mine = d.repair.lists[_op(operator)]
         nxt = f"task {cell.task_id(mine[0])}, not open yet" if mine else "none: its list is done"
         return (f"Waiting for the plan: the {who}'s next planned task is {nxt}; the {len(options)} task(s) open to "
                 f"{who} now are planned for the other operator. An override can give one.")

@@ -10,7 +10,7 @@ from hrc_core.cell import COBOT, HUMAN, Cell
 from hrc_core.cli import main
 from hrc_core.disturbances import REALISTIC, apply_preset, mean_task_time
 from hrc_core.plan import Plan, episode_plan, validate_plan
-from hrc_core.policies import FixedListPolicy, GreedyPolicy, LookaheadPolicy, RollingPolicy, make_policy
+from hrc_core.policies import GreedyPolicy, LookaheadPolicy, RollingPolicy, make_policy
 from hrc_core.settings import CellSettings
 
 METER = "data/electric_meter.csv"
@@ -197,22 +197,6 @@ def test_repair_gives_back_a_task_the_person_did_not_take(meter):
     pol = make_policy("repair", cell)
     for seed in range(8):
         assert cell.run(pol, seed=seed).done
-
-
-def test_a_fixed_list_puts_an_interrupted_task_first_for_the_cobot(meter):
-    cell = Cell(meter, CellSettings(cobot_mtbf=3.0, cobot_mttr=1.0))
-    pol = make_policy("repair", cell)
-    lists = {op: list(v) for op, v in pol.planned.items()}
-    fixed = FixedListPolicy(lists)
-    ep = cell.episode(seed=2)
-    ep.offer(fixed)
-    while ep.current[COBOT] is None:
-        ep.advance()
-        ep.offer(fixed)
-    task = ep.current[COBOT].task
-    ep.stop_cobot()
-    fixed._update(ep)
-    assert fixed.lists[COBOT][0] == task
 
 
 def test_rolling_and_lookahead_play_the_plan_itself_on_a_deterministic_cell(laptop):

@@ -1,48 +1,15 @@
-"""Built-in policies: random, greedy, the copilot alone."""
+"""The built-in policies by name (make_policy) and those that solve the exact model: repair, rolling,
+lookahead (hrc_core/policies.py; random, greedy, the copilot and the fixed lists are in
+test_base_policies.py)."""
 from __future__ import annotations
 
 from conftest import DATA
 from hrc_core import Cell, CellSettings, load_product
 from hrc_core.cell import COBOT, HUMAN
 from hrc_core.generate import generate_product
-from hrc_core.policies import Copilot, GreedyPolicy, RandomPolicy, make_policy
+from hrc_core.policies import make_policy
 
 import pytest
-
-
-def test_greedy_takes_the_highest_immediate_reward():
-    p = generate_product(30, seed=2)
-    cell = Cell(p)
-    ep = cell.episode()
-    greedy = GreedyPolicy()
-    for op in (HUMAN, COBOT):
-        cands = ep.candidates(op)
-        if cands:
-            task, who = greedy(ep, op, cands)
-            assert who == "greedy"
-            assert cell.expected_reward(ep, op, task) == max(cell.expected_reward(ep, op, i) for i in cands)
-
-
-def test_random_is_seeded_and_picks_candidates():
-    a, b = RandomPolicy(3), RandomPolicy(3)
-    p = generate_product(10, seed=1)
-    ep = Cell(p).episode()
-    cands = [0, 4, 7]
-    picks_a = [a(ep, HUMAN, cands)[0] for _ in range(20)]
-    picks_b = [b(ep, HUMAN, cands)[0] for _ in range(20)]
-    assert picks_a == picks_b and set(picks_a) <= set(cands) and len(set(picks_a)) > 1
-
-
-def test_copilot_picks_the_most_effective_and_is_evaluated_once():
-    p = load_product(DATA / "electric_meter.csv")
-    cell = Cell(p)
-    cop = Copilot(cell)
-    assert cop.effectiveness[HUMAN].shape == (p.n,)
-    ep = cell.episode()
-    cands = ep.candidates(HUMAN)
-    task, who = cop(ep, HUMAN, cands)
-    assert who == "fuzzy"
-    assert cop.effectiveness[HUMAN][task] == max(cop.effectiveness[HUMAN][i] for i in cands)
 
 
 def test_copilot_and_greedy_beat_random_on_average():
@@ -56,29 +23,6 @@ def test_copilot_and_greedy_beat_random_on_average():
 def test_unknown_policy():
     with pytest.raises(ValueError, match="unknown policy"):
         make_policy("clever", Cell(generate_product(3)))
-
-
-def test_fixed_lists_follow_their_order_and_repair_failures():
-    from hrc_core import CellSettings
-    from hrc_core.plan import episode_plan, validate_plan
-    from hrc_core.policies import FixedListPolicy
-    p = load_product(DATA / "electric_meter.csv")
-    cell = Cell(p)
-    ep = cell.run(make_policy("greedy", cell))
-    lists = {op: [a.task for a in sorted(ep.attempts, key=lambda a: a.start) if a.operator == op and a.completed]
-             for op in (HUMAN, COBOT)}
-    fixed = FixedListPolicy(lists, "greedy")
-    again = cell.run(fixed)
-    assert [(a.task, a.operator) for a in again.attempts] == [(a.task, a.operator) for a in ep.attempts]
-    assert fixed.repairs == 0
-    uncertain = Cell(p, CellSettings(failures=True, variable_times=True))
-    for seed in range(30):
-        fixed.reset()
-        run = uncertain.run(fixed, seed=seed)
-        assert validate_plan(episode_plan(run), p) == []
-        failed = [a.task for a in run.attempts if a.outcome == "failed"]
-        assert all(any(b.task == t and b.operator == HUMAN and b.completed for b in run.attempts)
-                   for t in failed if uncertain.human_can & (1 << t))
 
 
 def test_a_policy_may_wait():
@@ -149,29 +93,6 @@ def test_rolling_never_adopts_a_re_solved_plan_that_scores_less():
         assert [(a.task, a.operator, a.start, a.outcome) for a in ep.attempts] == \
             [(a.task, a.operator, a.start, a.outcome) for a in repair.attempts]
     assert calls and policy.switches == 0
-
-
-def test_fixed_lists_retry_a_failed_task_only_the_cobot_can_do():
-    """A cobot failure on a task the person cannot complete puts it back at the front of the
-    cobot's list; it was dropped from both lists before, and the cell stalled (found on generated
-    100 under uncertainty with the repair policy)."""
-    from hrc_core import CellSettings
-    from hrc_core.plan import episode_plan, validate_plan
-    from hrc_core.policies import FixedListPolicy
-    p = generate_product(100, 0)
-    ep = Cell(p).run(make_policy("greedy", Cell(p)))
-    lists = {op: [a.task for a in sorted(ep.attempts, key=lambda a: a.start) if a.operator == op and a.completed]
-             for op in (HUMAN, COBOT)}
-    fixed = FixedListPolicy(lists, "greedy")
-    uncertain = Cell(p, CellSettings(failures=True, variable_times=True))
-    exercised = 0
-    for seed in range(40):
-        fixed.reset()
-        run = uncertain.run(fixed, seed=seed)
-        assert validate_plan(episode_plan(run), p) == []
-        exercised += sum(a.outcome == "failed" and a.operator == COBOT and not uncertain.human_can >> a.task & 1
-                         for a in run.attempts)
-    assert exercised > 0
 
 
 @pytest.mark.parametrize("name", ["random", "greedy", "fuzzy", "repair", "rolling"])

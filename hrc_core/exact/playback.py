@@ -18,7 +18,8 @@ def _greedy_sequence(cell: Cell):
 def _completing_greedy(cell: Cell) -> list[Attempt] | None:
     """The greedy policy starting only tasks its operator completes (else it waits): a plan of
     completed attempts when the greedy policy's own holds one that does not complete. None when
-    the cell would stall that way."""
+    the cell stalls that way (:class:`CellStuck`: this policy waits even where nobody else works,
+    the rule of :func:`hrc_core.cell.waiting_stalls` not asked)."""
     greedy = GreedyPolicy()
 
     def policy(ep, op, cands):
@@ -51,7 +52,8 @@ def _replay(cell: Cell, seq, start: dict, dur) -> list[Attempt]:
 def _play_orders(cell: Cell, seq) -> list[Attempt] | None:
     """Each operator's tasks of ``seq`` in that order, through the simulator: a free operator
     starts its next task as soon as the cell lets it (eligible, open, the cobot in
-    collaborative mode), else waits. None when the cell would stall."""
+    collaborative mode), else waits, even where nobody else works (the order is strict: the rule
+    of :func:`hrc_core.cell.waiting_stalls` not asked). None when the cell stalls so."""
     lists = {op: [i for i, o in seq if o == op] for op in (HUMAN, COBOT)}
     pos = [0, 0]
 
@@ -74,8 +76,9 @@ def _play_orders(cell: Cell, seq) -> list[Attempt] | None:
 
 def _play_repaired(cell: Cell, seq) -> list[Attempt] | None:
     """Each operator's tasks of ``seq`` played as ``repair`` plays lists (the first open task of its
-    list, the other's when the cell would stall): a plan that obeys every rule even where the strict
-    order of :func:`_play_orders` stalls on the cobot's mode rule. None unless every attempt completes."""
+    list, the other's where waiting would stall the cell: :func:`hrc_core.base_policies.list_choice`):
+    a plan that obeys every rule even where the strict order of :func:`_play_orders` stalls on the
+    cobot's mode rule. None unless every attempt completes."""
     ep = cell.run(FixedListPolicy({op: [i for i, o in seq if o == op] for op in (HUMAN, COBOT)}))
     if not all(a.completed for a in ep.attempts) or len(ep.attempts) != cell.n:
         return None

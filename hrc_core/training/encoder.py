@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..cell import COBOT, HUMAN, Cell, Episode
+from ..cell import COBOT, HUMAN, Cell, Episode, waiting_stalls
 
 
 class StateEncoder:
@@ -119,14 +119,11 @@ class StateEncoder:
         return s
 
     def can_wait(self, ep: Episode, op: int) -> bool:
-        """Waiting is allowed when the other operator is working, or, for the person (who is
-        offered first), when the free cobot has a task it will start now: either way an event
-        is coming, so the cell never stalls. The cobot, offered second, waits only while the
-        person works."""
-        if self.wait is None:
-            return False
-        other = 1 - op
-        return ep.current[other] is not None or (op == HUMAN and bool(ep.candidates(other)))
+        """The wait action is offered unless waiting would stall the cell
+        (:func:`hrc_core.cell.waiting_stalls`): while the other operator works, or, for the person
+        (offered first), while the free cobot has a task it can start now. The cobot, offered
+        second, waits only while the person works."""
+        return self.wait is not None and not waiting_stalls(ep, op)
 
     def mask(self, cands: list[int], can_wait: bool = False) -> np.ndarray:
         m = np.zeros(self.n_actions, bool)
