@@ -20,7 +20,45 @@ class Dialect(NamedTuple):
     """How the file was read, for people; "" for UTF-8 with commas."""
 
 
-_DECIMAL_COMMA = re.compile(r'(^|;)("?)(-?\d+),(\d+)\2(?=;|\r?$)', re.MULTILINE)
+_QUOTED = re.compile(r'"(?:[^"]|"")*"')
+"""A quoted cell as the ``csv`` module reads it: ``""`` is one quote, and separators and newlines inside are text."""
+_PLAIN = re.compile(r"[^;\r\n]*")
+"""An unquoted cell (a quote inside one is a plain character), or what follows a quoted cell's closing quote."""
+_DECIMAL_CELL = re.compile(r'("?)(-?\d+),(\d+)\1')
+"""A whole cell that is a number with a decimal comma, quoted or not."""
+
+
+def _cell_end(text: str, pos: int) -> int | None:
+    """Where the cell starting at ``pos`` ends (at its separator, newline or the end); None for a quote never closed."""
+    if text.startswith('"', pos):
+        quoted = _QUOTED.match(text, pos)
+        if quoted is None:
+            return None
+        pos = quoted.end()
+    return _PLAIN.match(text, pos).end()
+
+
+def _decimal_points(text: str) -> tuple[str, int]:
+    """``text`` with each cell that is a decimal-comma number given a point, and how many were.
+
+    The text is split into cells as the ``csv`` module splits it (semicolons, newlines, quotes), so
+    a quoted text cell such as ``"M4;2,5;long"`` is one cell, left as it is; all else is kept byte
+    for byte. From a quote that is never closed on (the reader refuses such a file) nothing is changed.
+    """
+    out, n, pos = [], 0, 0
+    while pos < len(text):
+        end = _cell_end(text, pos)
+        if end is None:
+            break
+        cell = text[pos:end]
+        if _DECIMAL_CELL.fullmatch(cell):
+            cell, n = cell.replace(",", "."), n + 1
+        out.append(cell)
+        sep = 2 if text.startswith("\r\n", end) else 1       # the separator: ";", "\r\n", "\r" or "\n"
+        out.append(text[end:end + sep])
+        pos = end + sep
+    out.append(text[pos:])
+    return "".join(out), n
 
 
 def _header(text: str) -> str:
@@ -50,10 +88,8 @@ def sniff(data: bytes) -> Dialect:
         delimiter = ","
     if delimiter == ";":
         notes.append("semicolon-separated")
-        text, n = _DECIMAL_COMMA.subn(lambda m: f"{m[1]}{m[2]}{m[3]}.{m[4]}{m[2]}", text)
-        # a second pass: neighbouring cells share a separator, so every other one was skipped
-        text, n2 = _DECIMAL_COMMA.subn(lambda m: f"{m[1]}{m[2]}{m[3]}.{m[4]}{m[2]}", text)
-        if n + n2:
+        text, n = _decimal_points(text)
+        if n:
             notes.append("decimal commas read as points")
     elif delimiter == "\t":
         notes.append("tab-separated")

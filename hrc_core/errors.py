@@ -1,6 +1,7 @@
 """Errors for bad input: every problem found, each naming its row and column."""
 from __future__ import annotations
 
+import copyreg
 from typing import NamedTuple
 
 
@@ -36,6 +37,14 @@ class InputError(ValueError):
         self.problems: list[Problem] = list(problems)
         self.title = title
         super().__init__(self.report())
+
+    def __reduce__(self):
+        """Pickled as its state, not as ``cls(*args)``: ``args`` is the report text, not the problems.
+
+        Rebuilt without calling ``__init__`` (so any subclass, whatever its signature), with ``problems``,
+        ``title``, any other attribute and the message (``args``) as they were.
+        """
+        return copyreg.__newobj__, (type(self),), {**self.__dict__, "args": self.args}
 
     def report(self, limit: int = 50) -> str:
         """A text for people: the title, then one problem a line."""

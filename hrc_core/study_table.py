@@ -48,6 +48,16 @@ def _atomic_write(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def complete_lines(csv_path: Path) -> bytes:
+    """The CSV's bytes up to its last whole line (a line still being written, or cut by a kill, left out);
+    b"" when there is no file. What the writer keeps and every reader reads."""
+    try:
+        data = csv_path.read_bytes()
+    except FileNotFoundError:
+        return b""
+    return data[:data.rfind(b"\n") + 1]
+
+
 class StudyBusy(OSError):
     """Another study is writing this folder now."""
 
@@ -88,11 +98,7 @@ class StudyTable:
         return f
 
     def _complete(self) -> bytes:
-        """The CSV's bytes up to its last whole line (a line still being written, or cut by a kill, left out)."""
-        if not self.csv_path.exists():
-            return b""
-        data = self.csv_path.read_bytes()
-        return data[:data.rfind(b"\n") + 1]
+        return complete_lines(self.csv_path)
 
     def _repair(self, truncate: bool = True) -> None:
         """Read the header; the writer also drops a last line cut short by a kill."""
@@ -193,11 +199,11 @@ def read_table(out: str | os.PathLike, prefer_parquet: bool = True):
         return pd.DataFrame()
     if prefer_parquet and pq_path.exists() and pq_path.stat().st_mtime >= csv_path.stat().st_mtime:
         return pd.read_parquet(pq_path)
-    with open(csv_path, encoding="utf-8") as f:
-        header = next(csv.reader(f), [])
+    data = complete_lines(csv_path)                  # a line still being written is left out, as by rows()
+    header = next(csv.reader(io.StringIO(data.decode("utf-8"), newline="")), [])
     if not header:
         return pd.DataFrame()
-    df = pd.read_csv(csv_path, dtype={c: str for c in TEXT_COLUMNS if c in header})
+    df = pd.read_csv(io.BytesIO(data), encoding="utf-8", dtype={c: str for c in TEXT_COLUMNS if c in header})
     for c in TEXT_COLUMNS:
         if c in df.columns:
             df[c] = df[c].fillna("")

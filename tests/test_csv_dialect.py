@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 
 import pytest
 
@@ -135,8 +136,41 @@ def test_a_tie_goes_to_the_comma():
     assert (d.delimiter, d.note, d.text) == (",", "", "a,b;c\n1,2;3\n")
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: the decimal-comma rewrite ignores quotes: a quoted text cell "
-                                       "holding ';2,5;' is changed to ';2.5;'")
 def test_a_quoted_text_cell_keeps_its_commas():
     d = sniff(b'id;name;w\n1;"M4;2,5;long";0,5\n')
     assert cells(d)[1] == ["1", "M4;2,5;long", "0.5"]
+
+
+@pytest.mark.parametrize("text, expected", [
+    ('1;"a;1,5"\n', ["1", "a;1,5"]),                        # a separator inside quotes
+    ('1;"2,5;3,5"\n', ["1", "2,5;3,5"]),
+    ('1;"say ""2,5"""\n', ["1", 'say "2,5"']),               # a doubled quote inside quotes
+    ('1;"""2,5"""\n', ["1", '"2,5"']),
+    ('1;"x\n2,5"\n', ["1", "x\n2,5"]),                       # a newline inside quotes
+    ('1;"x\r\n2,5;y"\r\n', ["1", "x\r\n2,5;y"]),
+])
+def test_a_cell_is_split_where_the_csv_module_splits_it(text, expected):
+    d = sniff(f"id;name\n{text}".encode())
+    assert cells(d)[1] == expected
+    assert d.note == f"Read as semicolon-separated {EXCEL}"       # nothing was turned
+
+
+def test_only_whole_number_cells_quoted_or_not_are_turned_and_the_rest_kept_byte_for_byte():
+    data = 'a;b;c;d\r\n"2,5";"x;2,5";2,5;"M4;2,5;long"\r\n"y\n1,5";1,5;"";-0,5'
+    d = sniff(data.encode())
+    assert d.text == 'a;b;c;d\r\n"2.5";"x;2,5";2.5;"M4;2,5;long"\r\n"y\n1,5";1.5;"";-0.5'
+    assert "decimal commas read as points" in d.note
+
+
+@pytest.mark.parametrize("text", [
+    'a;b\n1;"x;2,5\n3;4,5\n',                                # a quote never closed: the rest is one text cell
+    'a;b\n1;x"2,5\n',                                        # a quote inside an unquoted cell is a character
+    'a;b\n1;"x"2,5;3,5\n',                                   # text after a closing quote joins the cell
+    'a;b\r1,5;2,5\r3;4\r',                                  # old Mac line ends
+    'a;b\n\n1,5;;\n;\n',                                     # blank lines and empty cells
+])
+def test_the_cells_are_the_csv_module_s_with_decimal_points(text):
+    def split(t):
+        return list(csv.reader(io.StringIO(t, newline=""), delimiter=";"))
+    turned = [[v.replace(",", ".") if re.fullmatch(r"-?\d+,\d+", v) else v for v in row] for row in split(text)]
+    assert cells(sniff(text.encode())) == turned

@@ -6,7 +6,13 @@ import pickle
 
 import pytest
 
+from hrc_core.csvio import CsvError
+from hrc_core.ergonomics.names import ErgonomicsError
 from hrc_core.errors import InputError, Problem
+from hrc_core.plan import PlanError
+from hrc_core.product import ProductError
+from hrc_core.saved_agents import AgentsError
+from hrc_core.study_spec import StudyError
 
 
 # ---------------------------------------------------------------- Problem
@@ -107,11 +113,51 @@ def test_subclasses_keep_problems_and_title():
     assert str(err) == "the thing is not valid: 1 problem(s)\n  - row id '7', column 'tool': empty"
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: unpickling calls InputError(report_text), which takes the text as "
-                                       "its problems (one per character): str() of the copy is garbled")
 def test_an_input_error_survives_pickling():
     # an error raised in a worker process (a study row, a training job) comes back pickled
     err = InputError([Problem("3", "weight", "not a number")], "the product is not valid")
     copy = pickle.loads(pickle.dumps(err))
     assert copy.problems == err.problems and copy.title == err.title
     assert str(copy) == str(err)
+
+
+SUBCLASSES = [InputError, CsvError, ErgonomicsError, PlanError, ProductError, AgentsError, StudyError]
+
+
+def test_every_input_error_class_of_hrc_core_is_in_the_pickling_test():
+    # read from the source (importing every module would run the CLI's __main__ and need every extra)
+    import ast
+    from pathlib import Path
+
+    import hrc_core
+    bases = {}
+    for path in Path(hrc_core.__file__).parent.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ClassDef):
+                bases[node.name] = {b.id if isinstance(b, ast.Name) else getattr(b, "attr", "") for b in node.bases}
+    found = {"InputError"}
+    while grown := {name for name, of in bases.items() if of & found} - found:
+        found |= grown
+    assert found == {c.__name__ for c in SUBCLASSES}
+
+
+@pytest.mark.parametrize("cls", SUBCLASSES, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("titled", [True, False], ids=["title", "default-title"])
+def test_each_input_error_class_survives_pickling(cls, titled):
+    problems = [Problem("3", "weight", "not a number"), Problem("", "", "no origin")]
+    err = cls(problems, "a title") if titled else cls(problems)
+    err.add_note("raised in a worker")
+    for protocol in range(pickle.HIGHEST_PROTOCOL + 1):
+        copy = pickle.loads(pickle.dumps(err, protocol))
+        assert type(copy) is cls
+        assert copy.problems == problems and isinstance(copy.problems, list)
+        assert copy.title == err.title and copy.title == ("a title" if titled else err.title)
+        assert str(copy) == str(err) and copy.args == err.args and copy.report(1) == err.report(1)
+        assert copy.__notes__ == ["raised in a worker"]
+
+
+def test_pickling_keeps_the_message_as_it_was_raised():
+    err = InputError([Problem("1", "x", "m")])
+    err.problems.append(Problem("2", "y", "n"))           # changed after raising: the message is not recomputed
+    copy = pickle.loads(pickle.dumps(err))
+    assert copy.problems == err.problems and str(copy) == str(err)

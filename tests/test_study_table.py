@@ -140,13 +140,34 @@ def test_a_header_cut_short_is_dropped_and_written_again(out):
     t.close()
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: read_table reads rows.csv whole, so the Trade-offs page shows a "
-                                       "line still being written as a row (StudyTable.rows() leaves it out)")
 def test_read_table_leaves_out_a_line_still_being_written(out):
     written(out, result("a", seed=0, label="x"), result("b", seed=1, label="y"))
     path = out / CSV_NAME
-    path.write_bytes(path.read_bytes() + b"c,2,ha")
+    whole = path.read_bytes()
+    path.write_bytes(whole + b"c,2,ha")
     assert list(read_table(out)["row_key"]) == ["a", "b"]
+    assert list(read_table(out, prefer_parquet=False)["row_key"]) == ["a", "b"]
+    assert path.read_bytes() == whole + b"c,2,ha"                  # a reader changes nothing
+
+
+def test_read_table_and_rows_read_the_same_complete_lines(out, monkeypatch):
+    written(out, result("a", seed=0), result("b", seed=1))
+    path = out / CSV_NAME
+    path.write_bytes(path.read_bytes() + b"c,")
+    table = StudyTable(out)
+    assert list(read_table(out, prefer_parquet=False)["row_key"]) == [r["row_key"] for r in table.rows()]
+    seen = []                                                       # one rule, one function, for both
+    monkeypatch.setattr(ST, "complete_lines", lambda p: seen.append(p) or b"row_key,seed\nz,9\n")
+    assert [r["row_key"] for r in table.rows()] == ["z"]
+    assert list(read_table(out, prefer_parquet=False)["row_key"]) == ["z"]
+    assert seen == [path, path]
+
+
+def test_read_table_of_a_header_still_being_written_is_empty(out):
+    out.mkdir()
+    (out / CSV_NAME).write_bytes(b"row_key,se")
+    df = read_table(out)
+    assert df.empty and list(df.columns) == []
 
 
 # ---------------------------------------------------------------- one writer
