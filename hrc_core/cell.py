@@ -20,7 +20,7 @@ import random
 from typing import Callable, Iterable, NamedTuple
 
 from .outcomes import COBOT, HUMAN, OPERATORS, outcome_tables
-from .product import LOW, Eligibility, Product, ProductError, bits, classify, completion_problems
+from .product import CLASS_NAMES, LOW, Eligibility, Product, ProductError, bits, classify, completion_problems
 from .rewards import NOT_COMPLETED_REWARD, cobot_reward, cycle_cost, human_reward
 from .settings import CellSettings
 
@@ -31,12 +31,17 @@ INF = float("inf")
 
 
 class Attempt(NamedTuple):
-    """One attempt of one operator at one task, as it happened."""
+    """One attempt of one operator at one task, as it happened: the one attempt record of the project.
 
-    task: int
-    """Component index (``cell.product.components[task].id`` is its id)."""
-    operator: int
-    """``HUMAN`` (0) or ``COBOT`` (1)."""
+    The simulator's (an :class:`Episode`'s ``attempts``) names the task by its component index and the
+    operator by ``HUMAN``/``COBOT``; a plan's (:class:`hrc_core.plan.Plan` ``attempts``, SPEC §5) is the
+    same record written with the component's id and ``"human"``/``"cobot"`` (:func:`hrc_core.plan.plan_attempts`).
+    """
+
+    task: int | str
+    """Component index (``cell.product.components[task].id`` is its id); in a plan, the id."""
+    operator: int | str
+    """``HUMAN`` (0) or ``COBOT`` (1); in a plan, ``"human"`` or ``"cobot"``."""
     start: float
     end: float
     completed: bool
@@ -46,8 +51,18 @@ class Attempt(NamedTuple):
     reward: float
     tool_change: bool
     decided_by: str
-    raised: bool = False
-    """True when the component turned out one difficulty class harder than the table (§3.3)."""
+    difficulty_class: str | None = None
+    """The component's class as it turned out (``Low``, ``Medium``, ``High``; SPEC §3.3 ``condition``): set
+    on a cell with that disturbance on, where it may be one class harder than the table's; None otherwise."""
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+
+def _written_classes(cell: "Cell") -> tuple[str, ...] | None:
+    """The class names an attempt records on a cell with the ``condition`` disturbance (None without it)."""
+    return tuple(CLASS_NAMES[k] for k in cell.difficulty_class) if cell.settings.condition > 0 else None
 
 
 Policy = Callable[["Episode", int, list], tuple]
@@ -71,6 +86,7 @@ class Cell:
         comps = product.components
         self.difficulty = product.difficulties(settings.difficulty_weights)
         self.difficulty_class = tuple(classify(d, th.TD1, th.TD2) for d in self.difficulty)
+        self.written_class = _written_classes(self)
         self.outcomes = outcome_tables(product, settings)
         self.alphas = al = settings.alphas
 
@@ -111,6 +127,7 @@ class Cell:
             th = self.settings.thresholds
             r.difficulty = raised_difficulties(self.product, self.settings)
             r.difficulty_class = tuple(classify(d, th.TD1, th.TD2) for d in r.difficulty)
+            r.written_class = _written_classes(r)
             r.outcomes = ho, co = outcome_tables(self.product, self.settings, raised=True)
             r.completes = (ho.completed, co.completed)
             r.units = (ho.units, co.units)
@@ -406,15 +423,15 @@ class Episode:
                 decided_by: str) -> Attempt:
         """The attempt record, its reward and tool change worked out (SPEC §2.4); a component in
         worse condition (``raised``) with the harder class's outcomes (§3.3)."""
-        raised = bool(self.raised >> i & 1)
-        c = self.cell.raised if raised else self.cell
+        c = self.cell.raised if self.raised >> i & 1 else self.cell
+        dc = None if c.written_class is None else c.written_class[i]
         if completed:
             tc = op == HUMAN and self.last_tool is not None and c.tool[i] != self.last_tool
             reward = c.completed_reward(op, i, end - start, tc)
-            return Attempt(i, op, start, end, True, "done", c.quality[op][i], reward, tc, decided_by, raised)
+            return Attempt(i, op, start, end, True, "done", c.quality[op][i], reward, tc, decided_by, dc)
         reward = (NOT_COMPLETED_REWARD if outcome == "failed" else 0.0 if outcome == "interrupted"
                   else c.fixed_reward[op][i])
-        return Attempt(i, op, start, end, False, outcome, 0.0, reward, False, decided_by, raised)
+        return Attempt(i, op, start, end, False, outcome, 0.0, reward, False, decided_by, dc)
 
     def advance(self) -> int | None:
         """Move time to the next event and apply it: a finish (the person first on ties), or a

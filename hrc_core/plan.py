@@ -8,7 +8,7 @@ import csv
 import io
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 from .cell import COBOT, HUMAN, OPERATORS, Attempt, Cell, Episode
 from .csvio import safe_cell
@@ -45,27 +45,10 @@ class PlanError(InputError):
         super().__init__(problems, title)
 
 
-@dataclass
-class PlanAttempt:
-    """One attempt as written in a plan (ids are strings)."""
-
-    task: str
-    operator: str
-    start: float
-    end: float
-    completed: bool
-    outcome: str
-    quality: float
-    reward: float
-    tool_change: bool
-    decided_by: str
-    difficulty_class: str | None = None
-    """The component's class as it turned out (SPEC §3.3 ``condition``); written on plans of a cell
-    with that disturbance on, None (not written) otherwise."""
-
-    @property
-    def duration(self) -> float:
-        return self.end - self.start
+PlanAttempt = Attempt
+"""A plan's attempt is the cell's :class:`~hrc_core.cell.Attempt` record, written with ids: ``task`` the
+component's id (a string) and ``operator`` ``"human"`` or ``"cobot"`` (SPEC §5; :func:`plan_attempts` writes
+them). The name is kept for code that imported it."""
 
 
 @dataclass
@@ -74,7 +57,7 @@ class Plan:
 
     product: dict
     settings: dict
-    attempts: list[PlanAttempt]
+    attempts: list[Attempt]
     kpis: dict
     training: dict | None = None
     schema: str = SCHEMA
@@ -83,7 +66,7 @@ class Plan:
     # ---------------------------------------------------------------- JSON
     def to_dict(self) -> dict:
         d = {"schema": self.schema, "product": self.product, "settings": self.settings,
-             "attempts": [{k: v for k, v in asdict(a).items() if v is not None or k != "difficulty_class"}
+             "attempts": [{k: v for k, v in a._asdict().items() if v is not None or k != "difficulty_class"}
                           for a in self.attempts], "kpis": self.kpis,
              "training": self.training}
         d.update(self.extra)
@@ -149,12 +132,12 @@ class Plan:
                 problems.append(Problem(where, "difficulty_class", f"must be one of {', '.join(CLASS_NAMES)}, got {dc!r}"))
                 bad = True
             if not bad:
-                attempts.append(PlanAttempt(task=str(a["task"]), operator=a["operator"],
-                                            start=float(a["start"]), end=float(a["end"]),
-                                            completed=a["completed"], outcome=a["outcome"],
-                                            quality=float(a["quality"]), reward=float(a["reward"]),
-                                            tool_change=a["tool_change"], decided_by=a["decided_by"],
-                                            difficulty_class=dc))
+                attempts.append(Attempt(task=str(a["task"]), operator=a["operator"],
+                                        start=float(a["start"]), end=float(a["end"]),
+                                        completed=a["completed"], outcome=a["outcome"],
+                                        quality=float(a["quality"]), reward=float(a["reward"]),
+                                        tool_change=a["tool_change"], decided_by=a["decided_by"],
+                                        difficulty_class=dc))
         if problems:
             raise PlanError(problems)
         known = {"schema", "product", "settings", "attempts", "kpis", "training"}
@@ -195,7 +178,7 @@ def _num(v: float) -> str:
 
 
 # ---------------------------------------------------------------- building
-def compute_kpis(product: Product, attempts: list[PlanAttempt], settings: CellSettings | None = None) -> dict:
+def compute_kpis(product: Product, attempts: list[Attempt], settings: CellSettings | None = None) -> dict:
     """The SPEC §5 KPIs over a plan's attempts, and those of §2.6 (cycle cost, idle times).
 
     ``settings`` gives α_c (the objective); ``None`` is ``CellSettings()``, objective ``cycle``.
@@ -230,18 +213,13 @@ def compute_kpis(product: Product, attempts: list[PlanAttempt], settings: CellSe
     }
 
 
-def plan_attempts(cell: Cell, attempts: list[Attempt]) -> list[PlanAttempt]:
-    """The cell's attempt records as plan attempts, in order of start (the person first on ties)."""
+def plan_attempts(cell: Cell, attempts: list[Attempt]) -> list[Attempt]:
+    """The cell's attempt records written with ids (a plan's), in order of start (the person first on ties)."""
     ids = cell.product.ids
     ordered = sorted(attempts, key=lambda a: (a.start, a.operator, a.end))
-    classes = None
-    if cell.settings.condition > 0:
-        classes = (cell.difficulty_class, cell.raised.difficulty_class)
-    return [PlanAttempt(task=ids[a.task], operator=OPERATORS[a.operator], start=float(a.start),
-                        end=float(a.end), completed=bool(a.completed), outcome=a.outcome,
-                        quality=float(a.quality), reward=float(a.reward),
-                        tool_change=bool(a.tool_change), decided_by=a.decided_by,
-                        difficulty_class=None if classes is None else CLASS_NAMES[classes[a.raised][a.task]])
+    return [a._replace(task=ids[a.task], operator=OPERATORS[a.operator], start=float(a.start), end=float(a.end),
+                       completed=bool(a.completed), quality=float(a.quality), reward=float(a.reward),
+                       tool_change=bool(a.tool_change))
             for a in ordered]
 
 
@@ -345,7 +323,7 @@ def _product_problems(plan: Plan, product: Product) -> list[Problem]:
     return problems
 
 
-def _attempt_records(plan: Plan, product: Product, problems: list) -> list[tuple[int, PlanAttempt, int, int]]:
+def _attempt_records(plan: Plan, product: Product, problems: list) -> list[tuple[int, Attempt, int, int]]:
     """(k, attempt, component index, operator index) of each attempt that names a component, ends
     after it starts and whose ``completed`` agrees with its outcome; the others add a problem."""
     index = {c.id: i for i, c in enumerate(product.components)}
@@ -378,7 +356,7 @@ def _kpi_problems(plan: Plan, product: Product, settings: CellSettings, v2: bool
     return problems
 
 
-def _check_outcome(cell: Cell, a: PlanAttempt, i: int, op: int, where: str, settings: CellSettings,
+def _check_outcome(cell: Cell, a: Attempt, i: int, op: int, where: str, settings: CellSettings,
                    check_durations: bool, measured: bool = False) -> list[Problem]:
     out = []
     can = cell.completes[op][i]

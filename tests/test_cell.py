@@ -2,7 +2,6 @@
 and property-based over random valid products and seeds."""
 from __future__ import annotations
 
-import dataclasses
 
 import pytest
 from hypothesis import HealthCheck, given, settings as hsettings, strategies as st
@@ -309,7 +308,7 @@ def _runs(product, settings):
     trained, result = train(cell, TrainingSettings(episodes=3, early_stop=None))
     plan = trained_plan(trained, result)
     eps = [cell.run(make_policy(p, cell), seed=s) for p in ("greedy", "random") for s in (0, 1)]
-    return (result.rewards_total, result.decisions, [dataclasses.astuple(a) for a in plan.attempts], plan.kpis,
+    return (result.rewards_total, result.decisions, [tuple(a) for a in plan.attempts], plan.kpis,
             [[tuple(a) for a in ep.attempts] for ep in eps])
 
 

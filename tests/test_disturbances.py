@@ -11,6 +11,7 @@ from hrc_core.cli import main
 from hrc_core.disturbances import REALISTIC, apply_preset, mean_task_time
 from hrc_core.plan import Plan, episode_plan, validate_plan
 from hrc_core.policies import GreedyPolicy, LookaheadPolicy, RollingPolicy, make_policy
+from hrc_core.product import CLASS_NAMES
 from hrc_core.settings import CellSettings
 
 METER = "data/electric_meter.csv"
@@ -28,7 +29,7 @@ def laptop():
 
 
 def _trace(ep):
-    return [(a.task, a.operator, a.start, a.end, a.outcome, a.decided_by, a.raised) for a in ep.attempts]
+    return [(a.task, a.operator, a.start, a.end, a.outcome, a.decided_by, a.difficulty_class) for a in ep.attempts]
 
 
 # ---------------------------------------------------------------- settings
@@ -95,9 +96,11 @@ def test_condition_makes_components_harder_from_their_first_attempt(meter):
     raisable = cell.raisable
     assert raisable and ep.raised == raisable
     for a in ep.attempts:
-        assert a.raised == bool(raisable >> a.task & 1)
+        raised = bool(raisable >> a.task & 1)
+        assert a.difficulty_class == CLASS_NAMES[(cell.raised if raised else cell).difficulty_class[a.task]]
+        assert raised == (a.difficulty_class != CLASS_NAMES[cell.difficulty_class[a.task]])
         if a.completed:
-            table = cell.raised if a.raised else cell
+            table = cell.raised if raised else cell
             assert math.isclose(a.end - a.start, table.nominal_duration(a.operator, a.task))
             assert math.isclose(a.quality, table.quality[a.operator][a.task])
     plain = Cell(meter).run(GreedyPolicy(), seed=0)
@@ -206,7 +209,7 @@ def test_rolling_and_lookahead_play_the_plan_itself_on_a_deterministic_cell(lapt
     repair = cell.run(make_policy("repair", cell), seed=0)
     rolling = RollingPolicy(cell)
     ep = cell.run(rolling, seed=0)
-    assert rolling.solves == 0 and _trace(ep) == [t[:5] + ("optimal", False) for t in _trace(repair)]
+    assert rolling.solves == 0 and _trace(ep) == [t[:5] + ("optimal", None) for t in _trace(repair)]
     assert cell.run(LookaheadPolicy(cell), seed=0).total_reward >= repair.total_reward - 1e-9
 
 

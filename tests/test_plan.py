@@ -121,7 +121,7 @@ def test_kpis_by_hand():
 # ---------------------------------------------------------------- the validator catches
 def tampered(plan, k, **changes):
     attempts = list(plan.attempts)
-    attempts[k] = replace(attempts[k], **changes)
+    attempts[k] = attempts[k]._replace(**changes)
     return replace(plan, attempts=attempts)
 
 
@@ -161,7 +161,7 @@ def test_start_before_eligible(product):
     cell = Cell(product)
     plan = episode_plan(cell.run(make_policy("greedy", cell)))
     last = plan.attempts[-1]        # the origin comes last: it is not eligible at t = 0
-    moved = replace(last, start=0.0, end=last.duration)
+    moved = last._replace(start=0.0, end=last.duration)
     attempts = [moved] + plan.attempts[:-1]
     probs = validate_plan(replace(plan, attempts=attempts), product)
     assert any("cannot start" in p.message or "busy" in p.message for p in probs)
