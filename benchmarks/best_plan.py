@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 from hrc_core.cell import Cell  # noqa: E402
 from hrc_core.generate import generate_product  # noqa: E402
 from hrc_core.plan import validate_plan  # noqa: E402
-from hrc_core.planning import Stages, best_plan  # noqa: E402
+from hrc_core.planning import EXACT_TIME_LIMIT, Stages, best_plan  # noqa: E402
 from hrc_core.product import load_product  # noqa: E402
 from hrc_core.rewards import PillarWeights  # noqa: E402
 from hrc_core.settings import CellSettings  # noqa: E402
@@ -95,7 +95,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer products (a smoke run)")
     args = ap.parse_args()
-    print("the planning path with the default settings: exact (20 s, 1 worker), "
+    print(f"the planning path with the default settings: exact ({EXACT_TIME_LIMIT:g} s, 1 worker), "
           "agents anchored and trained, copilot; the best handed over")
     head = (f"{'product':<20} {'n':>4} {'weights':<10} {'handed':<8} {'reward':>12} {'makespan':>9} "
             f"{'exact':>12} {'status':<8} {'gap %':>6} {'learned':>12} {'copilot':>12} {'exact s':>7} "

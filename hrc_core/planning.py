@@ -38,8 +38,13 @@ METHODS = ("best", "learned", "exact", "copilot")
 """What ``plan --method`` hands over: the best of the candidates, or one of them whatever it scores."""
 CANDIDATES = ("exact", "learned", "copilot")
 """The candidates, in the order that breaks a tie of score and makespan."""
-EXACT_TIME_LIMIT = 20.0
-"""Seconds the exact solve of the planning path may take (``optimal``'s default)."""
+EXACT_TIME_LIMIT = 60.0
+"""Seconds the exact solve of the planning path may take (``optimal``'s default). The solve ends as soon
+as it proves the optimum (the electric meter: about 2 s), so the limit costs time only where the proof is
+out of reach. It was 20 s; at 20 s with one worker the three hardest cases of ``benchmarks/best_plan.py``
+stayed 1.4-6.8 % from their bound (generated 100 at 100/0/0 and 0/100/0, generated 50 with times in seconds
+at 100/0/0), while 60 s proves two of them and leaves the third within 0.01 %
+(``benchmarks/results/best_plan.txt``, docs/exact.md)."""
 EXACT_WORKERS = 1
 """Solver threads: one, as ``repair`` and :meth:`hrc_core.training.PlanAnchor.solve` solve it, so that
 the plan, and the agents anchored to it, repeat run to run and wherever a study's row runs. CP-SAT's
