@@ -58,7 +58,7 @@ from hrc_core.dashboard import plots  # noqa: E402
 from hrc_core.dashboard.app_state import ProductSlot, kpi_cards, kpi_table, reopen_run, run_rows  # noqa: E402
 from hrc_core.cell import Cell  # noqa: E402
 from hrc_core.generate import generate_product_csv  # noqa: E402
-from hrc_core.dashboard.jobs import RunOutcome, copilot_plan, exact_optimum, store_outcome  # noqa: E402
+from hrc_core.dashboard.jobs import RunResult, copilot_plan, exact_optimum, store_run_result  # noqa: E402
 from hrc_core.dashboard.report import html_report  # noqa: E402
 from hrc_core.rewards import PillarWeights  # noqa: E402
 from hrc_core.settings import CellSettings  # noqa: E402
@@ -116,9 +116,9 @@ def interactions(n: int, repeat: int, db_url: str) -> bool:
     trained, result = train(cell, TrainingSettings(episodes=2))
     plan = trained_plan(trained, result)
     cop = copilot_plan(cell)
-    outcome = RunOutcome(product, data, cell.settings, trained.settings, plan, trained.to_bytes(), cop,
-                         exact_optimum(cell, 0))
-    kpis = outcome.kpis_by_plan()
+    run = RunResult(product, data, cell.settings, trained.settings, plan, trained.to_bytes(), cop,
+                    exact_optimum(cell, 0))
+    kpis = run.kpis_by_plan()
 
     def results():
         plots.gantt_figure(plan, product, "Learned plan").to_json()
@@ -136,8 +136,8 @@ def interactions(n: int, repeat: int, db_url: str) -> bool:
 
     store = RunStore(db_url)
     for _ in range(50):
-        store_outcome(store, outcome)
-    ok &= row("store one finished run (commit)", *timed(lambda: store_outcome(store, outcome), repeat))
+        store_run_result(store, run)
+    ok &= row("store one finished run (commit)", *timed(lambda: store_run_result(store, run), repeat))
     ok &= row(f"history: list {store.count()} runs as a table", *timed(lambda: run_rows(store.list_runs()), repeat))
     rid = store.list_runs()[0].id
     ok &= row("history: reopen one run", *timed(lambda: reopen_run(store.get_run(rid)), repeat))
@@ -165,7 +165,7 @@ def page_reruns(data: bytes, repeat: int, db_url: str) -> bool:
     while at.session_state["hrc"].job is not None:
         time.sleep(0.2)
         at.run()
-    assert at.session_state["hrc"].outcome is not None and not at.exception
+    assert at.session_state["hrc"].result is not None and not at.exception
     ok &= row("page rerun: Plan with the result (Gantt, KPIs, downloads)", *timed(at.run, repeat))
     at.switch_page("pages/3_History.py").run()
     ok &= row("page rerun: History (list, one run open)", *timed(at.run, repeat))

@@ -13,7 +13,7 @@ Products: both case studies, generated 20/35/50/100 (table units), the laptop of
 generated products with nominal times in seconds (5-40 s a task, 12 to 50 components, seeds 0/1).
 Then the time from the Plan page's click to its first result on the electric meter: a
 :class:`hrc_core.dashboard.jobs.TrainingJob` is started as the page starts it, and the time until
-its first outcome (the best of the exact plan and the copilot's, shown while the agents train) is
+its first result (the best of the exact plan and the copilot's, shown while the agents train) is
 taken, five times (the page redraws its progress every 0.4 s on top of it).
 
     .venv/bin/python benchmarks/best_plan.py [--quick] > benchmarks/results/best_plan.txt
@@ -74,7 +74,7 @@ def one(name: str, product, weights) -> dict:
 
 
 def click_to_result(repeats: int = 5) -> list[float]:
-    """Seconds from a Plan page's job start to its first outcome on the electric meter (default settings)."""
+    """Seconds from a Plan page's job start to its first result on the electric meter (default settings)."""
     from hrc_core.dashboard.jobs import TrainingJob
     from hrc_core.dashboard.app_state import DEFAULT_EXACT_SECONDS
     data = (ROOT / "data" / "electric_meter.csv").read_bytes()
@@ -84,7 +84,7 @@ def click_to_result(repeats: int = 5) -> list[float]:
         job = TrainingJob(product, data, CellSettings(), TrainingSettings(), exact_seconds=DEFAULT_EXACT_SECONDS)
         t0 = time.perf_counter()
         job.start()
-        while job.preliminary is None and job.outcome is None and not job.finished:
+        while job.preliminary is None and job.result is None and not job.finished:
             time.sleep(0.01)
         out.append(time.perf_counter() - t0)
         job.join(300)

@@ -103,8 +103,8 @@ with right:
 # ---------------------------------------------------------------- training
 job: TrainingJob | None = state.job
 if job is not None and job.finished:
-    if job.outcome is not None:
-        state.outcome = job.outcome
+    if job.result is not None:
+        state.result = job.result
     state.last_error = job.error
     state.job = None
     registry().release(page_session.key())
@@ -158,9 +158,9 @@ with st.expander("Or plan with saved agents, without training"):
             try:
                 # one core of the server's limit while it plans (the exact solve runs in this thread)
                 with registry().hold(f"{page_session.key()}:agents"), st.spinner("Planning with the saved agents..."):
-                    state.outcome = plan_with_agents(product, state.product.data, agents_file.getvalue(),
-                                                     cell_settings, float(state.inputs["exact_seconds"]), store,
-                                                     f"the file {agents_file.name}")
+                    state.result = plan_with_agents(product, state.product.data, agents_file.getvalue(),
+                                                    cell_settings, float(state.inputs["exact_seconds"]), store,
+                                                    f"the file {agents_file.name}")
                 state.last_error = None
                 page_session.save()
             except JobLimitReached as exc:
@@ -214,104 +214,104 @@ if running:
     st.fragment(run_every=CURVE_SECONDS)(curve_panel)()
 
 # ---------------------------------------------------------------- the result
-outcome = state.outcome
+result = state.result
 if running and state.job.preliminary is not None:
-    outcome = state.job.preliminary          # the best plan known before training, while the agents train
-if outcome is None:
+    result = state.job.preliminary           # the best plan known before training, while the agents train
+if result is None:
     if not running:
         st.info("Set the importances, then press **Train and plan**.")
     st.stop()
 
 st.divider()
-st.header(f"Result for {md(outcome.product.name)}")
-stale = result_staleness(outcome, product, state.inputs)
+st.header(f"Result for {md(result.product.name)}")
+stale = result_staleness(result, product, state.inputs)
 if stale:
     st.warning(stale)
-label = METHOD_LABELS.get(outcome.method, outcome.method)
-st.success(f"**The plan: the {label}** — {md(outcome.headline or label)}.")
-under = disturbance_line(outcome.plan, "s" if product.has_nominal_times else "")
+label = METHOD_LABELS.get(result.method, result.method)
+st.success(f"**The plan: the {label}** — {md(result.headline or label)}.")
+under = disturbance_line(result.plan, "s" if product.has_nominal_times else "")
 if under:
     st.caption(under)
-spent = {m: c.get("seconds") for m, c in (outcome.plan.extra.get("candidates") or {}).items() if c.get("kpis")}
+spent = {m: c.get("seconds") for m, c in (result.plan.extra.get("candidates") or {}).items() if c.get("kpis")}
 if spent:
     words = {"exact": "the exact solve", "copilot": "the copilot", "learned": "training"}
     st.caption("Where the time went: " + ", ".join(f"{words.get(m, m)} {float(v):.1f} s" for m, v in spent.items())
                + ".")
-if outcome.preliminary:
+if result.preliminary:
     st.info("The agents are training (progress above). This is the best plan known so far; it is replaced "
             "only if the trained agents earn more.")
-equals_optimum = (outcome.exact.status.lower() == "optimal" and outcome.exact.plan is not None
-                  and outcome.learned_plan is not None
-                  and abs(outcome.exact.plan.kpis.get("episode_reward", 0)
-                          - outcome.learned_plan.kpis.get("episode_reward", 0)) < 1e-6)
-if outcome.agents_source:
-    st.caption(f"{md(outcome.product.name)}: planned with the saved agents of {md(outcome.agents_source)} (trained "
-               f"for {outcome.training_settings.episodes} episodes when they were saved), no training here"
-               + (f"; kept in the history as run #{outcome.run_id}." if outcome.run_id is not None else "."))
-elif not outcome.preliminary:
-    st.caption(training_caption(md(outcome.product.name), outcome.plan.training, outcome.stopped, outcome.run_id,
+equals_optimum = (result.exact.status.lower() == "optimal" and result.exact.plan is not None
+                  and result.learned_plan is not None
+                  and abs(result.exact.plan.kpis.get("episode_reward", 0)
+                          - result.learned_plan.kpis.get("episode_reward", 0)) < 1e-6)
+if result.agents_source:
+    st.caption(f"{md(result.product.name)}: planned with the saved agents of {md(result.agents_source)} (trained "
+               f"for {result.training_settings.episodes} episodes when they were saved), no training here"
+               + (f"; kept in the history as run #{result.run_id}." if result.run_id is not None else "."))
+elif not result.preliminary:
+    st.caption(training_caption(md(result.product.name), result.plan.training, result.stopped, result.run_id,
                                 equals_optimum))
-if outcome.store_error:
-    st.warning(md(outcome.store_error))
-if outcome.plan_problems:
-    st.warning("The plan did not pass validation: " + "; ".join(str(p) for p in outcome.plan_problems[:5]))
-for note in result_notes(outcome.plan):
+if result.store_error:
+    st.warning(md(result.store_error))
+if result.plan_problems:
+    st.warning("The plan did not pass validation: " + "; ".join(str(p) for p in result.plan_problems[:5]))
+for note in result_notes(result.plan):
     st.info(note)
 
-seconds = outcome.product.has_nominal_times
-st.subheader("KPIs so far (the agents are training)" if outcome.preliminary else "KPIs of the plan")
+seconds = result.product.has_nominal_times
+st.subheader("KPIs so far (the agents are training)" if result.preliminary else "KPIs of the plan")
 st.caption("The small figures compare with the copilot alone. The makespan is when the last task ends; the "
            "total time adds up both operators' work, so it is larger when they work at the same time. "
            + ("Times are in seconds (the product gives task times)." if seconds else
               "Times are in the model's time units (the product gives no task times)."))
-for row in card_rows(kpi_cards(outcome.plan.kpis, outcome.copilot_plan.kpis, seconds=seconds)):
+for row in card_rows(kpi_cards(result.plan.kpis, result.copilot_plan.kpis, seconds=seconds)):
     for col, card in zip(st.columns(CARDS_PER_ROW), row):
         col.metric(card.label, card.value, card.delta, delta_color=card.delta_color, border=True, help=card.help)
 
-plans = {label: outcome.plan}
-for name, other in ((METHOD_LABELS["exact"], outcome.exact.plan), (METHOD_LABELS["learned"], outcome.learned_plan),
-                    (METHOD_LABELS["copilot"], outcome.copilot_plan)):
+plans = {label: result.plan}
+for name, other in ((METHOD_LABELS["exact"], result.exact.plan), (METHOD_LABELS["learned"], result.learned_plan),
+                    (METHOD_LABELS["copilot"], result.copilot_plan)):
     if other is not None and name != label:
         plans[name] = other
 tabs = st.tabs([name.capitalize() + (" (the plan)" if name == label else "") for name in plans])
 for tab, (name, plan) in zip(tabs, plans.items()):
     with tab:
-        st.plotly_chart(plots.gantt_figure(plan, outcome.product, name.capitalize()), key=f"gantt-{name}")
+        st.plotly_chart(plots.gantt_figure(plan, result.product, name.capitalize()), key=f"gantt-{name}")
         st.caption("Each bar is one task, named by the component's id; hover a bar for its name. Below, each "
                    "operator's tasks in order" + (" (times in seconds)." if seconds else " (times in time units)."))
-        for col, (who, rows) in zip(st.columns(2), plots.sequence_rows(plan, outcome.product).items()):
+        for col, (who, rows) in zip(st.columns(2), plots.sequence_rows(plan, result.product).items()):
             col.markdown(f"**{who}**: {count(len(rows), 'tasks')}")
             if rows:
                 col.dataframe(rows, hide_index=True, key=f"sequence-{name}-{who}")
 
 st.subheader("Compared")
-kpis = outcome.kpis_by_plan()
+kpis = result.kpis_by_plan()
 st.dataframe(kpi_table(kpis, seconds), hide_index=True, key="kpi_table")
 st.plotly_chart(plots.kpi_comparison_figure(kpis), key="kpi_compare")
-st.caption(f"Exact plan: {md(outcome.exact.message)}.")
+st.caption(f"Exact plan: {md(result.exact.message)}.")
 
-curves = plots.plan_reward_curves(outcome.plan)
+curves = plots.plan_reward_curves(result.plan)
 if curves is not None:
     st.plotly_chart(curves, key="reward_curves")
 
 st.subheader("Downloads")
-name = outcome.product.name
-st.caption(f"Every file below is the result for **{md(name)}** ({outcome.product.n} components, product "
-           f"sha256 {outcome.plan.product.get('sha256', '')[:12]}…), the {label}" +
+name = result.product.name
+st.caption(f"Every file below is the result for **{md(name)}** ({result.product.n} components, product "
+           f"sha256 {result.plan.product.get('sha256', '')[:12]}…), the {label}" +
            (", not the current product." if stale and "not for the current" in stale else "."))
 stem = f"{name}-plan"
 d1, d2, d3, d4 = st.columns(4)
-d1.download_button(f"Plan (CSV) · {md(name)}", outcome.plan.to_csv(outcome.product), f"{stem}.csv", "text/csv",
+d1.download_button(f"Plan (CSV) · {md(name)}", result.plan.to_csv(result.product), f"{stem}.csv", "text/csv",
                    key="dl_csv", on_click="ignore")
-d2.download_button(f"Plan (JSON) · {md(name)}", outcome.plan.to_json(), f"{stem}.json", "application/json",
+d2.download_button(f"Plan (JSON) · {md(name)}", result.plan.to_json(), f"{stem}.json", "application/json",
                    key="dl_json", on_click="ignore")
-d3.download_button(f"Report (HTML) · {md(name)}", lambda: html_report(outcome.plan, outcome.product, kpis,
-                                                                  [f"The plan: the {label}, {outcome.headline}.",
-                                                                   f"Exact plan: {outcome.exact.message}."]),
+d3.download_button(f"Report (HTML) · {md(name)}", lambda: html_report(result.plan, result.product, kpis,
+                                                                  [f"The plan: the {label}, {result.headline}.",
+                                                                   f"Exact plan: {result.exact.message}."]),
                    f"{stem}-report.html", "text/html", key="dl_report", on_click="ignore",
                    help="Settings, charts and KPIs in one file that opens offline.")
-if outcome.agents:
-    d4.download_button(f"Trained agents · {md(name)}", outcome.agents, f"{name}-agents.pt",
+if result.agents:
+    d4.download_button(f"Trained agents · {md(name)}", result.agents, f"{name}-agents.pt",
                        "application/octet-stream", key="dl_agents", on_click="ignore",
                        help="Both DQN agents (torch); they load only with the same product.")
 else:

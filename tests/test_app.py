@@ -50,7 +50,7 @@ def _train(at, episodes=5, timeout=60.0):
     _no_exception(at)
     deadline = time.time() + timeout
     while time.time() < deadline:
-        if _state(at).job is None and _state(at).outcome is not None:
+        if _state(at).job is None and _state(at).result is not None:
             break
         time.sleep(0.2)
         at.run()
@@ -288,7 +288,7 @@ def test_plan_page_trains_and_shows_the_result():
     at.switch_page("pages/2_Plan.py").run()
     at.slider(key="social").set_value(90)
     _train(at, episodes=5)
-    out = _state(at).outcome
+    out = _state(at).result
     assert out is not None and out.plan.settings["weights"]["social"] == 90
     assert len(out.plan.training["episode_rewards"]) == 5
     assert [m.label for m in at.metric][:3] == ["Makespan (time units)", "Person idle (time units)",
@@ -359,7 +359,7 @@ def test_plan_page_stop_button_ends_a_long_run(monkeypatch):
         time.sleep(0.2)
         at.run()
     _no_exception(at)
-    out = _state(at).outcome
+    out = _state(at).result
     assert out.stopped and len(out.plan.training["episode_rewards"]) < 100_000
     assert "stopped early" in " ".join(c.value for c in at.caption)
 
@@ -457,7 +457,7 @@ def test_result_staleness_names_the_product_and_the_settings_that_changed():
     product = load_product(METER)
     job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=2), exact_seconds=0).start()
     assert job.join(60)
-    out, inputs = job.outcome, {**default_inputs(), "episodes": 2}
+    out, inputs = job.result, {**default_inputs(), "episodes": 2}
     assert result_staleness(out, product, inputs) is None
     line = result_staleness(out, product, {**inputs, "social": 80, "skill": "high"})
     assert line.startswith("Out of date") and "weights" in line and "skill" in line
@@ -491,7 +491,7 @@ def test_time_left_follows_the_recent_rate_not_the_first_episodes():
 def meter_agents() -> bytes:
     job = TrainingJob(load_product(METER), METER, CellSettings(), TrainingSettings(episodes=3), exact_seconds=0)
     assert job.start().join(60)
-    return job.outcome.agents
+    return job.result.agents
 
 
 def test_plan_page_plans_with_uploaded_agents_and_refuses_another_products(meter_agents):
@@ -500,7 +500,7 @@ def test_plan_page_plans_with_uploaded_agents_and_refuses_another_products(meter
     at.file_uploader(key="agents_upload").upload("meter-agents.pt", meter_agents, "application/octet-stream").run()
     at.button(key="plan_agents").click().run()
     _no_exception(at)
-    out = _state(at).outcome
+    out = _state(at).result
     assert out is not None and out.agents_source == "the file meter-agents.pt" and out.plan.training is None
     assert {a.decided_by for a in out.learned_plan.attempts} == {"rl"} and validate_plan(out.plan, out.product) == []
     assert out.plan.kpis["episode_reward"] >= out.learned_plan.kpis["episode_reward"]     # the best is handed over
@@ -514,7 +514,7 @@ def test_plan_page_plans_with_uploaded_agents_and_refuses_another_products(meter
     at.button(key="plan_agents").click().run()
     _no_exception(at)
     assert any("cannot plan hard_disk_drive" in e.value and "another product" in e.value for e in at.error)
-    assert _state(at).outcome is out
+    assert _state(at).result is out
 
 
 def test_live_cell_starts_with_uploaded_agents(meter_agents):

@@ -65,7 +65,7 @@ def test_a_reload_restores_the_edited_product_the_inputs_and_the_result(store):
     job = TrainingJob(state.product.product, state.product.data, CellSettings(), TrainingSettings(episodes=3),
                       exact_seconds=0).start()
     assert job.join(60)
-    state.outcome = job.outcome
+    state.result = job.result
     assert bs.persist(ss, store_factory=lambda: store) is None
 
     ss2 = {}
@@ -75,9 +75,9 @@ def test_a_reload_restores_the_edited_product_the_inputs_and_the_result(store):
     assert csv_from_table(again.product.editor_table) == draft
     assert again.product.base_data == DISK and again.product.has_edits
     assert again.inputs["social"] == 90
-    assert again.outcome.plan.to_json() == state.outcome.plan.to_json()
-    assert again.outcome.copilot_plan.kpis == state.outcome.copilot_plan.kpis
-    assert again.outcome.agents == state.outcome.agents
+    assert again.result.plan.to_json() == state.result.plan.to_json()
+    assert again.result.copilot_plan.kpis == state.result.copilot_plan.kpis
+    assert again.result.agents == state.result.agents
 
 
 def test_an_unknown_or_malformed_key_gives_a_fresh_session_with_a_new_key(store):

@@ -131,7 +131,7 @@ def test_a_real_cancelled_job_stops_early_and_is_still_kept(tmp_path):
         time.sleep(0.01)
     job.cancel()
     assert job.join(60)
-    out = job.outcome
+    out = job.result
     # the exact plan came first (the planning path), so it is there; the training was cut short
     assert out.stopped and len(out.plan.training["episode_rewards"]) < 5000 and out.exact.plan is not None
     assert out.run_id is not None and store.count() == 1

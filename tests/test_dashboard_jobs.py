@@ -8,7 +8,7 @@ import pytest
 from conftest import DATA
 from hrc_core.cell import Cell
 from hrc_core.dashboard.jobs import (COPILOT, LEARNED, OPTIMUM, ExactSummary, LiveCurve, Progress, TrainingJob,
-                                     exact_applies, exact_optimum, proof_out_of_reach, store_outcome)
+                                     exact_applies, exact_optimum, proof_out_of_reach, store_run_result)
 from hrc_core.plan import validate_plan
 from hrc_core.product import load_product
 from hrc_core.settings import CellSettings
@@ -26,7 +26,7 @@ def test_job_trains_in_a_thread_and_builds_every_plan():
     assert job.join(60)
     snap = job.snapshot()
     assert snap.phase == "done" and snap.episode == 8 and len(snap.rewards_total) == 8
-    out = job.outcome
+    out = job.result
     assert validate_plan(out.plan, product) == [] and validate_plan(out.copilot_plan, product) == []
     assert set(out.kpis_by_plan()) >= {LEARNED, COPILOT}
     assert {a.decided_by for a in out.copilot_plan.attempts} == {"fuzzy"}
@@ -41,8 +41,8 @@ def test_job_stops_when_asked():
         time.sleep(0.02)
     job.stop()
     assert job.join(60)
-    assert job.outcome.stopped and job.snapshot().episode < 100_000
-    assert validate_plan(job.outcome.plan, product) == []
+    assert job.result.stopped and job.snapshot().episode < 100_000
+    assert validate_plan(job.result.plan, product) == []
 
 
 def test_job_reports_a_failure_as_a_message():
@@ -51,7 +51,7 @@ def test_job_reports_a_failure_as_a_message():
     job.product_data = None            # storing would fail later; break training itself instead:
     job.cell_settings = "not settings"
     job.start().join(30)
-    assert job.snapshot().phase == "failed" and job.error and job.outcome is None
+    assert job.snapshot().phase == "failed" and job.error and job.result is None
 
 
 def test_exact_optimum_is_skipped_where_it_does_not_apply():
@@ -102,10 +102,10 @@ def test_a_finished_run_is_stored_with_what_it_was_compared_with(database):
     product = load_product(METER)
     job = TrainingJob(product, METER, CellSettings(), TrainingSettings(episodes=3), exact_seconds=0).start()
     assert job.join(60) and job.snapshot().phase == "done"
-    out = job.outcome
+    out = job.result
     assert out.exact.status == "skipped" and set(out.kpis_by_plan()) == {LEARNED, COPILOT}
     store = RunStore(database)
-    run_id = store_outcome(store, out)
+    run_id = store_run_result(store, out)
     record = store.get_run(run_id)
     assert record.product_csv == METER and record.kpis == out.plan.kpis and record.agents == out.agents
     assert record.comparisons["copilot"] == out.copilot_plan.kpis

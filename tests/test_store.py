@@ -101,8 +101,8 @@ def test_a_finished_job_is_stored_with_agents_that_load(tmp_path):
     job = TrainingJob(product, data, CellSettings(skill="high"), TrainingSettings(episodes=5),
                       store=RunStore(url), exact_seconds=0).start()
     assert job.join(60)
-    assert job.error is None and job.outcome.run_id is not None
-    rec = RunStore(url).get_run(job.outcome.run_id)               # a fresh store, as after a restart
+    assert job.error is None and job.result.run_id is not None
+    rec = RunStore(url).get_run(job.result.run_id)                # a fresh store, as after a restart
     assert rec.product_csv == data and rec.product_name == "electric_meter"
     plan = Plan.from_json(rec.plan_json)
     assert validate_plan(plan, product) == []

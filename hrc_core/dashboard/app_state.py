@@ -73,8 +73,8 @@ class AppState:
     inputs: dict = field(default_factory=default_inputs)
     job: object = None
     """The :class:`hrc_core.dashboard.jobs.TrainingJob` of this session (running or finished), or None."""
-    outcome: object = None
-    """The last finished :class:`hrc_core.dashboard.jobs.RunOutcome` of this session, or None."""
+    result: object = None
+    """The last finished :class:`hrc_core.dashboard.jobs.RunResult` of this session, or None."""
     last_error: str | None = None
     """Why this session's last run failed, shown until the next run starts."""
     reopened: dict = field(default_factory=dict)

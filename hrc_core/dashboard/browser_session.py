@@ -33,7 +33,7 @@ from sqlalchemy import JSON, DateTime, LargeBinary, String, delete, func, select
 from sqlalchemy.orm import Mapped, Session, mapped_column
 
 from .app_state import AppState, ProductSlot, table_from_csv
-from .jobs import _b64, _unb64, outcome_doc, restore_outcome
+from .jobs import _b64, _unb64, restore_run_result, run_result_doc
 from ..product import ProductError, parse_product
 from ..store import Base, open_store
 
@@ -57,7 +57,7 @@ class BrowserSessionRow(Base):
     work: Mapped[dict] = mapped_column(JSON)
     """The product slot and the Plan page's inputs (:func:`work_doc`)."""
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
-    """The latest result (:func:`outcome_doc`), or None."""
+    """The latest result (:func:`run_result_doc`), or None."""
     agents: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
 
 
@@ -195,7 +195,7 @@ def attach(session_state: MutableMapping, query_params: MutableMapping, session_
             key = new_key()
             state = AppState.new()
         session_state[STATE], session_state[KEY] = state, key
-        session_state[SAVED] = (None, None) if restored is None else (_digest(work_doc(state)), id(state.outcome))
+        session_state[SAVED] = (None, None) if restored is None else (_digest(work_doc(state)), id(state.result))
         if state.job is None:
             state.job = registry().find(key, session_id)
     key = session_state.get(KEY)
@@ -223,7 +223,7 @@ def _restore(key: str, store_factory) -> AppState | None:
         return None
     if result:
         try:
-            state.outcome = restore_outcome(result, agents)
+            state.result = restore_run_result(result, agents)
         except Exception:  # noqa: BLE001
             log.exception("stored result of a browser session could not be restored")
     return state
@@ -235,20 +235,20 @@ def persist(session_state: MutableMapping, store_factory=open_store) -> str | No
     if state is None or key is None:
         return None
     work = work_doc(state)
-    digest, outcome_id = session_state.get(SAVED, (None, None))
+    digest, result_id = session_state.get(SAVED, (None, None))
     new_digest = _digest(work)
-    result_changed = id(state.outcome) != outcome_id
+    result_changed = id(state.result) != result_id
     if new_digest == digest and not result_changed:
         return None
     try:
         kwargs = {}
         if result_changed:
-            o = state.outcome
-            kwargs = dict(with_result=True, result=outcome_doc(o) if o is not None else None,
+            o = state.result
+            kwargs = dict(with_result=True, result=run_result_doc(o) if o is not None else None,
                           agents=o.agents if o is not None else None)
         save(store_factory(), key, work, **kwargs)
     except Exception as exc:  # noqa: BLE001 - the work stays in memory; say so
         log.exception("saving browser session failed")
         return f"your work could not be saved on the server (a reload would lose it): {exc}"
-    session_state[SAVED] = (new_digest, id(state.outcome))
+    session_state[SAVED] = (new_digest, id(state.result))
     return None

@@ -164,7 +164,7 @@ class JobRegistry:
             return entry.job
 
     def release(self, key: str) -> None:
-        """The session took the finished job's outcome: forget it."""
+        """The session took the finished job's result: forget it."""
         with self._lock:
             entry = self._jobs.get(key)
             if entry is not None and entry.job.finished:

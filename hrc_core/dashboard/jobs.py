@@ -50,7 +50,7 @@ class ExactSummary:
 
 
 @dataclass
-class RunOutcome:
+class RunResult:
     """A finished run (or, while the agents train, the best plan known so far): the plan handed over,
     the plans of the other methods beside it, the agents, where it was stored."""
 
@@ -162,18 +162,18 @@ def _exact_summary(cand, time_limit: float) -> ExactSummary:
     return ExactSummary(cand.status, msg, cand.plan, cand.bound, cand.score)
 
 
-def outcome_of(product: Product, product_data: bytes, cell: Cell, result, training_settings: TrainingSettings,
-               time_limit: float, agents: bytes = b"", preliminary: bool = False) -> RunOutcome:
-    """A :class:`RunOutcome` from the planning path's :class:`hrc_core.planning.PlanningResult`."""
+def run_result(product: Product, product_data: bytes, cell: Cell, result, training_settings: TrainingSettings,
+               time_limit: float, agents: bytes = b"", preliminary: bool = False) -> RunResult:
+    """A :class:`RunResult` from the planning path's :class:`hrc_core.planning.PlanningResult`."""
     cands = result.candidates
     unit = " s" if product.has_nominal_times else ""
     learned = cands.get("learned")
-    return RunOutcome(product=product, product_data=product_data, cell_settings=cell.settings,
-                      training_settings=training_settings, plan=result.plan, agents=agents,
-                      copilot_plan=cands["copilot"].plan, exact=_exact_summary(cands.get("exact"), time_limit),
-                      plan_problems=validate_plan(result.plan, product),
-                      learned_plan=learned.plan if learned is not None else None, method=result.method,
-                      headline=result.headline(unit), preliminary=preliminary)
+    return RunResult(product=product, product_data=product_data, cell_settings=cell.settings,
+                     training_settings=training_settings, plan=result.plan, agents=agents,
+                     copilot_plan=cands["copilot"].plan, exact=_exact_summary(cands.get("exact"), time_limit),
+                     plan_problems=validate_plan(result.plan, product),
+                     learned_plan=learned.plan if learned is not None else None, method=result.method,
+                     headline=result.headline(unit), preliminary=preliminary)
 
 
 def best_so_far(cell: Cell, candidates: dict):
@@ -184,17 +184,17 @@ def best_so_far(cell: Cell, candidates: dict):
 
 
 def finish_run(product: Product, product_data: bytes, cell: Cell, training_settings: TrainingSettings,
-               exact_seconds: float, stages=None, agents=None) -> RunOutcome:
+               exact_seconds: float, stages=None, agents=None) -> RunResult:
     """The planning path's plan for ``cell`` and the plans beside it (:func:`hrc_core.planning.best_plan`)."""
     from ..planning import best_plan
     result = best_plan(cell, training_settings, time_limit=exact_seconds, stages=stages, agents=agents)
     trained = result.trained
-    return outcome_of(product, product_data, cell, result, training_settings, exact_seconds,
+    return run_result(product, product_data, cell, result, training_settings, exact_seconds,
                       trained.to_bytes() if trained is not None else b"")
 
 
 def plan_with_agents(product: Product, product_data: bytes, agents_bytes: bytes, cell_settings: CellSettings,
-                     exact_seconds: float = 0.0, store=None, source: str = "a saved agents file") -> RunOutcome:
+                     exact_seconds: float = 0.0, store=None, source: str = "a saved agents file") -> RunResult:
     """The plan of saved agents on ``product`` under ``cell_settings``, without training, and its comparisons.
 
     The agents are the learned candidate of the planning path (the best plan is handed over). Raises
@@ -204,29 +204,29 @@ def plan_with_agents(product: Product, product_data: bytes, agents_bytes: bytes,
     from ..training import TrainedAgents
     cell = Cell(product, cell_settings)
     trained = TrainedAgents.load(agents_bytes, product, cell)     # once, on the run's cell, anchor and all
-    outcome = finish_run(product, product_data, cell, trained.settings, exact_seconds, agents=trained)
-    outcome.agents = agents_bytes                   # the file as it came: nothing was trained
-    outcome.agents_source = source
+    result = finish_run(product, product_data, cell, trained.settings, exact_seconds, agents=trained)
+    result.agents = agents_bytes                    # the file as it came: nothing was trained
+    result.agents_source = source
     if store is not None:
         try:
-            outcome.run_id = store_outcome(store, outcome)
+            result.run_id = store_run_result(store, result)
         except Exception as exc:  # noqa: BLE001 - the plan stays on screen; say why it was not kept
             log.exception("storing the run failed")
-            outcome.store_error = f"the run could not be saved in the history: {exc}"
-    return outcome
+            result.store_error = f"the run could not be saved in the history: {exc}"
+    return result
 
 
-def store_outcome(store, outcome: RunOutcome) -> int:
+def store_run_result(store, result: RunResult) -> int:
     """Write a finished run to ``store`` (one transaction, committed at once)."""
     return store.add_run(
-        product_name=outcome.product.name, product_csv=outcome.product_data,
-        cell_settings=outcome.plan.settings, training_settings=outcome.training_settings.to_dict(),
-        plan_json=outcome.plan.to_json(), kpis=outcome.plan.kpis, agents=outcome.agents,
-        comparisons=outcome.comparisons(), stopped=outcome.stopped,
-        wall_seconds=float((outcome.plan.training or {}).get("wall_seconds", 0.0)))
+        product_name=result.product.name, product_csv=result.product_data,
+        cell_settings=result.plan.settings, training_settings=result.training_settings.to_dict(),
+        plan_json=result.plan.to_json(), kpis=result.plan.kpis, agents=result.agents,
+        comparisons=result.comparisons(), stopped=result.stopped,
+        wall_seconds=float((result.plan.training or {}).get("wall_seconds", 0.0)))
 
 
-# ---------------------------------------------------------------- an outcome as JSON (pipe, browser session)
+# ---------------------------------------------------------------- a run result as JSON (pipe, browser session)
 def _b64(data: bytes) -> str:
     return base64.b64encode(data or b"").decode("ascii")
 
@@ -235,37 +235,37 @@ def _unb64(text: str | None) -> bytes:
     return base64.b64decode(text or "")
 
 
-def outcome_doc(outcome: RunOutcome) -> dict:
-    """A finished run as JSON-able data (the agents apart); :func:`restore_outcome` reads it."""
-    ex = outcome.exact
-    return {"product_data": _b64(outcome.product_data), "product_name": outcome.product.name,
-            "cell_settings": outcome.cell_settings.to_dict(),
-            "training_settings": outcome.training_settings.to_dict(),
-            "plan": outcome.plan.to_json(), "copilot_plan": outcome.copilot_plan.to_json(),
+def run_result_doc(result: RunResult) -> dict:
+    """A finished run as JSON-able data (the agents apart); :func:`restore_run_result` reads it."""
+    ex = result.exact
+    return {"product_data": _b64(result.product_data), "product_name": result.product.name,
+            "cell_settings": result.cell_settings.to_dict(),
+            "training_settings": result.training_settings.to_dict(),
+            "plan": result.plan.to_json(), "copilot_plan": result.copilot_plan.to_json(),
             "exact": {"status": ex.status, "message": ex.message, "bound": ex.bound, "reward": ex.reward,
                       "plan": ex.plan.to_json() if ex.plan is not None else None},
-            "plan_problems": [str(p) for p in outcome.plan_problems],
-            "run_id": outcome.run_id, "store_error": outcome.store_error, "agents_source": outcome.agents_source,
-            "learned_plan": outcome.learned_plan.to_json() if outcome.learned_plan is not None else None,
-            "method": outcome.method, "headline": outcome.headline, "preliminary": outcome.preliminary}
+            "plan_problems": [str(p) for p in result.plan_problems],
+            "run_id": result.run_id, "store_error": result.store_error, "agents_source": result.agents_source,
+            "learned_plan": result.learned_plan.to_json() if result.learned_plan is not None else None,
+            "method": result.method, "headline": result.headline, "preliminary": result.preliminary}
 
 
-def restore_outcome(doc: dict, agents: bytes | None) -> RunOutcome:
-    """The :class:`RunOutcome` of :func:`outcome_doc` and its agents."""
+def restore_run_result(doc: dict, agents: bytes | None) -> RunResult:
+    """The :class:`RunResult` of :func:`run_result_doc` and its agents."""
     data = _unb64(doc["product_data"])
     ex = doc.get("exact") or {}
     exact = ExactSummary(ex.get("status", "unknown"), ex.get("message", "not recorded"),
                          Plan.from_json(ex["plan"]) if ex.get("plan") else None, ex.get("bound"), ex.get("reward"))
-    return RunOutcome(product=parse_product(data, doc["product_name"]), product_data=data,
-                      cell_settings=CellSettings.from_dict(doc["cell_settings"]),
-                      training_settings=TrainingSettings.from_dict(doc["training_settings"]),
-                      plan=Plan.from_json(doc["plan"]), agents=agents or b"",
-                      copilot_plan=Plan.from_json(doc["copilot_plan"]), exact=exact,
-                      plan_problems=list(doc.get("plan_problems") or []), run_id=doc.get("run_id"),
-                      store_error=doc.get("store_error"), agents_source=doc.get("agents_source"),
-                      learned_plan=Plan.from_json(doc["learned_plan"]) if doc.get("learned_plan") else None,
-                      method=doc.get("method", "learned"), headline=doc.get("headline", ""),
-                      preliminary=bool(doc.get("preliminary", False)))
+    return RunResult(product=parse_product(data, doc["product_name"]), product_data=data,
+                     cell_settings=CellSettings.from_dict(doc["cell_settings"]),
+                     training_settings=TrainingSettings.from_dict(doc["training_settings"]),
+                     plan=Plan.from_json(doc["plan"]), agents=agents or b"",
+                     copilot_plan=Plan.from_json(doc["copilot_plan"]), exact=exact,
+                     plan_problems=list(doc.get("plan_problems") or []), run_id=doc.get("run_id"),
+                     store_error=doc.get("store_error"), agents_source=doc.get("agents_source"),
+                     learned_plan=Plan.from_json(doc["learned_plan"]) if doc.get("learned_plan") else None,
+                     method=doc.get("method", "learned"), headline=doc.get("headline", ""),
+                     preliminary=bool(doc.get("preliminary", False)))
 
 
 # ---------------------------------------------------------------- the training process
@@ -290,7 +290,7 @@ def _context():
 def _train_in_process(conn, stop, skip_exact, product_data: bytes, product_name: str, cell: dict,
                       training: dict, exact_seconds: float) -> None:
     """The planning process: the exact plan and the copilot's first (sent at once as a preliminary
-    outcome), then training, then the best of the three; progress in batches on ``conn``."""
+    result), then training, then the best of the three; progress in batches on ``conn``."""
     from ..planning import Stages
     try:
         product = parse_product(product_data, product_name)
@@ -311,18 +311,18 @@ def _train_in_process(conn, stop, skip_exact, product_data: bytes, product_name:
 
         def on_stage(name: str) -> None:
             if name == "training" and known:
-                first = outcome_of(product, product_data, the_cell, best_so_far(the_cell, known),
+                first = run_result(product, product_data, the_cell, best_so_far(the_cell, known),
                                    settings, exact_seconds, preliminary=True)
-                conn.send(("preliminary", outcome_doc(first)))
+                conn.send(("preliminary", run_result_doc(first)))
             conn.send(("phase", "planning" if name == "choosing" else name))
 
         stages = Stages(on_candidate=lambda c, cands: known.update(cands), on_progress=on_progress,
                         should_stop=stop.is_set, on_stage=on_stage)
-        outcome = finish_run(product, product_data, the_cell, settings,
-                             0.0 if skip_exact.is_set() else exact_seconds, stages)
+        result = finish_run(product, product_data, the_cell, settings,
+                            0.0 if skip_exact.is_set() else exact_seconds, stages)
         if batch:
             conn.send(("progress", list(batch)))
-        conn.send(("outcome", outcome_doc(outcome), outcome.agents))
+        conn.send(("outcome", run_result_doc(result), result.agents))
     except Exception as exc:  # noqa: BLE001 - the server shows it as the run's failure
         log.exception("training process failed")
         conn.send(("error", str(exc) or exc.__class__.__name__))
@@ -434,7 +434,7 @@ def _duration(s: float) -> str:
 
 
 class TrainingJob:
-    """One training run in a daemon thread, with progress, a stop flag and the outcome."""
+    """One training run in a daemon thread, with progress, a stop flag and the result."""
 
     def __init__(self, product: Product, product_data: bytes, cell_settings: CellSettings,
                  training_settings: TrainingSettings, store=None, exact_seconds: float = 10.0,
@@ -447,8 +447,8 @@ class TrainingJob:
         self.exact_seconds = exact_seconds
         self.store_error = store_error
         """Why there is no store (shown with the result), when ``store`` is None."""
-        self.outcome: RunOutcome | None = None
-        self.preliminary: RunOutcome | None = None
+        self.result: RunResult | None = None
+        self.preliminary: RunResult | None = None
         """While the agents train: the best plan known before training (the exact plan or the copilot's)."""
         self._lock = threading.Lock()
         ctx = _context()
@@ -538,7 +538,7 @@ class TrainingJob:
             self._phase = phase
 
     def _run(self) -> None:
-        """The job's thread: start the training process, follow it, store its outcome.
+        """The job's thread: start the training process, follow it, store its result.
 
         Training runs in a process of its own, so the server's threads never
         wait for it (nor it for them, on one interpreter lock): watching the
@@ -553,8 +553,8 @@ class TrainingJob:
                       self.cell_settings.to_dict(), self.training_settings.to_dict(), self.exact_seconds))
             self._process.start()
             send.close()
-            outcome = None
-            while outcome is None:
+            result = None
+            while result is None:
                 try:
                     msg = receive.recv()
                 except EOFError:
@@ -564,7 +564,7 @@ class TrainingJob:
                 if msg[0] == "progress":
                     self._on_progress(msg[1])
                 elif msg[0] == "preliminary":
-                    first = restore_outcome(msg[1], None)
+                    first = restore_run_result(msg[1], None)
                     first.product = self.product
                     with self._lock:
                         self.preliminary = first
@@ -573,21 +573,21 @@ class TrainingJob:
                 elif msg[0] == "error":
                     raise RuntimeError(msg[1])
                 elif msg[0] == "outcome":
-                    outcome = restore_outcome(msg[1], msg[2])
-                    outcome.product = self.product
+                    result = restore_run_result(msg[1], msg[2])
+                    result.product = self.product
             receive.close()
             self._process.join(10)
             if self.store is not None:
                 self._set_phase("saving")
                 try:
-                    outcome.run_id = store_outcome(self.store, outcome)
+                    result.run_id = store_run_result(self.store, result)
                 except Exception as exc:  # noqa: BLE001 - the run stays on screen; say why it was not kept
                     log.exception("storing the run failed")
-                    outcome.store_error = f"the run could not be saved in the history: {exc}"
+                    result.store_error = f"the run could not be saved in the history: {exc}"
             else:
-                outcome.store_error = self.store_error
+                result.store_error = self.store_error
             with self._lock:
-                self.outcome = outcome
+                self.result = result
                 self._phase = "done"
                 self._t_end = time.perf_counter()
         except Exception as exc:  # noqa: BLE001 - shown to the user as a message, logged in full

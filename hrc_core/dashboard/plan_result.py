@@ -71,12 +71,12 @@ def result_notes(plan: Plan) -> list[str]:
     return notes
 
 
-def result_staleness(outcome, product: Product | None, inputs: dict) -> str | None:
+def result_staleness(result, product: Product | None, inputs: dict) -> str | None:
     """Why a finished run's result no longer matches the page (another product or other settings), or None."""
     reasons = []
-    if product is not None and product.sha256 != outcome.plan.product.get("sha256"):
-        if product.name != outcome.product.name:
-            reasons.append(f"it is for {outcome.product.name}, not for the current product {product.name}")
+    if product is not None and product.sha256 != result.plan.product.get("sha256"):
+        if product.name != result.product.name:
+            reasons.append(f"it is for {result.product.name}, not for the current product {product.name}")
         else:
             reasons.append(f"it is for an earlier version of {product.name} (the table changed since)")
     try:
@@ -84,8 +84,8 @@ def result_staleness(outcome, product: Product | None, inputs: dict) -> str | No
     except (ValueError, TypeError, KeyError):
         cell = training = None
     if cell is not None:
-        was_c, now_c = outcome.cell_settings.to_dict(), cell.to_dict()
-        was_t, now_t = outcome.training_settings.to_dict(), training.to_dict()
+        was_c, now_c = result.cell_settings.to_dict(), cell.to_dict()
+        was_t, now_t = result.training_settings.to_dict(), training.to_dict()
         changed = [k for k in now_c if now_c.get(k) != was_c.get(k) and k != "alphas"]
         changed += [k for k in ("episodes", "exploration", "epsilon", "epsilon_decay", "seed")
                     if now_t.get(k) != was_t.get(k)]
