@@ -22,6 +22,7 @@ restart resumes where it was.
 """
 from __future__ import annotations
 
+import copy
 import math
 from time import perf_counter
 from dataclasses import dataclass
@@ -188,6 +189,9 @@ class Dispatcher:
         if self.repair is not None:
             self.repair.reconcile(self.ep)          # after every event, so a replay repairs the same way
         if self.rolling is not None:
+            # the event applied to the lists here, at every event, live or replayed: never at a
+            # moment that depends on when a re-solve finished (a replay must repair the same way)
+            self.rolling.lists_now(self.ep)
             self._replan(replan)
         self.ep.offer(self._policy)
         if self.rolling is not None and self.rolling.wanted and not self._replaying and not self.ep.done:
@@ -206,7 +210,7 @@ class Dispatcher:
         rolling = self.rolling
         rolling.wanted = False
         try:
-            self._resolve = _resolver().submit(resolve_job, rolling.planner, self.ep.fork(), rolling.lists_now(self.ep))
+            self._resolve = _resolver().submit(resolve_job, rolling.planner, self.ep.fork(), _lists_seen(rolling, self.ep))
         except Exception:  # noqa: BLE001 - no worker process (a broken pool): the plan being played goes on
             _reset_resolver()
             self._resolve = None
@@ -484,6 +488,16 @@ def _reset_resolver(wait: bool = False) -> None:
     if _RESOLVER is not None:
         _RESOLVER.shutdown(wait=wait, cancel_futures=True)
     _RESOLVER = None
+
+
+def _lists_seen(rolling, ep: Episode) -> dict[int, list[int]]:
+    """The incumbent's lists as they stand in ``ep``, worked out on a copy: the incumbent itself is
+    brought up to date only at the events (:meth:`Dispatcher._assign`), where a replay does it too."""
+    probe = copy.copy(rolling.incumbent)
+    probe.lists = {op: list(v) for op, v in rolling.incumbent.lists.items()}
+    probe._given = list(rolling.incumbent._given)
+    probe._update(ep)
+    return probe.lists
 
 
 # ---------------------------------------------------------------- repair mode

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import copy
 import json
+from concurrent.futures import Future
 
 import pytest
 
@@ -564,3 +565,157 @@ def test_rolling_takes_a_better_plan_found_between_events_and_records_it(meter, 
     op = "human" if a["human"] else "cobot"
     d.report(op, a[op], "done")
     assert "replan" in d.events[-1] and set(d.events[-1]["replan"]) == {"human", "cobot"}
+
+
+# ---------------------------------------------------------------- resuming exactly (kill -9 recovery, SPEC §9)
+class _Worker:
+    """Stands in for the re-solve process (``dispatch._resolver``): a job answers at once or at a
+    later event as ``rng`` picks (``rng`` None: always at once), with ``answer`` (default: the real
+    re-solve), as a worker that runs between events would."""
+
+    def __init__(self, rng=None, answer=None):
+        self.rng, self.answer, self.pending = rng, answer, []
+
+    def submit(self, fn, *args):
+        future = Future()
+        self.pending.append((future, fn, args))
+        self.tick()
+        return future
+
+    def tick(self):
+        keep = []
+        for future, fn, args in self.pending:
+            if self.rng is None or self.rng.random() < 0.5:
+                future.set_result(self.answer(*args) if self.answer and args else fn(*args))
+            else:
+                keep.append((future, fn, args))
+        self.pending = keep
+
+
+def _lists(d: Dispatcher):
+    """The plan a replay must have rebuilt too: repair's lists, or rolling's incumbent (lists, hand-outs)."""
+    if d.repair is not None:
+        return copy.deepcopy(d.repair.lists)
+    if d.rolling is not None and getattr(d.rolling, "_episode", None) is not None:
+        return copy.deepcopy(d.rolling.incumbent.lists), list(d.rolling.incumbent._given)
+    return None
+
+
+def _assert_resumes_the_same(product, d: Dispatcher, where: str, lists: bool = True) -> Dispatcher:
+    """The stored events (through JSON) resume to ``d``'s assignments and state, and its lists (``lists``)."""
+    again = Dispatcher.resume(product, json.loads(json.dumps(d.to_dict())))
+    assert again.assignments() == d.assignments(), where
+    assert again.state() == d.state(), where
+    assert not lists or _lists(again) == _lists(d), where
+    return again
+
+
+def test_a_rolling_session_resumes_the_same_whenever_its_re_solves_answered(disk, monkeypatch):
+    """A re-solve started after an event used to bring the incumbent's lists up to date then (live
+    only): the task just handed out was forgotten, so one the person was then moved off (an override)
+    did not go back to its list, while a replay, which starts no re-solve, put it back; the live cell
+    and its resumed copy then disagreed on the next assignment, and a later report of the live one
+    could not be replayed ("task 2 is not assigned to the human"). Here every re-solve answers at once
+    with nothing found; the displaced task goes back to the front of the person's list, live or resumed."""
+    from hrc_core import dispatch
+    monkeypatch.setattr(dispatch, "_resolver", lambda: _Worker(answer=lambda *args: None))
+    plan = {"status": "FEASIBLE", "note": "a given order", "solve_seconds": 0.0,
+            "lists": {"human": ["15", "14", "13", "7", "8", "2", "12", "11", "4"],
+                      "cobot": ["3", "5", "1", "10", "9", "6"]}}
+    d = Dispatcher(disk, mode="rolling", repair_plan=plan)
+    steps = [("start",), ("report", "human", "13", "done", 6.0), ("report", "human", "4", "done", 8.0),
+             ("override", "human", "2", None), ("report", "human", "2", "done", 9.0),
+             ("override", "human", "9", None), ("report", "human", "9", "done", 10.0)]
+    for name, *args in steps:
+        getattr(d, name)(*args)
+        _assert_resumes_the_same(disk, d, f"after {name} {args}", lists=False)     # what the floor sees
+    assert d.assignments()["human"] == "12"     # moved off 12 for 9, the person has 12 back
+    _finish(d)
+    assert validate_plan(d.to_plan(), disk) == []
+    _assert_resumes_the_same(disk, d, "at the end")
+
+
+def _another_plan(seed: int):
+    """A re-solve's answer without the solver (fast): the lists it was given with every task left in
+    one, and the best of a few random moves of a task played out from the state (``adopt`` takes it
+    only when it scores more), or, now and then, nothing found."""
+    import random
+    from hrc_core.policies import playout
+    rng = random.Random(seed)
+
+    def answer(planner, snap, lists):
+        if rng.random() < 0.2:
+            return None
+        left = ((1 << snap.cell.n) - 1) & ~snap.removed & ~snap.busy
+        best = {op: [i for i in v if left >> i & 1] for op, v in lists.items()}
+        best[HUMAN] += [i for i in range(snap.cell.n) if left >> i & 1 and all(i not in v for v in best.values())]
+        value = playout(planner.cell, snap, best)[0]
+        for _ in range(6):
+            cand = {op: list(v) for op, v in best.items()}
+            src = rng.choice([op for op, v in cand.items() if v] or [HUMAN])
+            if cand[src]:
+                task = cand[src].pop(rng.randrange(len(cand[src])))
+                to = rng.choice([HUMAN, COBOT])
+                cand[to].insert(rng.randrange(len(cand[to]) + 1), task)
+            if (v := playout(planner.cell, snap, cand)[0]) > value:
+                best, value = cand, v
+        return best
+    return answer
+
+
+def _random_event(d: Dispatcher, rng, t: float) -> bool:
+    """One event the floor could send (a report, an override, a stop or restart); False if refused."""
+    from hrc_core.dashboard.live import override_options
+    r = rng.random()
+    try:
+        if r < 0.1 or (d.ep.down and not any(d.assignments().values())):
+            (d.restart if d.ep.down else d.stop)(t)
+        elif r < 0.35:
+            op = rng.choice(["human", "cobot"])
+            if not override_options(d, op):
+                return False
+            d.override(op, rng.choice(override_options(d, op)), rng.choice([None, t]))
+        else:
+            op = rng.choice([o for o, x in d.assignments().items() if x is not None])
+            a = d.ep.current[("human", "cobot").index(op)]
+            at = rng.choice([None, max(t, a.start)])
+            try:
+                d.report(op, d.assignments()[op], rng.choice(["done", "done", "failed", "infeasible"]), at)
+            except DispatchError:
+                d.report(op, d.assignments()[op], "done", at)
+    except DispatchError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("mode", ["rolling", "repair", None])
+def test_random_live_sessions_resume_to_the_same_state_after_every_event(disk, meter, mode, monkeypatch):
+    """Property: reports, overrides, stops and restarts at random, from random starting plans, the
+    re-solves answering at random moments; after every event the stored events resume to the same
+    assignments, state, log and lists, and the cell carries on from the resumed copy now and then
+    (a killed service back from its store)."""
+    import random
+    from hrc_core import dispatch
+    adopted = False
+    for seed in range(3):
+        rng = random.Random(seed)
+        product = (disk, meter)[seed % 2]
+        monkeypatch.setattr(dispatch, "_resolver", lambda w=_Worker(random.Random(seed), _another_plan(seed)): w)
+        ids = list(product.ids)
+        rng.shuffle(ids)
+        cut = rng.randrange(1, len(ids))
+        plan = {"status": "FEASIBLE", "note": "random", "solve_seconds": 0.0,
+                "lists": {"human": ids[:cut], "cobot": ids[cut:]}}
+        d = Dispatcher(product, mode=mode, repair_plan=plan if mode else None, rolling_budget=0.01)
+        d.start()
+        t = 0.0
+        for k in range(25):
+            if d.finished:
+                break
+            dispatch._resolver().tick()
+            t = max(t, d.ep.time) + rng.choice([0, 0.5, 1, 3])
+            if _random_event(d, rng, t):
+                again = _assert_resumes_the_same(product, d, f"{product.name} {mode} seed {seed} event {k}")
+                adopted = adopted or any("replan" in e for e in d.events)
+                d = again if rng.random() < 0.15 else d
+    assert adopted or mode != "rolling"         # better plans were taken between events, and replayed
