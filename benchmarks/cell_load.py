@@ -88,44 +88,15 @@ def ms(values: list[float]) -> str:
 
 
 # ---------------------------------------------------------------- the machine
-def family(pid: int) -> list[int]:
-    """The service's process and its children (``serve --workers``' other workers, multiprocessing's helper)."""
-    out = [pid]
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                with open(f"/proc/{d}/stat") as f:
-                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
-                        out.append(int(d))
-            except (OSError, ValueError, IndexError):
-                pass
-    return out
-
-
 def proc_status(pid: int, field: str) -> float:
-    """``field`` (VmRSS, VmHWM) in MB, summed over the service's processes (for VmHWM: the sum of each one's
-    peak, at least the peak of the whole)."""
-    total = 0
-    for p in family(pid):
-        try:
-            with open(f"/proc/{p}/status") as f:
-                total += next(int(line.split()[1]) for line in f if line.startswith(field + ":"))
-        except (OSError, StopIteration):
-            pass
-    return total / 1024
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith(field + ":")) / 1024
 
 
 def proc_cpu(pid: int) -> float:
-    """CPU seconds of the service's processes (alive now: a run's workers live as long as the service)."""
-    total = 0.0
-    for p in family(pid):
-        try:
-            with open(f"/proc/{p}/stat") as f:
-                parts = f.read().rsplit(")", 1)[1].split()
-            total += (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
-        except OSError:
-            pass
-    return total
+    with open(f"/proc/{pid}/stat") as f:
+        parts = f.read().rsplit(")", 1)[1].split()
+    return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def machine_busy() -> tuple[float, float]:
@@ -181,13 +152,13 @@ class Meter:
 
 # ---------------------------------------------------------------- the service
 class Service:
-    def __init__(self, store_url: str, token: str, workers: int = 1):
+    def __init__(self, store_url: str, token: str):
         self.port, self.opcua_port = free_port(), free_port()
         self.token = token
         env = {**os.environ, "PYTHONPATH": str(ROOT), "HRC_API_TOKEN": token}
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hrc_core", "serve", "--port", str(self.port), "--opcua-port",
-             str(self.opcua_port), "--store", store_url, "--log-level", "warning", "--workers", str(workers)],
+             str(self.opcua_port), "--store", store_url, "--log-level", "warning"],
             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
         self.base = f"http://127.0.0.1:{self.port}"
         self.opcua = f"opc.tcp://127.0.0.1:{self.opcua_port}/hrc"
@@ -202,9 +173,6 @@ class Service:
                 time.sleep(0.2)
         else:
             raise RuntimeError("the service did not come up")
-        seen = set()                         # serve --workers: every worker listening before the cells connect
-        while workers > 1 and len(seen) < workers and time.monotonic() < deadline:
-            seen.add(httpx.get(self.base + "/v1/health", timeout=5).json().get("worker"))
         time.sleep(1.0)                      # OPC UA starts beside it
 
     def stop(self) -> None:
@@ -532,7 +500,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--product", default=str(ROOT / "data" / "electric_meter.csv"))
     p.add_argument("--method", default="copilot", choices=["copilot", "repair", "rolling"])
     p.add_argument("--cells", type=int, default=100)
-    p.add_argument("--workers", type=int, default=1, help="the service's HTTP worker processes (serve --workers)")
     p.add_argument("--interval", type=float, default=0.5, help="mean pause between a cell's events (s)")
     p.add_argument("--cap", type=float, default=240, help="the load phase's longest time (s)")
     p.add_argument("--baseline-seconds", type=float, default=20)
@@ -558,13 +525,12 @@ def main(argv: list[str] | None = None) -> int:
     verdicts: list[str] = []
 
     with tempfile.TemporaryDirectory() as tmp:
-        svc = Service(f"sqlite:///{Path(tmp) / 'cells.sqlite'}", secrets.token_urlsafe(24), args.workers)
+        svc = Service(f"sqlite:///{Path(tmp) / 'cells.sqlite'}", secrets.token_urlsafe(24))
         try:
             say(f"cell_load: {args.cells} cells, product {Path(args.product).name} "
                 f"({len(product.components)} components), method {args.method}, one event every "
                 f"{args.interval} s a cell on average (exponential pauses), SQLite run store (WAL), "
-                f"python {sys.version.split()[0]}, {os.cpu_count()} cores, "
-                f"{args.workers} HTTP worker process{'es' if args.workers > 1 else ''}")
+                f"python {sys.version.split()[0]}, {os.cpu_count()} cores")
             say(f"  service at start: VmRSS {proc_status(svc.proc.pid, 'VmRSS'):.0f} MB")
 
             say(f"\n[create] {args.cells} cells, {args.create_at_once} at a time")

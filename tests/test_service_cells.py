@@ -37,17 +37,3 @@ def test_one_poll_brings_a_cell_changed_elsewhere_up_to_date_and_tells_its_liste
     assert here.poll() == []                                 # told once
     elsewhere.hold(new.cell_id, True)                         # holding changes the version and the flag
     assert here.poll() == [new.cell_id] and heard[-1] == (new.cell_id, 3)
-
-
-def test_a_discovering_poll_finds_the_open_cells_another_worker_created_once(two_registries):
-    here, elsewhere = two_registries
-    heard = []
-    here.listen(lambda cell_id, state: heard.append((cell_id, state["version"])))
-    assert here.poll(discover=True) == []                    # no cells anywhere
-    new = elsewhere.create(product_csv=DISK_CSV, method="copilot")
-    done = elsewhere.create(product_csv=DISK_CSV, method="copilot")
-    elsewhere.close(done.cell_id)                             # a closed cell is not brought in
-    assert here.poll() == [] and not here.is_loaded(new.cell_id)    # a plain poll looks at loaded cells only
-    assert here.poll(discover=True) == [new.cell_id] and heard == [(new.cell_id, 1)]
-    assert here.is_loaded(new.cell_id) and not here.is_loaded(done.cell_id)
-    assert here.poll(discover=True) == [] and len(heard) == 1  # found once

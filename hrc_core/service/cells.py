@@ -385,16 +385,13 @@ class CellRegistry:
         self._key_hash_of(cell_id)          # NotFound for no such cell; the session is not needed
         return self.store.cell_events(str(cell_id))
 
-    def poll(self, discover: bool = False) -> list[str]:
+    def poll(self) -> list[str]:
         """Notice changes made elsewhere (the Live cell page, another process) to the loaded cells: one
-        query; the cells that changed are brought up to date and their listeners told. ``discover``: also load
-        the store's open cells this process has not loaded (created by another ``serve --workers`` worker) and
-        tell the listeners of them (one more query). Returns the ids of the cells changed or found."""
+        query; the cells that changed are brought up to date and their listeners told. Returns their ids."""
         with self._lock:
             loaded = dict(self._cells)
-        found = self._discover(loaded) if discover else []
         if not loaded:
-            return found
+            return []
         try:
             stored = self.store.cell_versions()
         except Exception:  # noqa: BLE001 - tried again at the next poll
@@ -410,27 +407,7 @@ class CellRegistry:
                 changed.append(cell_id)
             except ServiceError:
                 pass
-        return found + changed
-
-    def _discover(self, loaded: dict) -> list[str]:
-        try:
-            records = self.store.list_cells(LIVE_OPEN)
-        except Exception:  # noqa: BLE001 - tried again at the next poll
-            log.exception("the open cells could not be listed")
-            return []
-        found = []
-        for r in records:
-            if r.cell_id in loaded:
-                continue
-            try:
-                c = self._load(r.cell_id)
-                with c.lock:
-                    state = self._state(c)
-            except ServiceError:
-                continue
-            self._notify(r.cell_id, state)
-            found.append(r.cell_id)
-        return found
+        return changed
 
     # ---------------------------------------------------------------- acting
     def event(self, cell_id: str, *, event_id: str, operator: str, type: str, task=None,

@@ -151,12 +151,11 @@ class ContentLength:
 
 # ---------------------------------------------------------------- the app
 def create_app(store=None, *, registry: CellRegistry | None = None, api_token: str | None = None,
-               cors_origins: list[str] | None = None, restore: bool = True, worker: int | None = None) -> FastAPI:
+               cors_origins: list[str] | None = None, restore: bool = True) -> FastAPI:
     """The HTTP face of the cell service over ``store`` (a :class:`hrc_core.store.RunStore`) or an existing
     ``registry`` (the one the OPC UA server shares). ``api_token``: the token that creating a cell needs
     (default ``$HRC_API_TOKEN``; none: anyone may create). ``cors_origins``: browser origins allowed to
-    call it (default none: CORS off). ``restore``: load the store's open cells at startup. ``worker``: this
-    process's number among ``serve --workers`` (said by ``/v1/health``; None: the only one)."""
+    call it (default none: CORS off). ``restore``: load the store's open cells at startup."""
     if registry is None:
         if store is None:
             from ..store import open_store
@@ -180,8 +179,8 @@ def create_app(store=None, *, registry: CellRegistry | None = None, api_token: s
 
     @app.get("/v1/health", tags=["service"])
     def health() -> dict:
-        """Up or not (no authentication, nothing about the cells); with several workers, which one answered."""
-        return {"status": "ok"} if worker is None else {"status": "ok", "worker": worker}
+        """Up or not (no authentication, nothing about the cells)."""
+        return {"status": "ok"}
 
     _cell_routes(app, registry, may_create, cell_key)
     _stream_route(app, registry)

@@ -375,7 +375,7 @@ class OpcUaCells:
         while True:
             await asyncio.sleep(POLL_SECONDS)
             try:
-                await asyncio.to_thread(self.registry.poll, True)     # also cells another worker created
+                await asyncio.to_thread(self.registry.poll)
             except Exception:  # noqa: BLE001
                 log.exception("polling the store failed")
 

@@ -5,13 +5,6 @@ Both drive one :class:`~hrc_core.service.cells.CellRegistry` over the run store
 file ``runs.sqlite``). At start every open cell of the store is loaded (its
 events replayed), so a restarted service has every cell where it was.
 uvicorn stops on SIGINT/SIGTERM; OPC UA stops with it.
-
-With ``--workers N`` (Linux) the HTTP API runs in N processes on the one port (``SO_REUSEPORT``: the kernel
-hands each new connection to one of them, and a cell controller's kept-alive connection stays with it), each
-with its own :class:`CellRegistry` over the one store; this process is the first and also runs OPC UA. A cell
-acted on by another process is brought up to its stored version before an event is applied
-(:meth:`CellRegistry._fresh`), and the store takes each ``event_id`` and each version once, so the rules of
-SPEC §9 hold whichever process answers. The other workers end with this one (also on kill -9).
 """
 from __future__ import annotations
 
@@ -19,8 +12,6 @@ import asyncio
 import gc
 import logging
 import os
-import signal
-import socket
 import sys
 
 DEFAULT_HOST = "127.0.0.1"
@@ -46,9 +37,6 @@ def add_parser(sub) -> None:
     p.add_argument("--opcua-trust", metavar="DIR", help="a folder of trusted client certificates (.der, .pem, "
                                                       ".crt, .cer; needs --opcua-cert): a session that presents "
                                                       "one of them reaches every cell")
-    p.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="HTTP worker processes on the one port (default 1; Linux): each holds the sessions of the "
-                        "cells its connections act on, over the one store; OPC UA runs in the first")
     p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
 
 
@@ -70,11 +58,6 @@ def check_args(args) -> str | None:
         v = getattr(args, name)
         if not 0 <= v <= 65535 or (name == "port" and v == 0):
             return f"--{name.replace('_', '-')} must be a port number from {1 if name == 'port' else 0} to 65535"
-    workers = getattr(args, "workers", 1)
-    if not (isinstance(workers, int) and 1 <= workers <= 64):
-        return "--workers must be a whole number from 1 to 64"
-    if workers > 1 and not hasattr(socket, "SO_REUSEPORT"):
-        return "--workers above 1 needs SO_REUSEPORT (Linux); run one worker per port behind a proxy instead"
     if bool(args.opcua_cert) != bool(args.opcua_key):
         return "--opcua-cert and --opcua-key go together"
     for f in (args.opcua_cert, args.opcua_key):
@@ -101,101 +84,25 @@ async def serve(args, store) -> None:
     if not os.environ.get(TOKEN_ENV, "").strip():
         print(f"warning: {TOKEN_ENV} is not set, so anyone who reaches the service can create cells",
               file=sys.stderr)
-    workers = getattr(args, "workers", 1)
-    app = create_app(registry=registry, cors_origins=args.cors_origin or None, restore=False,
-                     worker=1 if workers > 1 else None)
+    app = create_app(registry=registry, cors_origins=args.cors_origin or None, restore=False)
     opc = None
     if args.opcua_port:
         from .opcua import OpcUaCells
         opc = OpcUaCells(registry, args.host, args.opcua_port, args.opcua_cert, args.opcua_key, args.opcua_trust)
         await opc.start()
         print(f"OPC UA: {opc.endpoint}", file=sys.stderr)
-    sockets = [listening_socket(args.host, args.port, shared=True)] if workers > 1 else None
-    others = start_workers(args, store.url, workers) if workers > 1 else []
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level=args.log_level, lifespan="on",
                             server_header=False, proxy_headers=True)
     server = uvicorn.Server(config)
     freeze_what_lives()
-    print(f"HTTP: http://{args.host}:{args.port} (OpenAPI at /docs)"
-          + (f", {workers} worker processes" if workers > 1 else ""), file=sys.stderr)
+    print(f"HTTP: http://{args.host}:{args.port} (OpenAPI at /docs)", file=sys.stderr)
     try:
-        await server.serve(sockets=sockets)
+        await server.serve()
     except SystemExit:          # uvicorn exits when it cannot bind its port (it has said why)
         raise OSError(f"the HTTP port {args.port} on {args.host} could not be opened (see above)") from None
     finally:
-        for p in others:
-            p.terminate()
-        for p in others:
-            p.join(10)
         if opc is not None:
             await opc.stop()
-
-
-def listening_socket(host: str, port: int, shared: bool) -> socket.socket:
-    """The HTTP port's listening socket; ``shared``: with ``SO_REUSEPORT``, so that each worker binds its own
-    and the kernel spreads new connections over them. OSError names the port when it cannot be opened."""
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    if shared:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
-    try:
-        sock.bind((host, port))
-    except OSError as exc:
-        sock.close()
-        raise OSError(f"the HTTP port {port} on {host} could not be opened: {exc.strerror or exc}") from None
-    sock.listen(2048)
-    return sock
-
-
-def start_workers(args, store_url: str, workers: int) -> list:
-    """Workers 2 .. ``workers``: processes (spawned, not forked: this one runs threads) that serve HTTP on the
-    same port over the same store, and end with this process."""
-    import multiprocessing
-    ctx = multiprocessing.get_context("spawn")
-    out = []
-    for number in range(2, workers + 1):
-        p = ctx.Process(target=http_worker, name=f"hrc-http-{number}", daemon=True,
-                        args=(args.host, args.port, store_url, args.log_level, args.cors_origin or None, number))
-        p.start()
-        out.append(p)
-    return out
-
-
-def http_worker(host: str, port: int, store_url: str, log_level: str, cors_origins, number: int) -> None:
-    """One more HTTP worker (``serve --workers``): its own registry over the store, its cells loaded from the
-    store when a request first names them; OPC UA stays with the first worker."""
-    _end_with_parent()
-    import uvicorn
-
-    from ..store import RunStore
-    from .cells import CellRegistry
-    from .http import create_app
-    logging.basicConfig(level=log_level.upper(), format=f"%(asctime)s %(levelname)s worker {number} %(name)s: "
-                                                         "%(message)s")
-    store = RunStore(store_url)
-    app = create_app(registry=CellRegistry(store), cors_origins=cors_origins, restore=False, worker=number)
-    sock = listening_socket(host, port, shared=True)
-    server = uvicorn.Server(uvicorn.Config(app, log_level=log_level, lifespan="on", server_header=False,
-                                           proxy_headers=True))
-    freeze_what_lives()
-    try:
-        asyncio.run(server.serve(sockets=[sock]))
-    finally:
-        store.close()
-
-
-def _end_with_parent() -> None:
-    """Linux: have the kernel send this process SIGTERM when the process that started it ends, however it ends
-    (a worker left over after a kill -9 would go on answering on the port with its own, stale sessions)."""
-    parent = os.getppid()
-    try:
-        import ctypes
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)     # 1: PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-    if os.getppid() != parent:          # the parent ended before the request took effect
-        sys.exit(0)
 
 
 def run(args) -> int:
