@@ -152,13 +152,13 @@ class Meter:
 
 # ---------------------------------------------------------------- the service
 class Service:
-    def __init__(self, store_url: str, token: str):
+    def __init__(self, store_url: str, token: str, opcua: bool = True):
         self.port, self.opcua_port = free_port(), free_port()
         self.token = token
         env = {**os.environ, "PYTHONPATH": str(ROOT), "HRC_API_TOKEN": token}
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hrc_core", "serve", "--port", str(self.port), "--opcua-port",
-             str(self.opcua_port), "--store", store_url, "--log-level", "warning"],
+             str(self.opcua_port) if opcua else "0", "--store", store_url, "--log-level", "warning"],
             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
         self.base = f"http://127.0.0.1:{self.port}"
         self.opcua = f"opc.tcp://127.0.0.1:{self.opcua_port}/hrc"
@@ -507,6 +507,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="the saturation steps' offered events/s in all, tried in turn until p99 passes the target")
     p.add_argument("--step-seconds", type=float, default=20)
     p.add_argument("--opcua-cells", type=int, default=10)
+    p.add_argument("--no-opcua-server", action="store_true",
+                   help="serve without OPC UA (--opcua-port 0; give --opcua-cells 0 too): what the mirror costs")
     p.add_argument("--opcua-seconds", type=float, default=40)
     p.add_argument("--target-ms", type=float, default=50)
     p.add_argument("--create-at-once", type=int, default=4, help="cells created at the same time")
@@ -525,7 +527,7 @@ def main(argv: list[str] | None = None) -> int:
     verdicts: list[str] = []
 
     with tempfile.TemporaryDirectory() as tmp:
-        svc = Service(f"sqlite:///{Path(tmp) / 'cells.sqlite'}", secrets.token_urlsafe(24))
+        svc = Service(f"sqlite:///{Path(tmp) / 'cells.sqlite'}", secrets.token_urlsafe(24), not args.no_opcua_server)
         try:
             say(f"cell_load: {args.cells} cells, product {Path(args.product).name} "
                 f"({len(product.components)} components), method {args.method}, one event every "
