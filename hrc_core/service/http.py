@@ -276,16 +276,21 @@ def _cell_routes(app: FastAPI, registry: CellRegistry, may_create, cell_key) -> 
         return {"cell_id": new.cell_id, "key": new.key, "live": new.live, "state": new.state}
 
     @app.get("/v1/cells/{cell_id}", response_model=State, responses=ERRORS, tags=["cells"])
-    def get_cell(cell_id: str = Depends(cell_key)):
+    async def get_cell(cell_id: str = Depends(cell_key)):
         """The cell's STATE: the assignments with their reasons in words, what is done and in progress."""
+        # on the loop, as an event (below)
         return JSONResponse(registry.state(cell_id))
 
     @app.post("/v1/cells/{cell_id}/events", response_model=State, responses=ERRORS, tags=["cells"],
               max_body_size=EVENT_MAX_BYTES)
-    def post_event(body: CellEvent, cell_id: str = Depends(cell_key)):
+    async def post_event(body: CellEvent, cell_id: str = Depends(cell_key)):
         """What happened: stored, then answered with the new STATE. The same event_id again: the same
         answer, no second effect."""
-        # the STATE is built by cell_state (its fields are the model's): answered as it is, not validated again
+        # the STATE is built by cell_state (its fields are the model's): answered as it is, not validated again.
+        # Applied on the event loop, not in a worker thread: an event takes about 1.5 ms of CPU (its store write
+        # included), and the hand-offs between the loop and up to 40 threads under one interpreter lock cost
+        # more than that: 3.8 ms of service CPU an event against 5.6, p99 while all 100 cells play 47 ms against
+        # 430-1,481 ms in the same hour (benchmarks/results/cell_load_steps/ 11, 13, 15; docs/service.md)
         return JSONResponse(registry.event(cell_id, event_id=body.event_id, operator=body.operator, type=body.type,
                                            task=body.task, time=body.time, version=body.version))
 

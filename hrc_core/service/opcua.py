@@ -402,10 +402,11 @@ class OpcUaCells:
         return hold
 
     async def _call(self, cell_id: str, action, *args, **kwargs):
-        """Run one of the registry's actions off the loop; show the new state, or the refusal in
-        ``LastError`` and its status code; the answer is the cell's version."""
+        """Run one of the registry's actions on the loop (as the HTTP service does: cheaper than a thread's
+        hand-off); show the new state, or the refusal in ``LastError`` and its status code; the answer is
+        the cell's version."""
         try:
-            state = await asyncio.to_thread(action, *args, **kwargs)
+            state = action(*args, **kwargs)
         except ServiceError as exc:
             await self._error(cell_id, exc.message)
             return _status(exc)
