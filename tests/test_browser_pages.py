@@ -122,6 +122,8 @@ def test_every_page_at_1400_px_shows_whole_cards_and_clear_figures(server, brows
     tb.upload(page, DATA / "standing_fan_angles.csv")
     page.get_by_text("Risk per task and body part").wait_for(timeout=30_000)
     # the fan's file names its tasks by number only: the page says so before it applies them to the meter
+    # (drawn after the risk table: waited for, as the other texts here, not read at once)
+    page.get_by_text("nothing in the file says it is for").wait_for(timeout=15_000)
     assert page.get_by_text("nothing in the file says it is for").count() == 1
     _read(page, "Ergonomics, the sample")
     page.close()
