@@ -287,8 +287,8 @@ def _cell_routes(app: FastAPI, registry: CellRegistry, may_create, cell_key) -> 
         """What happened: stored, then answered with the new STATE. The same event_id again: the same
         answer, no second effect."""
         # the STATE is built by cell_state (its fields are the model's): answered as it is, not validated again.
-        # Applied on the event loop, not in a worker thread: an event takes about 1.5 ms of CPU (its store write
-        # included), and the hand-offs between the loop and up to 40 threads under one interpreter lock cost
+        # Applied on the event loop, not in a worker thread: an event takes 1.3-1.8 ms of CPU (its store write
+        # included; benchmarks/registry_cpu.py), and the hand-offs between the loop and up to 40 threads under one interpreter lock cost
         # more than that: 3.8 ms of service CPU an event against 5.6, p99 while all 100 cells play 47 ms against
         # 430-1,481 ms in the same hour (benchmarks/results/cell_load_steps/ 11, 13, 15; docs/service.md)
         return JSONResponse(registry.event(cell_id, event_id=body.event_id, operator=body.operator, type=body.type,
